@@ -1,0 +1,37 @@
+# One command sets everything up and runs the main job; one sets up and runs the tests.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+STAMP  := $(VENV)/.installed
+# torch is pinned: an unpinned torch pulls a multi-GB CUDA build (docs/dependencies.md).
+TORCH  := torch==2.13.0
+
+.PHONY: setup demo test bench lint clean
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install -q --upgrade pip
+	$(PY) -m pip install -q -e '.[dev,rl,ray]' $(TORCH)
+	touch $(STAMP)
+
+setup: $(STAMP)
+
+## The main job: the thesis's strategy comparison on the default env (chapter 6, Fig. 6.3).
+demo: $(STAMP)
+	$(VENV)/bin/turni compare --env TurniLinear-v0 --controller turni \
+	  --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel \
+	  --seeds 25 --steps 20000 --out runs/compare
+
+## The whole test suite.
+test: $(STAMP)
+	MPLBACKEND=Agg RAY_AUTH_MODE=disabled $(PY) -m pytest -q
+
+bench: $(STAMP)
+	$(VENV)/bin/turni bench --json bench.json
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+
+clean:
+	rm -rf $(VENV) runs bench.json

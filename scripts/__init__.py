@@ -1,0 +1,1 @@
+"""Entry points of the ``turni`` command line; each subcommand lives in its own module."""

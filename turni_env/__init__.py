@@ -1,0 +1,1 @@
+"""turni_env (being built)."""

@@ -1,0 +1,1 @@
+"""worldmodels (being built)."""
