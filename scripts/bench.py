@@ -26,13 +26,17 @@ HELP = "benchmarks: print figures and write them as JSON"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", metavar="FILE", default=None, help="write the figures as one flat JSON object")
+    parser.add_argument(
+        "--json", metavar="FILE", default=None, help="write the figures as one flat JSON object"
+    )
     parser.add_argument(
         "--only",
         default=",".join(SECTIONS),
         help=f"comma-separated sections to run, of {', '.join(SECTIONS)}. Default: all.",
     )
-    parser.add_argument("--quick", action="store_true", help="smaller sizes for a smoke run (figures are noisier)")
+    parser.add_argument(
+        "--quick", action="store_true", help="smaller sizes for a smoke run (figures are noisier)"
+    )
 
 
 def main(args: argparse.Namespace) -> int:

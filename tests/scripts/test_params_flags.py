@@ -1,0 +1,74 @@
+"""scripts/params.py: flags built from parameter dataclasses, TOML configs, and the top-level CLI."""
+
+import argparse
+import dataclasses
+import re
+import subprocess
+import sys
+
+import pytest
+
+from scripts.cli import COMMANDS
+from scripts.params import add_dataclass_arguments, dataclass_from_args, load_config
+
+
+@dataclasses.dataclass
+class Demo:
+    alpha: float = dataclasses.field(default=0.1, metadata={"help": "mixing weight", "range": "[0, 1]"})
+    max_iter: int = dataclasses.field(default=100, metadata={"help": "iterations"})
+    name: str = "far"
+    verbose: bool = False
+
+
+def _parser(lists: bool = False) -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser()
+    add_dataclass_arguments(parser, Demo, lists=lists)
+    return parser
+
+
+def test_flags_are_kebab_case_and_documented() -> None:
+    text = _parser().format_help()
+    assert "--max-iter" in text
+    assert "mixing weight Range [0, 1]. Default: 0.1." in " ".join(text.split())
+
+
+def test_cli_overrides_config_overrides_default() -> None:
+    args = _parser().parse_args(["--alpha", "0.3", "--verbose", "yes"])
+    demo = dataclass_from_args(Demo, args, {"alpha": 0.2, "max-iter": 7})
+    assert demo == Demo(alpha=0.3, max_iter=7, name="far", verbose=True)
+
+
+def test_list_flags_split_on_commas() -> None:
+    args = _parser(lists=True).parse_args(["--alpha", "0.1,0.2", "--max-iter", "5"])
+    assert args.alpha == [0.1, 0.2]
+    assert args.max_iter == [5]
+
+
+def test_bad_value_names_the_flag(capsys: pytest.CaptureFixture[str]) -> None:
+    with pytest.raises(SystemExit) as exc:
+        _parser(lists=True).parse_args(["--max-iter", "5,x"])
+    assert exc.value.code == 2
+    assert "--max-iter" in capsys.readouterr().err
+
+
+def test_config_errors_name_the_file(tmp_path) -> None:
+    missing = tmp_path / "nope.toml"
+    with pytest.raises(ValueError, match=re.escape(f"config file {str(missing)!r} does not exist")):
+        load_config(missing)
+    bad = tmp_path / "bad.toml"
+    bad.write_text("alpha = = 1\n")
+    with pytest.raises(ValueError, match="is not valid TOML"):
+        load_config(bad)
+    good = tmp_path / "good.toml"
+    good.write_text("alpha = 0.25\nmax-iter = 3\n")
+    assert load_config(good) == {"alpha": 0.25, "max-iter": 3}
+
+
+def test_turni_help_lists_every_command_and_unknown_gets_did_you_mean() -> None:
+    out = subprocess.run([sys.executable, "-m", "scripts.cli", "--help"], capture_output=True, text=True)
+    assert out.returncode == 0
+    for name in COMMANDS:
+        assert name in out.stdout
+    bad = subprocess.run([sys.executable, "-m", "scripts.cli", "compar"], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert "Did you mean 'compare'?" in bad.stderr
