@@ -1,0 +1,115 @@
+"""Shared figure helpers in the thesis's style: a black mean line in a blue ±std hose, cyan dotted
+vertical lines at the parameter values that were simulated (captions of Figs 4.11, 4.15, 5.2).
+
+matplotlib is imported lazily and always with the Agg backend (no display needed).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+HOSE_COLOR = "tab:blue"
+MARK_COLOR = "c"
+# Line styles of the thesis's comparison figures (captions of Figs 4.18 and 4.19).
+RULE_STYLES: dict[str, dict[str, Any]] = {
+    "backprop": {"color": "black", "linestyle": "-"},
+    "backmodelgiant": {"color": "red", "linestyle": "--"},
+    "backmodel": {"color": "blue", "linestyle": "-."},
+    "backmodel-nobp": {"color": "purple", "linestyle": ":"},
+    "backmodel-fullbp": {"color": "green", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
+    "backmodelsim": {"color": "orange", "linestyle": ":"},
+}
+
+
+def pyplot():
+    """matplotlib.pyplot with the Agg backend (imported on first use)."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def hose(
+    ax: Any,
+    x: Sequence[float] | np.ndarray,
+    runs: np.ndarray,
+    label: str | None = None,
+    color: str = "black",
+    hose_color: str | None = None,
+    linestyle: Any = "-",
+    mark_x: bool = True,
+) -> Any:
+    """Mean over seeds as a line with a ±std hose around it.
+
+    x: (T,) parameter values; runs: (n_seeds, T) one measured value per seed and x (NaN ignored).
+    mark_x: cyan dotted vertical lines at the simulated x values, as in the thesis.
+    Returns the line.
+    """
+    x = np.asarray(x, dtype=float)
+    runs = np.asarray(runs, dtype=float)
+    if runs.ndim == 1:
+        runs = runs[None, :]
+    if runs.ndim != 2 or runs.shape[1] != x.shape[0]:
+        raise ValueError(f"runs must have shape (n_seeds, {x.shape[0]}), got {runs.shape}")
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(np.where(np.isfinite(runs), runs, np.nan), axis=0) if runs.size else runs
+        std = np.nanstd(np.where(np.isfinite(runs), runs, np.nan), axis=0)
+    if mark_x:
+        for xv in x:
+            ax.axvline(xv, color=MARK_COLOR, linestyle=":", linewidth=0.6, zorder=0)
+    ax.fill_between(x, mean - std, mean + std, color=hose_color or HOSE_COLOR, alpha=0.25, linewidth=0)
+    (line,) = ax.plot(x, mean, color=color, linestyle=linestyle, label=label, linewidth=1.5)
+    return line
+
+
+def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, ylabel: str,
+            zlabel: str, log_x: bool = False) -> Any:
+    """A 'left diagram' of the thesis (parameter - parameter - measure) as a filled contour map.
+
+    x: (nx,), y: (ny,), z: (ny, nx) mean measure. The thesis draws 3-D surfaces; a heat map with the
+    values written in each cell shows the same numbers more readably. Returns the image.
+    """
+    x = np.asarray(x, dtype=float)
+    y = np.asarray(y, dtype=float)
+    z = np.asarray(z, dtype=float)
+    if z.shape != (y.size, x.size):
+        raise ValueError(f"z must have shape ({y.size}, {x.size}), got {z.shape}")
+    image = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis_r",
+                      extent=(-0.5, x.size - 0.5, -0.5, y.size - 0.5))
+    ax.set_xticks(range(x.size), [f"{v:g}" for v in x])
+    ax.set_yticks(range(y.size), [f"{v:g}" for v in y])
+    for i in range(y.size):
+        for j in range(x.size):
+            if np.isfinite(z[i, j]):
+                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6, color="white")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.figure.colorbar(image, ax=ax, label=zlabel)
+    return image
+
+
+def new_figure(rows: int = 1, cols: int = 1, width: float = 4.0, height: float = 3.2):
+    """A figure with a grid of axes (always a 2-D array of axes) in the thesis's small-panel size."""
+    plt = pyplot()
+    fig, axes = plt.subplots(rows, cols, figsize=(width * cols, height * rows), squeeze=False)
+    return fig, axes
+
+
+def save(fig: Any, path: str | Path, title: str | None = None) -> Path:
+    """Save a figure as PNG (150 dpi), close it and return the path."""
+    if title:
+        fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=150)
+    pyplot().close(fig)
+    return path
