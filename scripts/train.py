@@ -3,7 +3,7 @@
     turni train --env Turni-v0 --algo ppo --steps 100000 --seed 0 --out runs/ppo
     turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --task-reward false --out runs/cur
     turni train --env Turni-v0 --n-envs 4 --env-kwargs noise:0.05 --hyperparams clip_range:0.1 --out runs/x
-    turni train --config my.toml --out runs/y      # TOML keys are the flag names; tables [env_kwargs], [hyperparams]
+    turni train --config my.toml --out runs/y  # TOML keys: flag names; tables [env_kwargs], [hyperparams]
 
 Writes DIR/model.zip, DIR/run.json, DIR/curve.json (episode returns over env steps) and DIR/curve.png.
 Flags override the TOML file, which overrides the defaults. ``--env-kwargs`` and ``--hyperparams`` take
@@ -40,11 +40,18 @@ def parse_pairs(items: list[str] | None, flag: str) -> dict[str, Any]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--out", required=True, metavar="DIR", help="output folder (model.zip, curve.json, ...)")
-    parser.add_argument("--config", metavar="FILE", default=None, help="TOML file of parameters (flag names)")
-    parser.add_argument("--env-kwargs", nargs="*", metavar="KEY:VALUE", default=None, help="env constructor kwargs")
     parser.add_argument(
-        "--hyperparams", nargs="*", metavar="KEY:VALUE", default=None,
+        "--out", required=True, metavar="DIR", help="output folder (model.zip, curve.json, ...)"
+    )
+    parser.add_argument("--config", metavar="FILE", default=None, help="TOML file of parameters (flag names)")
+    parser.add_argument(
+        "--env-kwargs", nargs="*", metavar="KEY:VALUE", default=None, help="env constructor kwargs"
+    )
+    parser.add_argument(
+        "--hyperparams",
+        nargs="*",
+        metavar="KEY:VALUE",
+        default=None,
         help="further SB3 constructor kwargs (e.g. clip_range:0.1), applied after the flags",
     )
     add_dataclass_arguments(parser.add_argument_group("training"), TrainParams)

@@ -28,13 +28,13 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.rl.world_model import WorldModelParams
 from agents.rl.wrappers import (
     INFO_TASK,
     BackwardModellingCuriosity,
     CuriosityParams,
     StrategyActionWrapper,
 )
-from agents.rl.world_model import WorldModelParams
 
 ALGOS = ("ppo", "sac", "td3")
 VEC = ("dummy", "subproc")
@@ -73,11 +73,15 @@ class TrainParams:
     )
     intrinsic_coef: float = field(default=1.0, metadata={"help": "scale of the intrinsic reward"})
     intrinsic_clip: float = field(default=10.0, metadata={"help": "clip of the intrinsic reward; 0 = none"})
-    task_reward: bool = field(default=True, metadata={"help": "keep the env's task reward besides the intrinsic"})
+    task_reward: bool = field(
+        default=True, metadata={"help": "keep the env's task reward besides the intrinsic"}
+    )
     strategy: str = field(
         default="",
-        metadata={"help": "if set, the policy is the restricted controller of this strategy "
-                  "(passive, middle, far, farlimit, faradapt)"},
+        metadata={
+            "help": "if set, the policy is the restricted controller of this strategy "
+            "(passive, middle, far, farlimit, faradapt)"
+        },
     )
     # SB3 hyperparameters; 0 = SB3's default for the algorithm (ent_coef's default is 0 anyway)
     learning_rate: float = field(default=0.0, metadata={"help": "SB3 learning_rate; 0 = SB3's default"})
@@ -86,7 +90,9 @@ class TrainParams:
     n_epochs: int = field(default=0, metadata={"help": "PPO epochs per rollout; 0 = SB3's default (10)"})
     discount: float = field(default=0.0, metadata={"help": "SB3 gamma, the RL discount; 0 = SB3's default"})
     ent_coef: float = field(default=0.0, metadata={"help": "PPO entropy coefficient", "range": "[0, inf)"})
-    net_arch: str = field(default="", metadata={"help": "hidden sizes of the MLPs, e.g. '64,64' (default: SB3's)"})
+    net_arch: str = field(
+        default="", metadata={"help": "hidden sizes of the MLPs, e.g. '64,64' (default: SB3's)"}
+    )
     threads: int = field(default=1, metadata={"help": "torch threads (1 is fastest for small MLPs)"})
     progress: bool = field(default=True, metadata={"help": "show a tqdm progress bar"})
 
@@ -111,7 +117,10 @@ class TrainParams:
 
     def curiosity(self) -> CuriosityParams:
         return CuriosityParams(
-            intrinsic=self.intrinsic, coef=self.intrinsic_coef, task_reward=self.task_reward, clip=self.intrinsic_clip
+            intrinsic=self.intrinsic,
+            coef=self.intrinsic_coef,
+            task_reward=self.task_reward,
+            clip=self.intrinsic_clip,
         )
 
 
@@ -247,7 +256,9 @@ def train(
     model_params = model if model is not None else WorldModelParams()
     vec = make_vec(params, env_kwargs, model_params, strategy_params)
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[params.algo]
-    agent = cls("MlpPolicy", vec, seed=params.seed, verbose=0, device="cpu", **algo_kwargs(params, hyperparams))
+    agent = cls(
+        "MlpPolicy", vec, seed=params.seed, verbose=0, device="cpu", **algo_kwargs(params, hyperparams)
+    )
     callback = _CurveCallback(params.steps, params.progress)
     start = time.perf_counter()
     agent.learn(total_timesteps=params.steps, callback=callback)

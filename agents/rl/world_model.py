@@ -40,10 +40,13 @@ class WorldModelParams:
         default=0,
         metadata={"help": "hidden tanh units; 0 = the linear model x = W y of eq. 6.3", "range": "[0, 1000]"},
     )
-    init: float = field(default=0.1, metadata={"help": "scale of the initial random weights", "range": "(0, 10]"})
+    init: float = field(
+        default=0.1, metadata={"help": "scale of the initial random weights", "range": "(0, 10]"}
+    )
     eta: float = field(default=0.1, metadata={"help": "learning rate of the world model", "range": "(0, 10]"})
     gamma: float = field(
-        default=0.5, metadata={"help": "partial shift ratio of backward modelling (eq. 4.7)", "range": "(0, 1]"}
+        default=0.5,
+        metadata={"help": "partial shift ratio of backward modelling (eq. 4.7)", "range": "(0, 1]"},
     )
     damping: float = field(
         default=0.0, metadata={"help": "weight damping of the world model (§6.2.1)", "range": "[0, 1)"}
@@ -137,7 +140,7 @@ class OnlineWorldModel:
 
     # -- inputs and targets ------------------------------------------------------------------------
     def model_input(self, action: np.ndarray, obs: np.ndarray | None) -> np.ndarray:
-        """(1, n_in) model input from the action (n_action,) and, for 'action+obs', the observation (n_obs,)."""
+        """(1, n_in) model input: the action (n_action,), then for 'action+obs' the observation (n_obs,)."""
         y = np.asarray(action, dtype=np.float64).reshape(-1)
         if self.params.inputs == "action":
             return y[None, :]

@@ -47,8 +47,10 @@ class CuriosityParams:
     )
     clip: float = field(
         default=10.0,
-        metadata={"help": "clip the intrinsic reward to [0, clip] (shifts grow like 1/det(W)); 0 = no clip",
-                  "range": "[0, inf)"},
+        metadata={
+            "help": "clip the intrinsic reward to [0, clip] (shifts grow like 1/det(W)); 0 = no clip",
+            "range": "[0, inf)",
+        },
     )
 
     def __post_init__(self) -> None:
@@ -139,14 +141,16 @@ class BackwardModellingCuriosity(gym.Wrapper, RecordConstructorArgs):
         intrinsic = self.intrinsic_reward(transition)
         reward = intrinsic + (float(task_reward) if self.params.task_reward else 0.0)
         info = dict(info)
-        info.update({
-            INFO_DET: transition.det,
-            INFO_SHIFT: transition.shift_norm,
-            INFO_ERROR: transition.error,
-            INFO_VIRTUAL: transition.virtual_action,
-            INFO_INTRINSIC: intrinsic,
-            INFO_TASK: float(task_reward),
-        })
+        info.update(
+            {
+                INFO_DET: transition.det,
+                INFO_SHIFT: transition.shift_norm,
+                INFO_ERROR: transition.error,
+                INFO_VIRTUAL: transition.virtual_action,
+                INFO_INTRINSIC: intrinsic,
+                INFO_TASK: float(task_reward),
+            }
+        )
         return obs, reward, terminated, truncated, info
 
 
@@ -217,12 +221,17 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
         else:
             if self.world_model is None:
                 self.world_model = OnlineWorldModel(
-                    self.model_params, self._act_space.shape[0], self._obs_space.shape[0], _model_rng(self._seed)
+                    self.model_params,
+                    self._act_space.shape[0],
+                    self._obs_space.shape[0],
+                    _model_rng(self._seed),
                 )
             transition = self.world_model.learn(sent, self._obs, obs)
             self._y_hat, self._shift_norm = transition.virtual_action, transition.shift_norm
             info = dict(info)
-            info.update({INFO_DET: transition.det, INFO_SHIFT: transition.shift_norm, INFO_ERROR: transition.error})
+            info.update(
+                {INFO_DET: transition.det, INFO_SHIFT: transition.shift_norm, INFO_ERROR: transition.error}
+            )
         self._obs = np.array(obs, dtype=np.float64)
         info = dict(info)
         info.update({INFO_ACTIVE: active, INFO_Y_K: np.asarray(action, dtype=np.float64), INFO_Y: y})
