@@ -1,1 +1,28 @@
-"""worldmodels (being built)."""
+"""World models: feed-forward networks batched over R replicas, BACKPROP and backward modelling.
+
+Public API (docs/design.md, "worldmodels: the public API")::
+
+    spec = NetworkSpec(sizes=(4, 6, 1), activations=("tanh", "tanh"), bias=(True, True), bias_value=1.0)
+    net = Network.init(spec, [np.random.default_rng(s) for s in seeds], init=0.1)
+    learner = make_learner("backmodel-fullbp", net, LearnParams(eta=0.1, gamma=0.5))
+    info = learner.learn(x, target)      # LearnInfo: v, iterations, error, hit_max
+    res = shift(net, x, target, params)  # ShiftResult: v, iterations, ratio, hit_max
+"""
+
+from worldmodels.network import ACTIVATIONS, Network, NetworkSpec
+from worldmodels.params import RULES, LearnParams
+from worldmodels.rules import Learner, LearnInfo, make_learner
+from worldmodels.shift import ShiftResult, shift
+
+__all__ = [
+    "ACTIVATIONS",
+    "RULES",
+    "LearnInfo",
+    "LearnParams",
+    "Learner",
+    "Network",
+    "NetworkSpec",
+    "ShiftResult",
+    "make_learner",
+    "shift",
+]

@@ -1,0 +1,280 @@
+"""numba kernels: one online learning step per replica, written as scalar loops like Algorithms 1, 3, 4.
+
+Every kernel loops over replicas r and touches only row r of the weights ``W`` (R, P), of the momentum
+state ``M`` (R, P) and of the parameter table ``prm`` (R, N_PARAMS) (columns ``params.P_*``), so a replica
+in a batch is bit-identical to itself run alone. The layout table ``tab`` ((L + 1, 5) int64, one row per
+unit layer, built by ``NetworkSpec.table``) gives each layer's size, offset into the per-unit buffers,
+activation code, bias switch and weight offset. Per-unit buffers: ``A`` activations, ``Z`` net inputs,
+``D`` deltas (eq. 3.6; the factor 2 of the gradient is omitted as in eq. 3.5, so a step
+``w += eta * a_i * D_j`` is ``-eta/2`` times the gradient of E, and ``v += eps * D_input`` is ``-eps/2``
+times the gradient of F, eq. 4.4).
+
+Interpretation choices (docs/interpretation/worldmodels.md) are marked ``# choice:`` below.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from worldmodels.params import (
+    P_DECAY,
+    P_EPS0,
+    P_EPS_MAX,
+    P_EPS_MIN,
+    P_ETA,
+    P_FLAT,
+    P_GAMMA,
+    P_LAMBDA,
+    P_MAX_ITER,
+    P_MOMENTUM,
+    P_MU,
+    P_TAU,
+)
+
+LINEAR, TANH, SIGMOID = 0, 1, 2  # activation codes (index in network.ACTIVATIONS)
+T_SIZE, T_UOFF, T_ACT, T_BIAS, T_WOFF = 0, 1, 2, 3, 4  # columns of the layout table
+R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # index in params.RULES
+PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
+
+
+@numba.njit(cache=True)
+def _g(z: float, act: int) -> float:
+    if act == TANH:
+        return math.tanh(z)
+    if act == SIGMOID:
+        return 1.0 / (1.0 + math.exp(-z))
+    return z
+
+
+@numba.njit(cache=True)
+def _dg(a: float, act: int, flat: float) -> float:
+    """g' from the activation a; flat-spot elimination lifts it for tanh/sigmoid (§3.3.4)."""
+    if act == TANH:
+        return 1.0 - a * a + flat
+    if act == SIGMOID:
+        return a * (1.0 - a) + flat
+    return 1.0  # choice: linear units (and inputs) are not lifted
+
+
+@numba.njit(cache=True)
+def _forward(W, r, tab, bias_value, A, Z, l0, l1):
+    """Activate unit layers l0+1 .. l1 from the activations of layer l0 (eq. 3.1)."""
+    for l in range(l0 + 1, l1 + 1):
+        n_in, ui = tab[l - 1, T_SIZE], tab[l - 1, T_UOFF]
+        n, uo, wo, act = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_WOFF], tab[l, T_ACT]
+        for j in range(n):
+            Z[uo + j] = 0.0
+        for i in range(n_in):
+            a = A[ui + i]
+            base = wo + i * n
+            for j in range(n):
+                Z[uo + j] += a * W[r, base + j]
+        if tab[l, T_BIAS]:
+            base = wo + n_in * n
+            for j in range(n):
+                Z[uo + j] += bias_value * W[r, base + j]
+        for j in range(n):
+            A[uo + j] = _g(Z[uo + j], act)
+
+
+@numba.njit(cache=True)
+def _error(A, tab, l, target):
+    """Squared error sum_j (target_j - A_j)^2 at unit layer l (eq. 3.4 / 4.4)."""
+    n, uo = tab[l, T_SIZE], tab[l, T_UOFF]
+    e = 0.0
+    for j in range(n):
+        d = target[j] - A[uo + j]
+        e += d * d
+    return e
+
+
+@numba.njit(cache=True)
+def _out_delta(A, D, tab, l, target, flat):
+    """Alg. 1 line 7: delta_j = g'(y_j) (target_j - y_j) at unit layer l."""
+    n, uo, act = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_ACT]
+    for j in range(n):
+        D[uo + j] = _dg(A[uo + j], act, flat) * (target[j] - A[uo + j])
+
+
+@numba.njit(cache=True)
+def _backward(W, r, tab, A, D, l0, l1, flat):
+    """Alg. 1 lines 8-10 (eq. 3.6, 4.25): deltas of layers l1-1 .. l0 from those of layer l1."""
+    for l in range(l1, l0, -1):
+        n_in, ui, act_in = tab[l - 1, T_SIZE], tab[l - 1, T_UOFF], tab[l - 1, T_ACT]
+        n, uo, wo = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_WOFF]
+        for i in range(n_in):
+            s = 0.0
+            base = wo + i * n
+            for j in range(n):
+                s += D[uo + j] * W[r, base + j]
+            D[ui + i] = _dg(A[ui + i], act_in, flat) * s
+
+
+@numba.njit(cache=True)
+def _update(W, M, r, tab, bias_value, A, D, l, eta, alpha, decay):
+    """Alg. 1 line 11 for the weights into unit layer l: dw = eta a_i delta_j (eq. 3.5),
+    minus decay * w (eq. 3.9, sign as the penalty of eq. 3.8 implies), with momentum (eq. 3.7)."""
+    n_in, ui = tab[l - 1, T_SIZE], tab[l - 1, T_UOFF]
+    n, uo, wo = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_WOFF]
+    rows = n_in + tab[l, T_BIAS]
+    for i in range(rows):
+        a = A[ui + i] if i < n_in else bias_value
+        base = wo + i * n
+        for j in range(n):
+            dw = eta * a * D[uo + j]
+            if decay > 0.0:
+                dw -= decay * W[r, base + j]
+            if alpha > 0.0:
+                dw = (1.0 - alpha) * dw + alpha * M[r, base + j]
+                M[r, base + j] = dw
+            W[r, base + j] += dw
+
+
+@numba.njit(cache=True)
+def _update_all(W, M, r, tab, bias_value, A, D, p):
+    for l in range(1, tab.shape[0]):
+        _update(W, M, r, tab, bias_value, A, D, l, p[P_ETA], p[P_MOMENTUM], p[P_DECAY])
+
+
+@numba.njit(cache=True)
+def _clip(eps, lo, hi):
+    return lo if eps < lo else (hi if eps > hi else eps)
+
+
+@numba.njit(cache=True)
+def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, target, l0, l1, p):
+    """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
+
+    On entry A, Z hold the activations at the unshifted input and D the deltas backpropagated from
+    ``target`` down to layer l0. The shift v lives in the net-input space of layer l0 (for the input
+    layer, which is linear, that is the input itself): x_virtual = g(Z_l0 + v). On return v is the
+    shift, A and D are at the virtual input. Returns (iterations, F(v), F(0)).
+    """
+    n0, u0, act0 = tab[l0, T_SIZE], tab[l0, T_UOFF], tab[l0, T_ACT]
+    ub = tab[l1, T_UOFF] + tab[l1, T_SIZE]
+    gamma, lam = p[P_GAMMA], p[P_LAMBDA]
+    eps, eps_min, eps_max, mu, tau = p[P_EPS0], p[P_EPS_MIN], p[P_EPS_MAX], p[P_MU], p[P_TAU]
+    max_iter, flat = int(p[P_MAX_ITER]), p[P_FLAT]
+    penalty = lam >= 0.0
+    for i in range(n0):
+        v[i] = 0.0
+    e0 = _error(A, tab, l1, target)
+    F = e0  # F(v), eq. 4.4
+    obj = e0  # the objective descended: F, or F_lambda (eq. 4.6)
+    it = 0
+    while it < max_iter:
+        # choice: eq. 4.7 is tested before each step (a while loop), so gamma = 1 gives v = 0
+        if obj <= 0.0 or (not penalty and gamma * e0 >= F):
+            break
+        moved = False
+        for i in range(n0):  # eq. 4.24/4.25: dv_i = eps * delta_i (penalty: - eps * lambda * v_i)
+            step = eps * (D[u0 + i] - lam * v[i]) if penalty else eps * D[u0 + i]
+            vnew[i] = v[i] + step
+            if vnew[i] != v[i]:
+                moved = True
+        if not moved:  # Alg. 2: stationary (dv = 0)
+            break
+        it += 1
+        for u in range(u0, ub):
+            Abak[u] = A[u]
+        for i in range(n0):
+            A[u0 + i] = _g(Z[u0 + i] + vnew[i], act0)
+        _forward(W, r, tab, bias_value, A, Z, l0, l1)
+        F_new = _error(A, tab, l1, target)
+        obj_new = F_new
+        if penalty:
+            for i in range(n0):
+                obj_new += lam * vnew[i] * vnew[i]
+        if obj_new <= obj:  # accepted
+            k = obj_new / obj
+            eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
+            converged = penalty and obj - obj_new <= PENALTY_TOL * obj
+            for i in range(n0):
+                v[i] = vnew[i]
+            F, obj = F_new, obj_new
+            _out_delta(A, D, tab, l1, target, flat)
+            _backward(W, r, tab, A, D, l0, l1, flat)
+            if converged:
+                break
+        else:
+            # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
+            # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
+            # model is the largest stepwidth that does not overshoot.
+            for u in range(u0, ub):
+                A[u] = Abak[u]
+            if math.isfinite(obj_new):
+                eps = _clip(eps / (1.0 + math.sqrt(obj_new / obj)), eps_min, eps_max)
+            else:
+                eps = eps_min
+    return it, F, e0
+
+
+@numba.njit(cache=True)
+def _hit(it, F, e0, p):
+    """max_iter reached without meeting eq. 4.7 (penalty variant: max_iter reached)."""
+    if it < int(p[P_MAX_ITER]):
+        return False
+    return p[P_LAMBDA] >= 0.0 or p[P_GAMMA] * e0 < F
+
+
+@numba.njit(cache=True)
+def _set_input(A, Z, x, n0):
+    for i in range(n0):
+        A[i] = x[i]
+        Z[i] = x[i]
+
+
+@numba.njit(cache=True)
+def forward_kernel(W, tab, bias_value, X, Y):
+    """Y[r] = psi_r(X[r]): X (R, n_in), Y (R, n_out)."""
+    L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
+    A, Z = np.empty(U), np.empty(U)
+    n0, uL, nL = tab[0, T_SIZE], tab[L, T_UOFF], tab[L, T_SIZE]
+    for r in range(W.shape[0]):
+        _set_input(A, Z, X[r], n0)
+        _forward(W, r, tab, bias_value, A, Z, 0, L)
+        for j in range(nL):
+            Y[r, j] = A[uL + j]
+
+
+@numba.njit(cache=True)
+def jacobian_kernel(W, tab, bias_value, X, J):
+    """J[r, j, i] = d psi_r(X[r])_j / d x_i (no flat-spot lift): X (R, n_in), J (R, n_out, n_in)."""
+    L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
+    A, Z, D = np.empty(U), np.empty(U), np.empty(U)
+    n0, uL, nL, actL = tab[0, T_SIZE], tab[L, T_UOFF], tab[L, T_SIZE], tab[L, T_ACT]
+    for r in range(W.shape[0]):
+        _set_input(A, Z, X[r], n0)
+        _forward(W, r, tab, bias_value, A, Z, 0, L)
+        for j in range(nL):
+            for q in range(nL):
+                D[uL + q] = 0.0
+            D[uL + j] = _dg(A[uL + j], actL, 0.0)
+            _backward(W, r, tab, A, D, 0, L, 0.0)
+            for i in range(n0):
+                J[r, j, i] = D[i]
+
+
+@numba.njit(cache=True)
+def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
+    """The whole-network shift (BACKMODELGIANT's) for X (R, n_in), T (R, n_out); weights unchanged.
+    Writes V (R, n_in), ITER (R,), RATIO (R,) = F(v)/F(0) (0 if F(0) = 0), HIT (R,)."""
+    L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
+    A, Z, D, Abak = np.empty(U), np.empty(U), np.empty(U), np.empty(U)
+    n0 = tab[0, T_SIZE]
+    v, vnew = np.empty(n0), np.empty(n0)
+    for r in range(W.shape[0]):
+        p = prm[r]
+        _set_input(A, Z, X[r], n0)
+        _forward(W, r, tab, bias_value, A, Z, 0, L)
+        _out_delta(A, D, tab, L, T[r], p[P_FLAT])
+        _backward(W, r, tab, A, D, 0, L, p[P_FLAT])
+        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, T[r], 0, L, p)
+        for i in range(n0):
+            V[r, i] = v[i]
+        ITER[r] = it
+        RATIO[r] = F / e0 if e0 > 0.0 else 0.0
+        HIT[r] = _hit(it, F, e0, p)
