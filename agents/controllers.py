@@ -1,0 +1,167 @@
+"""Controllers K of the sensorimotor loop (thesis §6.2, Fig. 6.2): y_K = K(t, x).
+
+The thesis's restricted controllers are open-loop sines:
+
+* Turni, "rotate in place with periodic turning speed": ``y1 = -y2 = sin(omega t)`` (§6.2);
+* Straight, "going straight all the time": ``y1 = y2 = sin(omega t)`` (before eq. 6.14);
+* the sine family they belong to: ``y_i = a_i sin(2 pi t / T_i + phi_i)`` per wheel (amplitude a_i,
+  period T_i in control steps, phase phi_i);
+
+and any callable or policy object (``obs -> action``; a stable-baselines3 policy's ``predict``) plugs in
+through :func:`make_controller`.
+
+Default omega (docs/interpretation/loop.md, "Controller frequency"): the thesis gives none. We use
+``omega = 0.1`` rad per control step (period ~63 steps, about 6 s at the Khepera-like 0.1 s control
+step): slow compared with the model's learning time scale (1/eta = 10 steps) so the model sees each
+phase of the rotation, fast compared with the damping time scale (1/0.001 = 1000 steps) so the
+degeneration of §6.2 happens many rotations into a run.
+
+A controller is called as ``controller(t, obs)`` with the step index ``t`` (int) and the latest
+observations ``obs: (R, n_obs)`` of R replicas and returns ``y_K: (R, 2)``. Its only state is ``t``,
+which the loop owns (the "controller phase" of a checkpoint).
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+CONTROLLERS: tuple[str, ...] = ("turni", "straight", "sine")
+DEFAULT_OMEGA = 0.1  # rad per control step; the thesis gives no value (see module docstring)
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Parameters of the sine controllers; ``turni`` and ``straight`` use ``omega`` only."""
+
+    omega: float = field(
+        default=DEFAULT_OMEGA,
+        metadata={
+            "help": "angular frequency of the Turni/Straight controller, rad per control step.",
+            "range": "(0, inf)",
+        },
+    )
+    amplitude: str = field(
+        default="1,1",
+        metadata={"help": "sine controller: amplitudes a1,a2 of the two wheels.", "range": "[-1, 1] each"},
+    )
+    period: str = field(
+        default="62.83,62.83",
+        metadata={"help": "sine controller: periods T1,T2 in control steps.", "range": "(0, inf) each"},
+    )
+    phase: str = field(
+        default="0,0",
+        metadata={"help": "sine controller: phases phi1,phi2 in rad.", "range": "finite"},
+    )
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.omega, (int, float)) or not math.isfinite(self.omega) or self.omega <= 0:
+            raise ValueError(f"omega must be a finite number > 0, got {self.omega}")
+        a, T, phi = (_pair(n, getattr(self, n)) for n in ("amplitude", "period", "phase"))
+        if not all(-1.0 <= v <= 1.0 for v in a):
+            raise ValueError(f"amplitude must be two values in [-1, 1], got {self.amplitude!r}")
+        if not all(v > 0 for v in T):
+            raise ValueError(f"period must be two values > 0 (control steps), got {self.period!r}")
+        del phi
+
+
+def _pair(name: str, value: Any) -> tuple[float, float]:
+    """Two finite floats from "a,b", a number or a 2-sequence."""
+    raw = value
+    if isinstance(value, str):
+        parts = [p for p in value.replace(";", ",").split(",") if p.strip()]
+    elif isinstance(value, (int, float)):
+        parts = [value, value]
+    else:
+        parts = list(value)
+    try:
+        out = tuple(float(p) for p in parts)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be two comma-separated numbers, got {raw!r}") from err
+    if len(out) != 2 or not all(math.isfinite(v) for v in out):
+        raise ValueError(f"{name} must be two finite comma-separated numbers, got {raw!r}")
+    return out  # type: ignore[return-value]
+
+
+class SineController:
+    """``y_i(t) = a_i sin(omega_i t + phi_i)`` for both wheels, the same for all R replicas.
+
+    amplitude, omega, phase: (2,) per wheel. ``__call__(t, obs) -> (R, 2)`` with R = ``len(obs)``.
+    """
+
+    def __init__(
+        self, amplitude=(1.0, 1.0), omega=(DEFAULT_OMEGA, DEFAULT_OMEGA), phase=(0.0, 0.0), name: str = "sine"
+    ) -> None:  # noqa: ANN001 (pairs)
+        self.amplitude = np.asarray(amplitude, dtype=np.float64).reshape(2)
+        self.omega = np.asarray(omega, dtype=np.float64).reshape(2)
+        self.phase = np.asarray(phase, dtype=np.float64).reshape(2)
+        self.name = name
+
+    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
+        y = self.amplitude * np.sin(self.omega * t + self.phase)
+        return np.broadcast_to(y, (len(obs), 2))
+
+    def sequence(self, t0: int, steps: int) -> np.ndarray:
+        """``(steps, 2)`` the values at t0 .. t0 + steps - 1, equal to calling it step by step."""
+        t = np.arange(t0, t0 + steps, dtype=np.float64)[:, None]
+        return self.amplitude * np.sin(self.omega * t + self.phase)
+
+
+def turni(omega: float = DEFAULT_OMEGA) -> SineController:
+    """The thesis's Turni controller, ``y1 = -y2 = sin(omega t)``: rotate in place (§6.2)."""
+    return SineController((1.0, -1.0), (omega, omega), (0.0, 0.0), name="turni")
+
+
+def straight(omega: float = DEFAULT_OMEGA) -> SineController:
+    """The Straight controller, ``y1 = y2 = sin(omega t)``: forward and backward (before eq. 6.14)."""
+    return SineController((1.0, 1.0), (omega, omega), (0.0, 0.0), name="straight")
+
+
+class PolicyController:
+    """Any ``obs -> action`` callable, or an object with ``predict(obs, deterministic=True)``
+    (stable-baselines3 policies and models), as a controller: ``y_K = policy(x_t)`` for R replicas.
+
+    The policy sees the latest observation ``x_t`` ``(R, n_obs)`` and returns ``(R, 2)`` (or ``(2,)``
+    for R = 1); the time index is ignored.
+    """
+
+    def __init__(self, policy: Any) -> None:
+        if hasattr(policy, "predict"):
+            self._fn: Callable[[np.ndarray], Any] = lambda obs: policy.predict(obs, deterministic=True)[0]
+        elif callable(policy):
+            self._fn = policy
+        else:
+            raise ValueError(f"policy must be callable or have predict(), got {type(policy).__name__}")
+        self.name = getattr(policy, "__name__", type(policy).__name__)
+
+    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
+        y = np.asarray(self._fn(obs), dtype=np.float64)
+        y = y.reshape(len(obs), 2) if y.size == 2 * len(obs) else y
+        if y.shape != (len(obs), 2):
+            raise ValueError(f"policy must return actions of shape ({len(obs)}, 2), got {y.shape}")
+        return y
+
+
+def make_controller(name: Any, params: ControllerParams | None = None) -> Any:
+    """A controller by name (``turni``, ``straight``, ``sine``) or from a callable/policy object."""
+    params = ControllerParams() if params is None else params
+    if not isinstance(name, str):
+        return PolicyController(name)
+    key = name.strip().lower()
+    if key == "turni":
+        return turni(params.omega)
+    if key == "straight":
+        return straight(params.omega)
+    if key == "sine":
+        a = _pair("amplitude", params.amplitude)
+        T = _pair("period", params.period)
+        phi = _pair("phase", params.phase)
+        return SineController(a, (2 * math.pi / T[0], 2 * math.pi / T[1]), phi, name="sine")
+    close = difflib.get_close_matches(key, CONTROLLERS, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise ValueError(f"unknown controller {name!r}, expected one of {', '.join(CONTROLLERS)}{hint}")

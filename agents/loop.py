@@ -1,0 +1,174 @@
+"""The sensorimotor loop with a world model and backward modelling (thesis Fig. 6.2, §6.1-6.2).
+
+R replicas (seeds x configurations) run in one batched loop over a vectorised world. Step t:
+
+1. The world has answered the previous command y_{t-1} with the sensor values x_t.
+2. The model learns online on the pattern (input y_{t-1}, target x_t); backward modelling gives the
+   shift v_t of that input, found before the weights change, and the virtual controller value
+   ``y_virtual = y_{t-1} + v_t`` (§4.2). "The controller lives in the past" (§6.1): the virtual value
+   belongs to time t-1 and is mixed into the next command.
+3. The controller gives y_K,t (sine controllers: a function of t; policies: of the latest x_t).
+4. The strategy mixes: ``y_t, active_t = strategy.mix(y_K,t, y_virtual, |v_t|)`` (§5.2.2, §6.2.1).
+5. The world steps with y_t and returns x_{t+1}.
+
+At t = 0 there is no previous pattern: nothing is learnt, the shift is 0 and ``y_0 = y_K,0``.
+A replica depends only on its own seed, rule and parameters, so its trace equals the same seed run
+alone (tests/agents/test_loop.py). Everything is preallocated; the per-step work is a fixed handful of
+numpy calls plus one numba call per learning-rule group (agents/benchmark.py measures it).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from agents.controllers import SineController
+from agents.model import WorldModel
+from agents.params import ModelParams, WorldParams
+from agents.strategies import Strategy, StrategyParams, combine, make_strategy
+from agents.types import Trace
+from agents.world import make_world
+
+
+def replica_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
+    """The model-initialisation Generators: ``SeedSequence((seed, 1))`` per replica, independent of the
+    env's noise stream, which is seeded with ``seed`` itself."""
+    return [np.random.default_rng([int(s), 1]) for s in seeds]
+
+
+class SensorimotorLoop:
+    """R replicas of controller + world model + strategy in a batched world.
+
+    world: a batched world (:mod:`agents.world`); controller: ``controller(t, obs (R, 2)) -> (R, 2)``;
+    model: :class:`agents.model.WorldModel`; strategy: :class:`agents.strategies.Strategy`; seeds (R,).
+    """
+
+    def __init__(
+        self,
+        world: Any,
+        controller: Callable[[int, np.ndarray], np.ndarray],
+        model: WorldModel,
+        strategy: Strategy,
+        seeds: Sequence[int],
+    ) -> None:
+        R = model.R
+        if strategy.replicas != R or world.R != R or len(seeds) != R:
+            raise ValueError(
+                f"world ({world.R}), model ({R}), strategy ({strategy.replicas}) and seeds "
+                f"({len(seeds)}) must have the same number of replicas"
+            )
+        self.world, self.controller, self.model, self.strategy = world, controller, model, strategy
+        self.seeds = [int(s) for s in seeds]
+        self.R = R
+        self.t = 0
+        self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
+        self.y_prev = np.zeros((R, 2))  # y_{t-1}
+
+    def run(
+        self,
+        steps: int,
+        trace: Trace | None = None,
+        offset: int = 0,
+        progress: Callable[[int], None] | None = None,
+    ) -> Trace:
+        """Run ``steps`` steps; write them into ``trace`` rows ``offset..`` (a new Trace if None).
+
+        progress: called with the number of steps done, every 1000 steps.
+        """
+        R = self.R
+        if trace is None:
+            trace = Trace.empty(steps, R, pose=self.world.has_pose)
+            offset = 0
+        model, strategy, world = self.model, self.strategy, self.world
+        sine = isinstance(self.controller, SineController)
+        yk_seq = self.controller.sequence(self.t, steps) if sine else None
+        det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
+        ys, pose_tr = trace.y, trace.pose
+        obs_tr = np.empty((steps, R, 2), np.float32)  # x_{t+1}; speeds are computed after the loop
+        x, y_prev = self.obs, self.y_prev
+        for k in range(steps):
+            t = self.t
+            i = offset + k
+            y_K = np.broadcast_to(yk_seq[k], (R, 2)) if sine else self.controller(t, x.astype(np.float32))
+            thr[i] = strategy.threshold
+            if t == 0:
+                y = np.clip(y_K, -1.0, 1.0)
+                shift[i] = 0.0
+                act[i] = False
+                err[i] = np.nan
+            else:
+                v, e = model.learn(y_prev, x)  # the pattern (y_{t-1}, x_t), step 2
+                norm = np.hypot(v[:, 0], v[:, 1])
+                y, active = strategy.mix(y_K, y_prev + v, norm)  # step 4
+                shift[i] = norm
+                act[i] = active
+                err[i] = e
+            det[i] = model.det(y)
+            ys[i] = y
+            obs, pose = world.step(y)
+            obs_tr[k] = obs
+            if pose_tr is not None:
+                pose_tr[i] = pose
+            x = obs.astype(np.float64)
+            y_prev = y
+            self.t = t + 1
+            if progress is not None and (k + 1) % 1000 == 0:
+                progress(1000)
+        if progress is not None and steps % 1000:
+            progress(steps % 1000)
+        self.obs, self.y_prev = x, np.array(y_prev, dtype=np.float64)
+        rows = slice(offset, offset + steps)
+        trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
+        trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
+        return trace
+
+    # -- checkpoint -------------------------------------------------------------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        """Everything needed to continue identically: step t (the controller's phase), the last command
+        and observation, model weights and learner state, strategy state, the world's RNG states."""
+        return {
+            "t": self.t, "seeds": list(self.seeds), "obs": self.obs.copy(), "y_prev": self.y_prev.copy(),
+            "model": self.model.state_dict(), "strategy": self.strategy.state_dict(),
+            "world": self.world.state_dict(),
+        }  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if list(state["seeds"]) != self.seeds:
+            raise ValueError(f"checkpoint is of seeds {list(state['seeds'])}, this loop has {self.seeds}")
+        self.t = int(state["t"])
+        self.obs = np.asarray(state["obs"], dtype=np.float64).copy()
+        self.y_prev = np.asarray(state["y_prev"], dtype=np.float64).copy()
+        self.model.load_state_dict(state["model"])
+        self.strategy.load_state_dict(state["strategy"])
+        self.world.load_state_dict(state["world"])
+
+
+def build_loop(
+    env_id: str,
+    controller: Callable[[int, np.ndarray], np.ndarray],
+    strategies: Sequence[str],
+    learners: Sequence[str],
+    seeds: Sequence[int],
+    strategy_params: StrategyParams | Sequence[StrategyParams] | None = None,
+    model_params: ModelParams | None = None,
+    world_params: WorldParams | None = None,
+    **env_kwargs: Any,
+) -> SensorimotorLoop:
+    """A loop of R = len(seeds) replicas; replica r runs ``strategies[r]`` with the rule ``learners[r]``.
+
+    strategy_params: one StrategyParams for all replicas or one per replica.
+    """
+    R = len(seeds)
+    if len(strategies) != R or len(learners) != R:
+        raise ValueError(
+            f"need one strategy and one learner per seed ({R}), got {len(strategies)} and {len(learners)}"
+        )
+    sp = strategy_params if isinstance(strategy_params, Sequence) else [strategy_params] * R
+    if len(sp) != R:
+        raise ValueError(f"need one StrategyParams per replica ({R}), got {len(sp)}")
+    strategy = combine([make_strategy(name, p, 1) for name, p in zip(strategies, sp, strict=True)])
+    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds))
+    world = make_world(env_id, R, world_params, **env_kwargs)
+    return SensorimotorLoop(world, controller, model, strategy, seeds)

@@ -1,0 +1,162 @@
+"""The loop's online world model: ``x_{t+1} = psi(y_t)`` for R replicas, possibly with different rules.
+
+Thesis §6.2: the linear 2x2 model ``x = W y`` without bias (eq. 6.3), learnt online by a
+``worldmodels`` rule (BACKPROP or a backward-modelling rule) with weight damping (§6.2.1). For Turni-v0
+an MLP 2-n-2 is offered (tanh hidden units with bias, linear outputs), since walls make that world
+nonlinear.
+
+Replicas are grouped by learning rule (one ``worldmodels`` learner per group, so a batch may hold
+``passive/backprop`` next to ``middle/backmodel``); each replica draws its initial weights from its own
+Generator, so a replica's run does not depend on the batch it is in.
+
+The virtual controller value is the model's shifted input ``y + v`` (§4.2, eq. 4.3); ``learn`` returns
+the shift ``v`` found for the pair (y, x) before the weights change, and the error E at the real input.
+For a single-layer net the layer-wise BACKMODEL shift is the whole-network shift.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from agents.params import ModelParams, init_scale
+
+
+def _wm():  # noqa: ANN202
+    """The worldmodels API (imported on first use)."""
+    import worldmodels
+
+    if hasattr(worldmodels, "make_learner"):
+        return worldmodels
+    from worldmodels import network, params, rules  # before the package exports its API
+
+    class _API:
+        NetworkSpec, Network = network.NetworkSpec, network.Network
+        LearnParams, RULES, make_learner = params.LearnParams, params.RULES, rules.make_learner
+
+    return _API
+
+
+def check_rule(name: str) -> str:
+    """The canonical learning-rule name, or a ValueError with a did-you-mean."""
+    RULES = _wm().RULES
+
+    key = str(name).strip().lower()
+    if key not in RULES:
+        import difflib
+
+        close = difflib.get_close_matches(key, RULES, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown learner {name!r}, expected one of {', '.join(RULES)}{hint}")
+    return key
+
+
+def network_spec(params: ModelParams):  # noqa: ANN201 (worldmodels.NetworkSpec)
+    """The NetworkSpec: linear 2x2 without bias (eq. 6.3), or 2-n-2 with a tanh hidden layer."""
+    NetworkSpec = _wm().NetworkSpec
+    if params.hidden == 0:
+        return NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,))
+    return NetworkSpec(sizes=(2, params.hidden, 2), activations=("tanh", "linear"), bias=(True, True))
+
+
+class WorldModel:
+    """R replicas of the world model; ``rules[r]`` is replica r's learning rule, ``rngs[r]`` its init RNG."""
+
+    def __init__(
+        self, rules: Sequence[str], params: ModelParams, rngs: Sequence[np.random.Generator]
+    ) -> None:
+        wm = _wm()
+        LearnParams, Network, make_learner = wm.LearnParams, wm.Network, wm.make_learner
+        if len(rules) != len(rngs):
+            raise ValueError(
+                f"need one rule per replica and one rng per replica, got {len(rules)} and {len(rngs)}"
+            )
+        self.params = params
+        self.rules = [check_rule(r) for r in rules]
+        self.R = len(self.rules)
+        self.spec = network_spec(params)
+        self.linear = params.hidden == 0
+        learn = LearnParams(
+            eta=params.eta, gamma=params.gamma, damping=params.damping, max_iter=params.max_iter
+        )
+        self.groups: list[
+            tuple[str, np.ndarray, object, object]
+        ] = []  # (rule, replica indices, net, learner)
+        for rule in dict.fromkeys(self.rules):
+            idx = np.flatnonzero(np.array(self.rules) == rule)
+            scale = init_scale(params.init)
+            if scale is None:
+                if not self.linear:
+                    raise ValueError("init 'identity' is only defined for the linear model (hidden = 0)")
+                net = Network.from_weights(self.spec, [np.tile(np.eye(2), (len(idx), 1, 1))])
+            else:
+                net = Network.init(self.spec, [rngs[i] for i in idx], init=scale)
+            self.groups.append((rule, idx, net, make_learner(rule, net, learn)))
+        self._contiguous = [
+            slice(int(idx[0]), int(idx[-1]) + 1)
+            if np.array_equal(idx, np.arange(idx[0], idx[-1] + 1))
+            else idx
+            for _, idx, _, _ in self.groups
+        ]
+
+    def learn(self, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One online step on the pattern (input y_{t-1}, target x_t) for every replica.
+
+        y, x: (R, 2). Returns the shift ``v (R, 2)`` found before learning and the error ``E (R,)``.
+        """
+        if len(self.groups) == 1:
+            info = self.groups[0][3].learn(y, x)
+            return info.v, info.error
+        v = np.empty((self.R, 2))
+        err = np.empty(self.R)
+        for (_, _, _, learner), sel in zip(self.groups, self._contiguous, strict=True):
+            info = learner.learn(y[sel], x[sel])
+            v[sel] = info.v
+            err[sel] = info.error
+        return v, err
+
+    def det(self, y: np.ndarray) -> np.ndarray:
+        """(R,) det W (linear model), or det of the input-output Jacobian at the commands y (R, 2) (MLP)."""
+        out = np.empty(self.R)
+        for (_, _, net, _), sel in zip(self.groups, self._contiguous, strict=True):
+            if self.linear:
+                W = net.W  # (R_g, 4): block (n_in, n_out) row-major; det W^T = det W
+                out[sel] = W[:, 0] * W[:, 3] - W[:, 1] * W[:, 2]
+            else:
+                J = net.jacobian(np.ascontiguousarray(y[sel]))
+                out[sel] = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        return out
+
+    def weights(self) -> np.ndarray:
+        """(R, P) flat weights of every replica (a copy)."""
+        out = np.empty((self.R, self.spec.n_weights))
+        for (_, _, net, _), sel in zip(self.groups, self._contiguous, strict=True):
+            out[sel] = net.W
+        return out
+
+    def matrix(self) -> np.ndarray:
+        """(R, 2, 2) the matrix W of eq. 6.3 (x = W y) of the linear model."""
+        if not self.linear:
+            raise ValueError("matrix() is defined for the linear model only (hidden = 0)")
+        return self.weights().reshape(self.R, 2, 2).transpose(0, 2, 1)
+
+    def finite(self) -> np.ndarray:
+        """(R,) whether all weights of each replica are finite."""
+        return np.isfinite(self.weights()).all(axis=1)
+
+    def state_dict(self) -> dict[str, np.ndarray]:
+        """Every group's learner state, keys prefixed ``g<k>/`` (numpy arrays and scalars; no pickle)."""
+        state: dict[str, np.ndarray] = {}
+        for k, (_, _, _, learner) in enumerate(self.groups):
+            for key, value in learner.state_dict().items():
+                state[f"g{k}/{key}"] = np.asarray(value)
+        return state
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        for k, (_, _, _, learner) in enumerate(self.groups):
+            prefix = f"g{k}/"
+            sub = {key[len(prefix) :]: value for key, value in state.items() if key.startswith(prefix)}
+            if not sub:
+                raise ValueError(f"model state lacks group {k} ({self.groups[k][0]})")
+            learner.load_state_dict(sub)

@@ -1,0 +1,99 @@
+"""Per-run statistics of a loop trace and their aggregation over seeds (the rows of ``turni compare``).
+
+Time averages are over the second half of the steps (the thesis's runs settle into their regime in
+the first half). A replica is *diverged* if any weight, det, speed, shift or error value is non-finite;
+its averages stay NaN (never dropped silently) and the aggregate reports how many diverged and takes
+its means and stds over the finite replicas.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.types import RunSummary, Trace
+
+
+def active_runs(active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Number of active periods and their total length per replica; active: (S, R) bool."""
+    a = active.astype(np.int8)
+    starts = np.diff(np.concatenate([np.zeros((1, a.shape[1]), np.int8), a]), axis=0) == 1
+    return starts.sum(axis=0), a.sum(axis=0)
+
+
+def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSummary:
+    """Per-replica statistics (each (R,)) over the second half of ``trace``.
+
+    weights_finite: (R,) whether the final weights are finite (counted in ``diverged``).
+    """
+    S = trace.steps
+    half = slice(S // 2, S)
+    finite_steps = (
+        np.isfinite(trace.det) & np.isfinite(trace.forward) & np.isfinite(trace.turn)
+        & np.isfinite(trace.shift_norm)
+    )  # fmt: skip
+    finite_steps[1:] &= np.isfinite(trace.error[1:])  # E is NaN at t = 0 (no pattern yet)
+    diverged = ~finite_steps.all(axis=0)
+    if weights_finite is not None:
+        diverged |= ~np.asarray(weights_finite, dtype=bool)
+
+    def mean(a: np.ndarray) -> np.ndarray:
+        with np.errstate(invalid="ignore", over="ignore"):
+            m = a[half].astype(np.float64).mean(axis=0)
+        return np.where(diverged, np.nan, m)
+
+    n_runs, n_active = active_runs(trace.active[half])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean_run = np.where(n_runs > 0, n_active / np.maximum(n_runs, 1), 0.0)
+    return RunSummary(
+        det_mean=mean(trace.det),
+        abs_det_mean=mean(np.abs(trace.det)),
+        abs_forward_mean=mean(np.abs(trace.forward)),
+        abs_turn_mean=mean(np.abs(trace.turn)),
+        shift_mean=mean(trace.shift_norm),
+        error_mean=mean(trace.error),
+        active_fraction=trace.active[half].mean(axis=0).astype(np.float64),
+        mean_active_run=mean_run.astype(np.float64),
+        diverged=diverged,
+    )
+
+
+def rows(summary: RunSummary, seeds: list[int]) -> list[dict[str, float | int | bool]]:
+    """One JSON-able dict per replica (seed) of a summary."""
+    out = []
+    for r, seed in enumerate(seeds):
+        row: dict[str, float | int | bool] = {"seed": int(seed)}
+        for name, values in summary._asdict().items():
+            v = values[r]
+            row[name] = bool(v) if name == "diverged" else float(v)
+        out.append(row)
+    return out
+
+
+AGGREGATED = (
+    "det_mean",
+    "abs_det_mean",
+    "abs_forward_mean",
+    "abs_turn_mean",
+    "shift_mean",
+    "error_mean",
+    "active_fraction",
+    "mean_active_run",
+)
+
+
+def aggregate(per_seed: list[dict[str, float | int | bool]]) -> dict[str, float | int]:
+    """Mean and std over seeds (finite replicas only) of every statistic, plus ``diverged`` (count).
+
+    Keys: ``<name>`` (mean over seeds), ``<name>_std``, ``seeds``, ``diverged``.
+    """
+    out: dict[str, float | int] = {
+        "seeds": len(per_seed),
+        "diverged": int(sum(bool(r["diverged"]) for r in per_seed)),
+    }
+    for name in AGGREGATED:
+        vals = np.array([float(r[name]) for r in per_seed], dtype=np.float64)
+        ok = np.isfinite(vals)
+        out[name] = float(vals[ok].mean()) if ok.any() else float("nan")
+        out[f"{name}_std"] = float(vals[ok].std()) if ok.any() else float("nan")
+    out["det_std"] = out["det_mean_std"]
+    return out

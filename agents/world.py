@@ -1,0 +1,116 @@
+"""The loop's world: R replicas of a Turni env behind one small batched interface.
+
+``TurniLinear-v0`` uses the env's native numpy vector env (``TurniLinearVectorEnv``: one ``step`` for all
+replicas, each with its own noise Generator). ``Turni-v0`` (pymunk) runs R single envs side by side and
+also reports the robot poses. Neither has an episode limit here: the loop's runs are as long as asked
+(the registrations' ``max_episode_steps`` belong to ``gym.make`` users).
+
+Seeds: replica r's env is reset with ``seeds[r]`` (its noise stream and, for Turni-v0, its start pose).
+"""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from agents.params import WorldParams
+
+ENVS: tuple[str, ...] = ("TurniLinear-v0", "Turni-v0")
+
+
+def check_env_id(env_id: str) -> str:
+    """``env_id`` if known, else a ValueError with a did-you-mean."""
+    if env_id not in ENVS:
+        close = difflib.get_close_matches(str(env_id), ENVS, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"unknown env {env_id!r}, expected one of {', '.join(ENVS)}{hint}")
+    return env_id
+
+
+class LinearWorld:
+    """R TurniLinear-v0 envs (eq. 6.1) in the native vector env."""
+
+    has_pose = False
+
+    def __init__(self, replicas: int, world: WorldParams, **env_kwargs: Any) -> None:
+        from turni_env import TurniLinearVectorEnv
+
+        self.env = TurniLinearVectorEnv(
+            num_envs=replicas, max_episode_steps=None, **world.env_kwargs(), **env_kwargs
+        )
+        self.R = replicas
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        obs, _ = self.env.reset(seed=[int(s) for s in seeds])
+        return obs
+
+    def step(self, y: np.ndarray) -> tuple[np.ndarray, None]:
+        """y: (R, 2) commands -> observations (R, 2) float32, no poses."""
+        return self.env.step(y)[0], None
+
+    # -- checkpoint: the noise streams' Generator states and buffered draws --------------------------------
+    def state_dict(self) -> dict[str, Any]:
+        noise = self.env._noise
+        return {
+            "rng_states": [rng.bit_generator.state for rng in noise._rngs],
+            "raw": noise._raw.copy(), "scaled": noise._scaled.copy(), "k": int(noise._k),
+            "eta": np.array(noise.eta, dtype=np.float64), "t": int(self.env._t),
+        }  # fmt: skip
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        noise = self.env._noise
+        if len(state["rng_states"]) != len(noise._rngs):
+            raise ValueError(f"world state holds {len(state['rng_states'])} replicas, this world {self.R}")
+        for rng, s in zip(noise._rngs, state["rng_states"], strict=True):
+            rng.bit_generator.state = s
+        noise._raw[...] = state["raw"]
+        noise._scaled[...] = state["scaled"]
+        noise._k = int(state["k"])
+        noise.eta = np.array(state["eta"], dtype=np.float64)
+        self.env._t = int(state["t"])
+
+
+class PhysicalWorld:
+    """R Turni-v0 envs (pymunk) stepped one after the other; poses (x, y, theta) come from ``info``."""
+
+    has_pose = True
+
+    def __init__(self, replicas: int, world: WorldParams, **env_kwargs: Any) -> None:
+        from turni_env import TurniEnv
+
+        self.envs = [TurniEnv(**world.env_kwargs(), **env_kwargs) for _ in range(replicas)]
+        self.R = replicas
+        self.arena_size = self.envs[0].params.arena_size
+        self.pose = np.zeros((replicas, 3))
+
+    def reset(self, seeds: Sequence[int]) -> np.ndarray:
+        obs = np.empty((self.R, 2), np.float32)
+        for r, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
+            obs[r], info = env.reset(seed=int(seed))
+            self.pose[r] = info["x"], info["y"], info["theta"]
+        return obs
+
+    def step(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """y: (R, 2) -> observations (R, 2) float32 and poses (R, 3)."""
+        obs = np.empty((self.R, 2), np.float32)
+        for r, env in enumerate(self.envs):
+            obs[r], _, _, _, info = env.step(y[r])
+            self.pose[r] = info["x"], info["y"], info["theta"]
+        return obs, self.pose
+
+    def state_dict(self) -> dict[str, Any]:
+        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+
+
+def make_world(env_id: str, replicas: int, world: WorldParams | None = None, **env_kwargs: Any) -> Any:
+    """The batched world of ``env_id`` for ``replicas`` replicas."""
+    world = WorldParams() if world is None else world
+    if check_env_id(env_id) == "TurniLinear-v0":
+        return LinearWorld(replicas, world, **env_kwargs)
+    return PhysicalWorld(replicas, world, **env_kwargs)
