@@ -1,0 +1,171 @@
+"""Parameter grids of the chapter-4/5 tasks: one task = one configuration with all its seeds batched.
+
+A task is a flat JSON-able dict naming the ``task`` (parity, encoder, square) and every parameter of
+the configuration: the task's (``ParityParams`` ...), the learning rule's (``LearnParams``), the
+training protocol's (``TrainParams``) and the run's (``RunParams``: learner, init, seeds). ``run_config``
+trains all seeds of the configuration as R replicas of one learner and returns one row per seed;
+``experiments.runner.run_tasks`` farms the tasks out. Replica r uses seed ``seed0 + r``: its initial
+weights come from ``SeedSequence([seed, 0])``, its presentation order and noise from
+``SeedSequence([seed, 1])``, so every configuration sees the same seeds (common random numbers).
+
+For speed, a task may hold a list of learning rates under ``eta``: then R = len(eta) * seeds replicas
+run in one learner (per-replica eta) and every row names its own ``eta``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from worldmodels.network import Network
+from worldmodels.params import RULES, LearnParams, did_you_mean
+from worldmodels.rules import make_learner
+from worldmodels.tasks import (
+    TASKS,
+    EncoderParams,
+    ParityParams,
+    SquareParams,
+    encoder,
+    encoder_spec,
+    parity,
+    parity_spec,
+    square,
+    square_spec,
+)
+from worldmodels.training import TrainParams, TrainResult, train
+
+TASK_PARAMS: dict[str, type] = {"parity": ParityParams, "encoder": EncoderParams, "square": SquareParams}
+
+
+@dataclass(frozen=True)
+class RunParams:
+    """Which rule, weight initialisation and seeds a configuration runs."""
+
+    learner: str = field(default="backprop", metadata={"help": f"learning rule: {', '.join(RULES)}"})
+    init: float = field(default=0.1, metadata={
+        "help": "weights uniform in [-init, init] (lifted to |w| >= 1e-4)", "range": "(0, inf)"})
+    seeds: int = field(default=25, metadata={"help": "independent runs per configuration (thesis: 25)",
+                                             "range": "[1, inf)"})
+    seed0: int = field(default=0, metadata={"help": "first seed; runs use seed0 .. seed0 + seeds - 1",
+                                            "range": "[0, inf)"})
+    data_seed: int = field(default=0, metadata={
+        "help": "seed of a random dataset (Square), shared by all runs", "range": "[0, inf)"})
+
+    def __post_init__(self) -> None:
+        if self.learner not in RULES:
+            raise did_you_mean("learner", self.learner, RULES)
+        if not (np.isfinite(self.init) and self.init > 0):
+            raise ValueError(f"init must be finite and > 0, got {self.init}")
+        if self.seeds < 1:
+            raise ValueError(f"seeds must be >= 1, got {self.seeds}")
+        if self.seed0 < 0 or self.data_seed < 0:
+            raise ValueError(f"seed0 and data_seed must be >= 0, got {self.seed0} and {self.data_seed}")
+
+
+# Defaults of the sweeps that differ from the dataclasses' own (thesis §4.6.2-§4.6.4).
+COMMON_DEFAULTS: dict[str, Any] = {"flat_spot": 0.05}  # §4.6.2: tanh' lifted by 0.05
+TASK_DEFAULTS: dict[str, dict[str, Any]] = {
+    "parity": {"order": "ordered", "cap": 32000},
+    "encoder": {"order": "sampled", "cap": 22000},  # §4.6.3: sampled presentation, 22 000 iterations
+    "square": {"order": "sampled", "stop": "cap", "cap": 6000, "eta": 0.05},  # §4.6.4: 6 000 presentations
+}
+GROUPS: tuple[type, ...] = (LearnParams, TrainParams, RunParams)
+
+
+def _names(cls: type) -> list[str]:
+    return [f.name for f in dataclasses.fields(cls) if f.init]
+
+
+def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
+    """One full configuration: defaults, then the task's defaults, then ``values``; validated by building
+    every parameter dataclass (a ValueError names the bad parameter). Unknown names are refused."""
+    if task not in TASKS:
+        raise did_you_mean("task", task, TASKS)
+    known = {n for cls in (TASK_PARAMS[task], *GROUPS) for n in _names(cls)}
+    for name in values:
+        if name not in known:
+            raise did_you_mean(f"parameter of {task}", name, sorted(known))
+    config: dict[str, Any] = {"task": task}
+    for cls in (TASK_PARAMS[task], *GROUPS):
+        for f in dataclasses.fields(cls):
+            if f.init:
+                config[f.name] = f.default
+    config.update(COMMON_DEFAULTS)
+    config.update(TASK_DEFAULTS[task])
+    config.update(values)
+    build(config)
+    return config
+
+
+def build(config: dict[str, Any]) -> tuple[Any, LearnParams, TrainParams, RunParams]:
+    """The parameter dataclasses of a configuration (eta may be a list: one value per replica group)."""
+    def pick(cls: type) -> dict[str, Any]:
+        return {n: config[n] for n in _names(cls) if n in config}
+
+    learn = pick(LearnParams)
+    if isinstance(learn.get("eta"), list):
+        learn["eta"] = np.repeat(np.asarray(learn["eta"], dtype=float), int(config.get("seeds", 25)))
+    return (TASK_PARAMS[config["task"]](**pick(TASK_PARAMS[config["task"]])), LearnParams(**learn),
+            TrainParams(**pick(TrainParams)), RunParams(**pick(RunParams)))
+
+
+def grid(task: str, lists: dict[str, list[Any]]) -> list[dict[str, Any]]:
+    """The full grid (cartesian product, in the order of ``lists``) of resolved configurations."""
+    names = list(lists)
+    return [resolve(task, dict(zip(names, combo, strict=True)))
+            for combo in itertools.product(*(lists[n] for n in names))]
+
+
+def dataset_and_spec(task_params: Any, data_seed: int):  # noqa: ANN201 - (Dataset, NetworkSpec)
+    """The dataset and network spec of a task's parameters."""
+    if isinstance(task_params, ParityParams):
+        return parity(task_params.n), parity_spec(task_params)
+    if isinstance(task_params, EncoderParams):
+        return encoder(task_params.n), encoder_spec(task_params)
+    return square(task_params, np.random.default_rng(data_seed)), square_spec(task_params)
+
+
+def rngs_for(seeds: list[int]) -> tuple[list[np.random.Generator], list[np.random.Generator]]:
+    """(init rngs, order rngs): replica r's weights and its presentation order/noise streams."""
+    init = [np.random.default_rng(np.random.SeedSequence([s, 0])) for s in seeds]
+    order = [np.random.default_rng(np.random.SeedSequence([s, 1])) for s in seeds]
+    return init, order
+
+
+def train_config(config: dict[str, Any], query=None) -> tuple[TrainResult, Network, list[int]]:  # noqa: ANN001
+    """Train every replica of a configuration; returns the result, the trained network and replica seeds."""
+    task_params, learn, train_params, run = build(config)
+    data, spec = dataset_and_spec(task_params, run.data_seed)
+    groups = len(config["eta"]) if isinstance(config.get("eta"), list) else 1
+    seeds = [run.seed0 + s for s in range(run.seeds)] * groups
+    init_rngs, order_rngs = rngs_for(seeds)
+    net = Network.init(spec, init_rngs, run.init)
+    learner = make_learner(run.learner, net, learn)
+    return train(learner, data, train_params, order_rngs, query=query), net, seeds
+
+
+def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """The runner's task function: one row per replica (seed, and eta if eta is a list)."""
+    result, _, seeds = train_config(task)
+    etas = np.repeat(task["eta"], task["seeds"]) if isinstance(task.get("eta"), list) else None
+    rows = []
+    for r, seed in enumerate(seeds):
+        row = {"seed": seed}
+        if etas is not None:
+            row["eta"] = float(etas[r])
+        for name in TrainResult._fields:
+            if name == "curve":
+                continue
+            value = getattr(result, name)[r]
+            if name == "solved":
+                row[name] = bool(value)
+            elif name in ("presentations", "epochs"):
+                row[name] = int(value)
+            else:
+                row[name] = float(value)
+        rows.append(row)
+    return rows
