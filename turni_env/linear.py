@@ -190,7 +190,7 @@ class TurniLinearEnv(gym.Env[np.ndarray, np.ndarray]):
         y1 = float(action[0])
         y2 = float(action[1])
         if not (math.isfinite(y1) and math.isfinite(y2)):
-            raise ValueError(f"action must be finite, got {action!r}")
+            raise ValueError(f"action must be finite, got {action.tolist()}")
         # saturation: commands beyond the motor limit act like the limit
         y1 = min(max(y1, -MOTOR_LIMIT), MOTOR_LIMIT)
         y2 = min(max(y2, -MOTOR_LIMIT), MOTOR_LIMIT)

@@ -11,6 +11,7 @@ robot pushes against a wall.
 
 from __future__ import annotations
 
+import difflib
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -32,6 +33,7 @@ COLLISION_SLOP = 1e-4  # m: allowed overlap (pymunk's default 0.1 would be 10 cm
 FRICTION = 0.3  # body-wall Coulomb friction coefficient
 ROBOT, WALL = 1, 2  # collision types
 START_MARGIN = 0.01  # m: free clearance around the robot at a random start
+TASKS = ("none", "forward")  # reward options
 
 
 def _parse_obstacles(obstacles: Any) -> tuple[tuple[float, float, float], ...]:
@@ -115,8 +117,10 @@ class TurniParams(NoiseParams):
         _check("substeps", self.substeps, 1, 1000, integer=True)
         _check("sensor_range", self.sensor_range, 1.0, 100.0)
         _check("render_size", self.render_size, 16, 4096, integer=True)
-        if self.task not in ("none", "forward"):
-            raise ValueError(f"task must be one of ['none', 'forward'], got {self.task!r}")
+        if self.task not in TASKS:
+            hint = difflib.get_close_matches(str(self.task), TASKS, n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ValueError(f"task must be one of {list(TASKS)}, got {self.task!r}{extra}")
         if self.arena_size <= 2 * BODY_RADIUS + 2 * START_MARGIN:
             raise ValueError(f"arena_size must exceed the robot's diameter, got {self.arena_size!r}")
         self.obstacles = _parse_obstacles(self.obstacles)
@@ -325,7 +329,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         y1 = float(action[0])
         y2 = float(action[1])
         if not (math.isfinite(y1) and math.isfinite(y2)):
-            raise ValueError(f"action must be finite, got {action!r}")
+            raise ValueError(f"action must be finite, got {action.tolist()}")
         vmax = self._vmax
         vl = min(max(y1, -MOTOR_LIMIT), MOTOR_LIMIT) * vmax  # saturation, then m/s
         vr = min(max(y2, -MOTOR_LIMIT), MOTOR_LIMIT) * vmax
