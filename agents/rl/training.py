@@ -238,6 +238,7 @@ class TrainResult:
     png_path: Path
     seconds: float
     steps_per_s: float
+    agent: Any = None  # the trained SB3 model (in memory)
 
 
 def train(
@@ -287,7 +288,7 @@ def train(
     curve_path = out / "curve.json"
     curve_path.write_text(json.dumps(curve, indent=1) + "\n")
     png_path = plot_curve(curve, out / "curve.png")
-    return TrainResult(out, model_path, curve_path, png_path, seconds, params.steps / seconds)
+    return TrainResult(out, model_path, curve_path, png_path, seconds, params.steps / seconds, agent)
 
 
 def plot_curve(curve: dict[str, Any], path: Path) -> Path:

@@ -49,7 +49,14 @@ class WorldModelParams:
         metadata={"help": "partial shift ratio of backward modelling (eq. 4.7)", "range": "(0, 1]"},
     )
     damping: float = field(
-        default=0.0, metadata={"help": "weight damping of the world model (§6.2.1)", "range": "[0, 1)"}
+        default=0.001,
+        metadata={
+            "help": "weight damping of the world model per step (§6.2.1, Fig. 6.3: 0.001)",
+            "range": "[0, 1)",
+        },
+    )
+    max_iter: int = field(
+        default=100, metadata={"help": "maximal shift iterations per step", "range": ">= 1"}
     )
 
     def __post_init__(self) -> None:
@@ -67,6 +74,8 @@ class WorldModelParams:
             raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
         if not 0 <= self.damping < 1:
             raise ValueError(f"damping must be in [0, 1), got {self.damping}")
+        if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
+            raise ValueError(f"max_iter must be an integer >= 1, got {self.max_iter}")
 
 
 class Transition(NamedTuple):
@@ -94,7 +103,12 @@ def _learn_params(params: WorldModelParams) -> Any:
     from worldmodels import LearnParams
 
     known = {f.name for f in dataclasses.fields(LearnParams)}
-    values = {"eta": params.eta, "gamma": params.gamma, "damping": params.damping}
+    values = {
+        "eta": params.eta,
+        "gamma": params.gamma,
+        "damping": params.damping,
+        "max_iter": params.max_iter,
+    }
     return LearnParams(**{k: v for k, v in values.items() if k in known})
 
 
@@ -137,6 +151,7 @@ class OnlineWorldModel:
             )
         self.net = Network.init(spec, [rng], init=params.init)
         self.learner = make_learner(params.rule, self.net, _learn_params(params))
+        self.last: Transition | None = None  # what the latest learn() reported
 
     # -- inputs and targets ------------------------------------------------------------------------
     def model_input(self, action: np.ndarray, obs: np.ndarray | None) -> np.ndarray:
@@ -173,13 +188,14 @@ class OnlineWorldModel:
         info = self.learner.learn(x, self.target(next_obs))
         v = np.asarray(info.v, dtype=np.float64)[0]
         y_virtual = x[0, : self.n_action] + v[: self.n_action]  # §6.1: virtual controller value
-        return Transition(
+        self.last = Transition(
             shift=v,
             shift_norm=float(np.linalg.norm(v)),  # §5.1: the size of the shift
             error=float(np.asarray(info.error)[0]),
             virtual_action=y_virtual,
             det=self.det(action, obs),
         )
+        return self.last
 
     def state_dict(self) -> dict[str, Any]:
         """The learner's state (numpy arrays and scalars), for copies and checkpoints."""

@@ -100,7 +100,6 @@ class BackwardModellingCuriosity(gym.Wrapper, RecordConstructorArgs):
         self._target_index = target_index
         self.world_model = self._new_model(seed)
         self._obs: np.ndarray | None = None
-        self.last: Transition | None = None
 
     def _new_model(self, seed: int | None) -> OnlineWorldModel:
         return OnlineWorldModel(
@@ -116,7 +115,6 @@ class BackwardModellingCuriosity(gym.Wrapper, RecordConstructorArgs):
         if seed is not None:
             self.world_model = self._new_model(seed)
         self._obs = np.array(obs, dtype=np.float64)
-        self.last = None
         return obs, info
 
     def intrinsic_reward(self, transition: Transition) -> float:
@@ -137,7 +135,6 @@ class BackwardModellingCuriosity(gym.Wrapper, RecordConstructorArgs):
         obs, task_reward, terminated, truncated, info = self.env.step(action)
         transition = self.world_model.learn(y, self._obs, obs)
         self._obs = np.array(obs, dtype=np.float64)
-        self.last = transition
         intrinsic = self.intrinsic_reward(transition)
         reward = intrinsic + (float(task_reward) if self.params.task_reward else 0.0)
         info = dict(info)
@@ -205,8 +202,9 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
     def mix(self, y_K: np.ndarray) -> tuple[np.ndarray, bool]:
         """(n_action,) action to send and whether the strategy was active, for the policy's y_K."""
         y_K = np.asarray(y_K, dtype=np.float64).reshape(1, -1)
-        y_hat = y_K if self._y_hat is None else self._y_hat.reshape(1, -1)
-        y, active = self.strategy.mix(y_K, y_hat, np.array([self._shift_norm]))
+        if self._y_hat is None:  # first step of an episode: no pattern learnt yet (as the agents loop, t = 0)
+            return np.clip(y_K[0], self._act_space.low, self._act_space.high), False
+        y, active = self.strategy.mix(y_K, self._y_hat.reshape(1, -1), np.array([self._shift_norm]))
         y = np.clip(np.asarray(y, dtype=np.float64)[0], self._act_space.low, self._act_space.high)
         return y, bool(np.asarray(active).reshape(-1)[0])
 

@@ -1,0 +1,222 @@
+"""World-model quality after the same number of steps: the thesis's strategies vs PPO curiosity vs random.
+
+Issue 6, "Backward-modelling curiosity": with the same world model (the linear 2x2 model of eq. 6.3,
+learnt online by BACKMODEL with damping 0.001, the loop's defaults) and the same number of env steps,
+how good is the model when the data come from
+
+(a) the Turni controller ``y1 = -y2 = sin(omega t)`` through a strategy of §6.2.1 (PASSIVE, MIDDLE,
+    FARLIMIT, FARADAPT) — the agents loop (:func:`agents.loop.build_loop`);
+(b) a PPO agent whose only reward is the shift norm ``||v||`` of its transitions (§5.1);
+(c) a PPO agent whose only reward is the prediction error E;
+(d) uniformly random actions?
+
+Quality (of the model at the end of the run): ``det`` — det(W) of eq. 6.3 (the Jacobian det, averaged
+over the held-out inputs, for a nonlinear model); 1 is the true world (A = I), 0 the degenerate
+``W_deg`` of eq. 6.10 — and ``heldout_mse``: the mean squared prediction error on 500 held-out
+transitions of uniformly random actions (own seed), so a model that is only right on its own data
+does not look good. PPO's world model is the one inside its curiosity wrapper, learnt on exactly the
+transitions PPO collected (steps is a multiple of PPO's rollout length).
+
+``main(out_dir, quick, seeds) -> Path`` writes ``rl_compare.md`` (a report section) and
+``rl_compare.json``; ``python -m experiments.rl_compare --out DIR [--quick] [--seeds N]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+METHODS = ("passive", "middle", "farlimit", "faradapt", "ppo-shift", "ppo-error", "random")
+ENVS = ("TurniLinear-v0", "Turni-v0")
+N_HELDOUT = 500
+PPO_N_STEPS = 512  # rollout length: several PPO updates even in the quick budget
+
+
+def _env_kwargs() -> dict[str, Any]:
+    from agents.params import WorldParams
+
+    return WorldParams().env_kwargs()  # the loop's noise (white, sigma 0.05) for every method
+
+
+def _model_params() -> Any:
+    """The RL wrappers' world model with the loop's defaults (agents.params.ModelParams)."""
+    from agents.params import ModelParams
+    from agents.rl.world_model import WorldModelParams
+
+    m = ModelParams()
+    return WorldModelParams(
+        rule="backmodel", inputs="action", hidden=m.hidden, init=float(m.init), eta=m.eta,
+        gamma=m.gamma, damping=m.damping, max_iter=m.max_iter,
+    )  # fmt: skip
+
+
+def held_out(env_id: str, seed: int = 12345, n: int = N_HELDOUT) -> tuple[np.ndarray, np.ndarray]:
+    """n transitions (y_t (n, 2), x_{t+1} (n, 2)) of uniformly random actions, from their own seed."""
+    import turni_env  # noqa: F401
+
+    env = gym.make(env_id, **_env_kwargs())
+    env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    Y = rng.uniform(-1.0, 1.0, size=(n, 2))
+    X = np.empty((n, 2))
+    for i in range(n):
+        X[i], _, terminated, truncated, _ = env.step(Y[i].astype(np.float32))
+        if terminated or truncated:
+            env.reset()
+    env.close()
+    return Y, X
+
+
+def quality(forward: Any, jacobian: Any, R: int, Y: np.ndarray, X: np.ndarray) -> dict[str, np.ndarray]:
+    """Per replica: mean det of the Jacobian over the held-out inputs and the held-out MSE.
+
+    forward, jacobian: the worldmodels Network calls for R replicas, (R, 2) -> (R, 2) / (R, 2, 2).
+    """
+    P = np.stack([forward(np.ascontiguousarray(np.tile(y, (R, 1)))) for y in Y], axis=1)  # (R, N, 2)
+    D = np.stack([np.linalg.det(jacobian(np.ascontiguousarray(np.tile(y, (R, 1))))) for y in Y], axis=1)
+    mse = np.mean(np.sum((P - X[None]) ** 2, axis=2), axis=1)
+    return {"det": D.mean(axis=1), "heldout_mse": mse}
+
+
+def run_strategy(
+    env_id: str, strategy: str, seeds: list[int], steps: int, Y: np.ndarray, X: np.ndarray
+) -> list[dict]:
+    """(a): the Turni controller through ``strategy``, all seeds in one batched agents loop."""
+    from agents.controllers import make_controller
+    from agents.loop import build_loop
+    from agents.params import ModelParams, WorldParams
+
+    loop = build_loop(
+        env_id, make_controller("turni"), [strategy] * len(seeds), ["backmodel"] * len(seeds), seeds,
+        model_params=ModelParams(), world_params=WorldParams(),
+    )  # fmt: skip
+    trace = loop.run(steps)
+    net = loop.model.groups[0][2]
+    q = quality(net.forward, net.jacobian, len(seeds), Y, X)
+    active = np.asarray(trace.active, dtype=float).mean(axis=0)
+    return [
+        {"seed": s, "det": float(q["det"][r]), "heldout_mse": float(q["heldout_mse"][r]),
+         "active_fraction": float(active[r])}
+        for r, s in enumerate(seeds)
+    ]  # fmt: skip
+
+
+def _wm_quality(world_model: Any, Y: np.ndarray, X: np.ndarray) -> dict[str, float]:
+    q = quality(world_model.net.forward, world_model.net.jacobian, 1, Y, X)
+    return {"det": float(q["det"][0]), "heldout_mse": float(q["heldout_mse"][0])}
+
+
+def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray) -> dict:
+    """(b)/(c): PPO on the intrinsic reward alone; quality of the world model inside its wrapper."""
+    from stable_baselines3 import PPO
+
+    from agents.rl.training import TrainParams, make_vec, set_threads
+
+    set_threads(1)
+    params = TrainParams(
+        env=env_id, steps=steps, seed=seed, intrinsic=intrinsic, task_reward=False, progress=False
+    )
+    vec = make_vec(params, _env_kwargs(), _model_params())
+    agent = PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=seed, device="cpu", verbose=0)
+    agent.learn(total_timesteps=steps)
+    world_model = vec.envs[0].get_wrapper_attr("world_model")
+    out = {"seed": seed, **_wm_quality(world_model, Y, X)}
+    vec.close()
+    return out
+
+
+def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray) -> dict:
+    """(d): uniformly random actions (from the action space seeded with ``seed``)."""
+    import turni_env  # noqa: F401
+    from agents.rl.wrappers import BackwardModellingCuriosity, CuriosityParams
+
+    env = BackwardModellingCuriosity(
+        gym.make(env_id, **_env_kwargs()), CuriosityParams("none"), _model_params()
+    )
+    env.reset(seed=seed)
+    env.action_space.seed(seed)
+    for _ in range(steps):
+        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            env.reset()
+    out = {"seed": seed, **_wm_quality(env.world_model, Y, X)}
+    env.close()
+    return out
+
+
+def compare(env_id: str, seeds: list[int], steps: int) -> dict[str, list[dict]]:
+    """Rows per method for one env: every method sees ``steps`` transitions per seed."""
+    Y, X = held_out(env_id)
+    rows: dict[str, list[dict]] = {}
+    for method in METHODS:
+        start = time.perf_counter()
+        if method in ("passive", "middle", "farlimit", "faradapt"):
+            rows[method] = run_strategy(env_id, method, seeds, steps, Y, X)
+        elif method.startswith("ppo-"):
+            rows[method] = [run_ppo(env_id, method[4:], s, steps, Y, X) for s in seeds]
+        else:
+            rows[method] = [run_random(env_id, s, steps, Y, X) for s in seeds]
+        for row in rows[method]:
+            row["seconds"] = (time.perf_counter() - start) / len(seeds)
+    return rows
+
+
+def _fmt(values: list[float]) -> str:
+    a = np.asarray(values, dtype=float)
+    return f"{a.mean():.3f} ± {a.std():.3f}" if len(a) > 1 else f"{a.mean():.3f}"
+
+
+def report(results: dict[str, dict[str, list[dict]]], steps: int, seeds: list[int]) -> str:
+    """The markdown section: one table per env, methods ranked by held-out error."""
+    lines = [
+        "## World-model quality: thesis strategies vs PPO curiosity vs random actions",
+        "",
+        f"Same world model (linear 2x2, BACKMODEL, damping 0.001), {steps} env steps per run, seeds "
+        f"{seeds}. det = det(W) (1: the true world A = I; 0: the degenerate W_deg of eq. 6.10); held-out "
+        f"MSE on {N_HELDOUT} transitions of uniformly random actions. (a) Turni controller through the "
+        "strategy (agents loop); (b) PPO on ||v|| only; (c) PPO on E only; (d) random actions. "
+        "Mean ± std over seeds; rows sorted by held-out MSE (best first).",
+        "",
+    ]
+    for env_id, rows in results.items():
+        lines += [f"### {env_id}", "", "| method | det | held-out MSE | s per run |", "|---|---|---|---|"]
+        order = sorted(rows, key=lambda m: float(np.mean([r["heldout_mse"] for r in rows[m]])))
+        for m in order:
+            r = rows[m]
+            lines.append(
+                f"| {m} | {_fmt([x['det'] for x in r])} | {_fmt([x['heldout_mse'] for x in r])} "
+                f"| {np.mean([x['seconds'] for x in r]):.1f} |"
+            )
+        best = order[0]
+        lines += ["", f"Best held-out error on {env_id}: **{best}**.", ""]
+    return "\n".join(lines) + "\n"
+
+
+def main(out_dir: str | Path, quick: bool = False, seeds: int = 3) -> Path:
+    """Run the comparison on both envs; write rl_compare.md and rl_compare.json; the .md path."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    seed_list = list(range(1 if quick else seeds))
+    steps = 4 * PPO_N_STEPS if quick else 40 * PPO_N_STEPS  # 2,048 or 20,480 (the thesis's ~20,000)
+    results = {env_id: compare(env_id, seed_list, steps) for env_id in ENVS}
+    (out / "rl_compare.json").write_text(
+        json.dumps({"steps": steps, "seeds": seed_list, "results": results}, indent=1) + "\n"
+    )
+    path = out / "rl_compare.md"
+    path.write_text(report(results, steps, seed_list))
+    return path
+
+
+if __name__ == "__main__":  # pragma: no cover
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", required=True)
+    parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--seeds", type=int, default=3)
+    cli = parser.parse_args()
+    print(main(cli.out, cli.quick, cli.seeds).read_text())
