@@ -97,6 +97,13 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
     config.update(COMMON_DEFAULTS)
     config.update(TASK_DEFAULTS[task])
     config.update(values)
+    for cls in GROUPS:  # float | ndarray fields arrive from the CLI as text
+        for f in dataclasses.fields(cls):
+            if isinstance(f.default, float) and isinstance(config.get(f.name), str):
+                try:
+                    config[f.name] = float(config[f.name])
+                except ValueError:
+                    raise ValueError(f"{f.name} must be a number, got {config[f.name]!r}") from None
     build(config)
     return config
 

@@ -27,7 +27,7 @@ from worldmodels.tasks import TOLERANCE, Dataset, forward_all
 
 ORDERS: tuple[str, ...] = ("ordered", "shuffled", "sampled", "propselection")
 STOPS: tuple[str, ...] = ("tolerance", "threshold", "gl", "cap")
-VAL_ERRORS: tuple[str, ...] = ("mse", "sse")
+VAL_MEASURES: tuple[str, ...] = ("mse", "sse")
 _CHUNK = 64  # epochs of presentation indices drawn at once per replica (fixed: keeps seeds reproducible)
 
 
@@ -51,12 +51,12 @@ class TrainParams:
         "range": "(0, 1]"})
     epoch_size: int = field(default=0, metadata={
         "help": "presentations per epoch (0: the dataset size N)", "range": "[0, inf)"})
-    val_error: str = field(default="mse", metadata={
+    val_measure: str = field(default="mse", metadata={
         "help": "validation error: mse (mean squared) or sse (summed squared over the set)"})
 
     def __post_init__(self) -> None:
         for name, value, known in (("order", self.order, ORDERS), ("stop", self.stop, STOPS),
-                                   ("val_error", self.val_error, VAL_ERRORS)):
+                                   ("val_measure", self.val_measure, VAL_MEASURES)):
             if value not in known:
                 raise did_you_mean(name, value, known)
         if self.cap < 1:
@@ -253,7 +253,7 @@ def train(learner, data: Dataset, params: TrainParams, rngs: list[np.random.Gene
     gl = GeneralisationLoss(R, params.gl_alpha, params.gl_k)
     has_val = data.x_val is not None
     curve = [np.full(R, np.nan)]
-    scale = data.x_val.shape[0] if (has_val and params.val_error == "sse") else 1
+    scale = data.x_val.shape[0] if (has_val and params.val_measure == "sse") else 1
 
     def evaluate(mask: np.ndarray) -> np.ndarray:
         """Which replicas of ``mask`` meet the criterion now; appends to the error curve."""
