@@ -188,7 +188,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, target, l0, l1, p
         if penalty:
             for i in range(n0):
                 obj_new += lam * vnew[i] * vnew[i]
-        if obj_new <= obj:  # accepted
+        if obj_new < obj:  # accepted: F (or F_lambda) decreased
             k = obj_new / obj
             eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
             converged = penalty and obj - obj_new <= PENALTY_TOL * obj

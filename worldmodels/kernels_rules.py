@@ -169,7 +169,7 @@ def _sim_step(W, r, tab, bv, B, Wbak, W0, x, y, p, v):
             A[i] = x[i] + vnew[i]
         _forward(W, r, tab, bv, A, Z, 0, L)
         F_new = _error(A, tab, L, y)
-        if F_new <= F:
+        if F_new < F:
             eps = _clip(eps * math.exp(tau * (F_new / F - mu)), eps_min, eps_max)  # eq. 4.27
             for i in range(n0):
                 v[i] = vnew[i]
