@@ -35,6 +35,9 @@ class TurniLinearVectorEnv(VectorEnv):
     ``max_episode_steps`` steps (``None``: never, the default when constructed directly; ``make_vec``
     passes the registration's 20000). Autoreset is ``NEXT_STEP``: the step after the truncation returns
     the reset observations with reward 0 and ignores its actions.
+
+    ``noise_block``: steps of noise drawn per Generator call (default 1024, fewer above 128 envs so the
+    two noise buffers stay ~4 MB); it changes neither values nor results, only memory and speed.
     """
 
     metadata: dict[str, Any] = {
@@ -49,6 +52,7 @@ class TurniLinearVectorEnv(VectorEnv):
         params: TurniLinearParams | None = None,
         max_episode_steps: int | None = None,
         render_mode: str | None = None,
+        noise_block: int | None = None,
         **kwargs: Any,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
@@ -75,7 +79,7 @@ class TurniLinearVectorEnv(VectorEnv):
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self._A = self.params.A
         self._identity = self._A == (1.0, 0.0, 0.0, 1.0)
-        self._noise = VectorNoiseStream(self.params, self.num_envs, n=2)
+        self._noise = VectorNoiseStream(self.params, self.num_envs, n=2, block=noise_block)
         self._shape = (self.num_envs, 2)
         self._t = 0
         self._prev_done = False

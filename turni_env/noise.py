@@ -6,8 +6,8 @@ colouring; the choices (docs/interpretation/envs.md, "Noise model") are:
 
 * unit-variance innovations ``w_t``: Gaussian ``N(0, 1)`` or uniform on ``[-sqrt(3), sqrt(3)]``;
 * coloured noise is the first-order low-pass (AR(1)) filter with time constant ``tau`` (in control steps)
-  that robot simulators offer (LpzRobots' ``ColorUniformNoise``), scaled so that the stationary
-  variance stays ``sigma**2`` whatever ``tau``::
+  that robot simulators offer (LpzRobots' ``ColorUniformNoise`` with gain ``sqrt(1/tau)``), here with
+  the gain ``b`` that keeps the stationary variance at exactly ``sigma**2`` whatever ``tau``::
 
       a = 1 - 1 / tau,   b = sqrt(1 - a**2)
       eta_0 = sigma * w_0                          # started in the stationary distribution
@@ -16,9 +16,11 @@ colouring; the choices (docs/interpretation/envs.md, "Noise model") are:
   ``tau = 1`` gives ``a = 0``: white noise ``eta_t = sigma * w_t``.
 
 Speed and equality of single and vectorised envs: the innovations are drawn from the env's
-``np_random`` in blocks of ``BLOCK`` steps (``rng.standard_normal((BLOCK, n))``), both by the single env
-(:class:`NoiseStream`) and, per sub-env from that sub-env's own Generator, by the vector env
-(:class:`VectorNoiseStream`), so a vector env gives bit-identical values to N single envs seeded alike.
+``np_random`` in blocks (``rng.standard_normal((block, n))``), by the single env
+(:class:`NoiseStream`, ``BLOCK`` steps) and, per sub-env from that sub-env's own Generator, by the vector
+env (:class:`VectorNoiseStream`, ``BLOCK`` or fewer steps for many envs). A numpy Generator gives the same
+values however its draws are chunked, so a vector env gives bit-identical values to N single envs
+seeded alike.
 """
 
 from __future__ import annotations
@@ -29,7 +31,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-BLOCK = 1024  # control steps of innovations drawn per Generator call
+BLOCK = 1024  # control steps of innovations drawn per Generator call (single env)
+VECTOR_BUFFER_VALUES = 1 << 18  # innovations buffered by a vector env (x 2 buffers x 8 bytes = 4 MB)
 NOISE_KINDS = ("gaussian", "uniform")
 SQRT3 = math.sqrt(3.0)
 
@@ -86,8 +89,8 @@ class NoiseParams:
 
     @property
     def noise_bound(self) -> float:
-        """A practical magnitude bound of the noise: ``10 sigma`` (Gaussian), ``sqrt(3) sigma / (1 - a)``
-        (uniform; exact: the filter's gain over |w| <= sqrt(3))."""
+        """A magnitude bound of the noise: ``10 sigma`` for Gaussian (never reached in practice), and for
+        uniform the exact ``sqrt(3) sigma b / (1 - a)`` (the filter's sum of gains times max |w|)."""
         if self.noise == "uniform":
             return SQRT3 * self.sigma * (1.0 if self.a == 0.0 else self.b / (1.0 - self.a))
         return 10.0 * self.sigma
@@ -145,27 +148,35 @@ class NoiseStream:
         return self.eta
 
 
+def vector_block(num_envs: int, n: int = 2) -> int:
+    """Steps per block for ``num_envs`` envs: ``BLOCK``, fewer for many envs (buffers stay ~4 MB)."""
+    return int(min(BLOCK, max(8, VECTOR_BUFFER_VALUES // (num_envs * n))))
+
+
 class VectorNoiseStream:
     """The noise of ``R`` envs at once, each from its own Generator: arrays of shape ``(R, n)``.
 
-    All sub-envs reset together, so one block index serves all of them.
+    All sub-envs reset together, so one block index serves all of them. The block length may differ
+    from the single env's: numpy Generators give the same stream however the draws are chunked
+    (``rng.standard_normal(5)`` then ``(3)`` equals ``(8)``; tested).
     """
 
-    def __init__(self, params: NoiseParams, num_envs: int, n: int = 2) -> None:
+    def __init__(self, params: NoiseParams, num_envs: int, n: int = 2, block: int | None = None) -> None:
         self.params = params
         self.num_envs = num_envs
         self.n = n
+        self.block = vector_block(num_envs, n) if block is None else int(block)
         self._a = params.a
         self._bs = params.b * params.sigma
         self._rngs: list[np.random.Generator] = []
-        self._raw = np.zeros((BLOCK, num_envs, n))
-        self._scaled = np.zeros((BLOCK, num_envs, n))
-        self._k = BLOCK
+        self._raw = np.zeros((self.block, num_envs, n))
+        self._scaled = np.zeros((self.block, num_envs, n))
+        self._k = self.block
         self.eta = np.zeros((num_envs, n))
 
     def _refill(self) -> None:
-        for i, rng in enumerate(self._rngs):  # one Generator call per sub-env and BLOCK steps
-            self._raw[:, i, :] = draw_innovations(rng, self.params.noise, (BLOCK, self.n))
+        for i, rng in enumerate(self._rngs):  # one Generator call per sub-env and block
+            self._raw[:, i, :] = draw_innovations(rng, self.params.noise, (self.block, self.n))
         np.multiply(self._raw, self._bs, out=self._scaled)
         self._k = 0
 
@@ -174,8 +185,8 @@ class VectorNoiseStream:
         if rngs is not None:
             assert len(rngs) == self.num_envs, f"need {self.num_envs} generators, got {len(rngs)}"
             self._rngs = list(rngs)
-            self._k = BLOCK
-        if self._k >= BLOCK:
+            self._k = self.block
+        if self._k >= self.block:
             self._refill()
         self.eta = self._raw[self._k] * self.params.sigma
         self._k += 1
@@ -183,7 +194,7 @@ class VectorNoiseStream:
 
     def next(self) -> np.ndarray:
         """The next noise values, ``(R, n)`` float64 (a view or a fresh array: do not keep it)."""
-        if self._k >= BLOCK:
+        if self._k >= self.block:
             self._refill()
         scaled = self._scaled[self._k]
         self._k += 1

@@ -94,9 +94,10 @@ def test_vector_env_equals_sync_vector_env_of_single_envs(kwargs: dict) -> None:
         assert bool(r1[3].all()) == ((t + 1) % (T + 1) == T)
 
 
-def test_vector_env_equals_n_single_envs_seeded_s_plus_i() -> None:
-    N = 4
-    venv = TurniLinearVectorEnv(num_envs=N, tau=3.0)
+@pytest.mark.parametrize("noise_block", [None, 7])
+def test_vector_env_equals_n_single_envs_seeded_s_plus_i(noise_block: int | None) -> None:
+    N = 4  # noise_block 7: the vector env draws its noise in other chunks than the single envs (1024)
+    venv = TurniLinearVectorEnv(num_envs=N, tau=3.0, noise_block=noise_block)
     singles = [TurniLinearEnv(tau=3.0) for _ in range(N)]
     obs = venv.reset(seed=40)[0]
     assert np.array_equal(obs, np.stack([env.reset(seed=40 + i)[0] for i, env in enumerate(singles)]))
