@@ -34,6 +34,7 @@ FRICTION = 0.3  # body-wall Coulomb friction coefficient
 ROBOT, WALL = 1, 2  # collision types
 START_MARGIN = 0.01  # m: free clearance around the robot at a random start
 TASKS = ("none", "forward")  # reward options
+TAU = 2 * math.pi
 
 
 def _parse_obstacles(obstacles: Any) -> tuple[tuple[float, float, float], ...]:
@@ -216,8 +217,8 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
     | 0     | measured left wheel speed     | ``max_wheel_speed`` (m/s) | [-2, 2] |
     | 1     | measured right wheel speed    | ``max_wheel_speed`` (m/s) | [-2, 2] |
 
-    ``info``: ``x``, ``y`` (m), ``theta`` (rad), ``forward_speed`` (m/s), ``turning_speed`` (rad/s),
-    ``wall_contact`` (bool: touching a wall or an obstacle).
+    ``info``: ``x``, ``y`` (m), ``theta`` (rad, in [-pi, pi]), ``forward_speed`` (m/s),
+    ``turning_speed`` (rad/s), ``wall_contact`` (bool: touching a wall or an obstacle).
 
     ## Rewards
     ``task="none"`` (default): 0, the loop is task-free. ``task="forward"``: ``forward_speed /
@@ -294,7 +295,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         return {
             "x": x,
             "y": y,
-            "theta": robot.angle,
+            "theta": math.remainder(robot.angle, TAU),
             "forward_speed": v,
             "turning_speed": w,
             "wall_contact": self._world.contacts[0] > 0,
