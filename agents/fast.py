@@ -1,0 +1,206 @@
+"""The fast path of the loop: one numba kernel per chunk of steps for TurniLinear-v0 + a sine controller.
+
+The reference loop (:meth:`agents.loop.SensorimotorLoop.run`) pays ~55 µs of Python and numpy call
+overhead per step, whatever R is. For the thesis's world this kernel runs a whole chunk of steps per
+replica in compiled code instead: the learning step is ``worldmodels``' own numba kernel
+(``learn_kernel``, called with one pattern), the strategy is :mod:`agents.strategies`' mix written out
+per replica, and the world is eq. 6.1 on noise pulled from the env's own noise stream (so the values
+are the env's). Replicas are independent, so the kernel runs replica after replica through the chunk.
+
+Every operation is the reference path's, in the same order and in float64, so the two paths give
+bit-identical traces (tests/agents/test_loop.py checks it for every strategy and rule); the reference
+path stays for policies, Turni-v0 and the MLP model.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numba
+import numpy as np
+
+from agents.controllers import SineController
+from agents.strategies import FAR, FARADAPT
+from agents.types import Trace
+from agents.world import LinearWorld
+from worldmodels.kernels_rules import learn_kernel
+
+CHUNK = 4096  # steps per kernel call (noise pulled from the env per chunk)
+
+
+def eligible(loop: Any) -> bool:
+    """Whether the fast path applies: TurniLinear-v0, a sine controller, the linear model."""
+    return (
+        isinstance(loop.world, LinearWorld)
+        and isinstance(loop.controller, SineController)
+        and loop.model.linear
+    )
+
+
+@numba.njit(cache=True)
+def _clip1(a: float) -> float:
+    return min(max(a, -1.0), 1.0)
+
+
+@numba.njit(cache=True)
+def _chunk_kernel(rule, W, M, tab, bv, prm,
+                  codes, rho, limit, beta, w_active, counter, armed, rho_adapt,
+                  yk, eta, A, identity, h, t0, y_prev, x,
+                  det, shift, act, thr, err, ys, obs):  # fmt: skip
+    """C steps of Rg replicas of one rule group.
+
+    yk (C, 2) controller values; eta (C, Rg, 2) noise; y_prev, x (Rg, 2) updated in place; strategy
+    state counter, armed, rho_adapt (Rg,) updated in place; outputs (C, Rg) and ys, obs (C, Rg, 2).
+    """
+    C, Rg = yk.shape[0], W.shape[0]
+    X1 = np.empty((1, 1, 2))
+    T1 = np.empty((1, 1, 2))
+    V1 = np.empty((1, 1, 2))
+    I1 = np.empty((1, 1), dtype=np.int64)
+    E1 = np.empty((1, 1))
+    H1 = np.empty((1, 1), dtype=np.bool_)
+    one = np.ones(1, dtype=np.bool_)
+    a11, a12, a21, a22 = A[0], A[1], A[2], A[3]
+    for r in range(Rg):
+        Wr, Mr, pr = W[r : r + 1], M[r : r + 1], prm[r : r + 1]
+        adaptive = codes[r] == FARADAPT
+        switching = codes[r] >= FAR
+        yp0, yp1, x0, x1 = y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1]
+        for s in range(C):
+            th = rho_adapt[r] if adaptive else rho[r]
+            thr[s, r] = th if switching else np.nan
+            k0, k1 = yk[s, 0], yk[s, 1]
+            if t0 + s == 0:
+                y0, y1 = _clip1(k0), _clip1(k1)
+                shift[s, r], act[s, r], err[s, r] = 0.0, False, np.nan
+            else:
+                X1[0, 0, 0], X1[0, 0, 1], T1[0, 0, 0], T1[0, 0, 1] = yp0, yp1, x0, x1
+                learn_kernel(rule, Wr, Mr, tab, bv, pr, X1, T1, one, V1, I1, E1, H1)
+                v0, v1 = V1[0, 0, 0], V1[0, 0, 1]
+                norm = math.sqrt(v0 * v0 + v1 * v1)
+                # agents.strategies.Strategy.mix, one replica
+                u0, u1 = yp0 + v0, yp1 + v1
+                finite = np.isfinite(norm) and np.isfinite(u0) and np.isfinite(u1)
+                above = finite and norm > th
+                active = (above and armed[r]) if switching else (finite and w_active[r] < 1.0)
+                counter[r] = counter[r] + 1 if active else 0
+                armed[r] = (armed[r] and counter[r] < limit[r]) if above else True
+                if not armed[r]:
+                    counter[r] = 0
+                if adaptive and finite:
+                    rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
+                if finite:
+                    u0, u1 = _clip1(u0), _clip1(u1)
+                else:
+                    u0, u1 = k0, k1
+                w = w_active[r] if active else 1.0
+                y0 = _clip1(w * k0 + (1.0 - w) * u0)
+                y1 = _clip1(w * k1 + (1.0 - w) * u1)
+                shift[s, r], act[s, r], err[s, r] = norm, active, E1[0, 0]
+            det[s, r] = Wr[0, 0] * Wr[0, 3] - Wr[0, 1] * Wr[0, 2]
+            ys[s, r, 0], ys[s, r, 1] = y0, y1
+            # eq. 6.1 as the env computes it: A y + eta, saturated sensors, float32
+            if identity:
+                z0 = y0 + eta[s, r, 0]
+                z1 = y1 + eta[s, r, 1]
+            else:
+                z0 = a11 * y0 + a12 * y1 + eta[s, r, 0]
+                z1 = a21 * y0 + a22 * y1 + eta[s, r, 1]
+            o0 = np.float32(min(max(z0, -h), h))
+            o1 = np.float32(min(max(z1, -h), h))
+            obs[s, r, 0], obs[s, r, 1] = o0, o1
+            yp0, yp1, x0, x1 = y0, y1, np.float64(o0), np.float64(o1)
+        y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = yp0, yp1, x0, x1
+
+
+_checked = False
+
+
+def self_check() -> None:
+    """Compare the fast path with the reference loop once per process (all rules and strategies,
+    30 steps). numba's on-disk cache is keyed by this file only, so a changed ``worldmodels`` kernel
+    would otherwise run stale here: on a mismatch the kernel is recompiled, and if it still differs
+    a RuntimeError is raised."""
+    global _checked
+    if _checked:
+        return
+    _checked = True
+    from agents.controllers import turni
+    from agents.loop import build_loop
+    from agents.strategies import STRATEGIES
+    from worldmodels import RULES
+
+    strategies = [STRATEGIES[i % len(STRATEGIES)] for i in range(len(RULES))]
+
+    def traces() -> tuple[Trace, Trace]:
+        out = []
+        for use_fast in (True, False):
+            loop = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), list(range(len(RULES))))
+            out.append(loop.run(30, fast=use_fast))
+        return out[0], out[1]
+
+    def same(a: Trace, b: Trace) -> bool:
+        return all(np.array_equal(v, b.arrays()[k], equal_nan=True) for k, v in a.arrays().items())
+
+    if not same(*traces()):
+        _chunk_kernel.recompile()
+        if not same(*traces()):
+            raise RuntimeError(
+                "agents.fast: the compiled loop differs from the reference loop; run with fast=False"
+            )
+
+
+def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = None) -> None:
+    """Run ``steps`` steps of an eligible ``loop`` into ``trace`` rows ``offset..``; the loop advances."""
+    self_check()
+    world, model, strategy = loop.world, loop.model, loop.strategy
+    env = world.env
+    R = loop.R
+    A = np.asarray(env._A, dtype=np.float64)
+    identity = bool(env._identity)
+    h = float(env._high)
+    done = 0
+    while done < steps:
+        C = min(CHUNK, steps - done)
+        yk = np.ascontiguousarray(loop.controller.sequence(loop.t, C))
+        eta = np.empty((C, R, 2))
+        for s in range(C):  # the env's noise stream, step by step (its values, its order)
+            eta[s] = env._noise.next()
+        env._t += C
+        obs = np.empty((C, R, 2), np.float32)
+        rows = slice(offset + done, offset + done + C)
+        for (_, idx, net, learner), sel in zip(model.groups, model._contiguous, strict=True):
+            Rg = len(idx)
+            out = {k: np.empty((C, Rg), np.float64) for k in ("det", "shift", "thr", "err")}
+            act = np.empty((C, Rg), np.bool_)
+            ys = np.empty((C, Rg, 2))
+            ob = np.empty((C, Rg, 2), np.float32)
+            counter = strategy.counter[sel].copy()
+            armed = strategy.armed[sel].copy()
+            rho_adapt = strategy._rho_adapt[sel].copy()
+            y_prev = np.ascontiguousarray(loop.y_prev[sel])
+            x = np.ascontiguousarray(loop.obs[sel])
+            st = [a[sel].copy() for a in (strategy.codes, strategy.rho, strategy.limit, strategy.beta)]
+            w_active = strategy._w_active[sel].copy()
+            eta_g = np.ascontiguousarray(eta[:, sel])
+            _chunk_kernel(
+                learner._code, net.W, learner.M, net.table, net.spec.bias_value, learner._prm,
+                *st, w_active, counter, armed, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
+                out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
+            )  # fmt: skip
+            strategy.counter[sel], strategy.armed[sel], strategy._rho_adapt[sel] = counter, armed, rho_adapt
+            loop.y_prev[sel], loop.obs[sel] = y_prev, x
+            trace.det[rows, sel] = out["det"]
+            trace.shift_norm[rows, sel] = out["shift"]
+            trace.threshold[rows, sel] = out["thr"]
+            trace.error[rows, sel] = out["err"]
+            trace.active[rows, sel] = act
+            trace.y[rows, sel] = ys
+            obs[:, sel] = ob
+        trace.forward[rows] = 0.5 * (obs[:, :, 0] + obs[:, :, 1])
+        trace.turn[rows] = 0.5 * (obs[:, :, 0] - obs[:, :, 1])
+        loop.t += C
+        done += C
+        if progress is not None:
+            progress(C)
