@@ -29,7 +29,7 @@ def test_noise_has_the_configured_variance_and_autocorrelation(noise: str, tau: 
     X = _noise_samples(100, 2000, noise=noise, sigma=sigma, tau=tau)  # 200k samples per channel
     # relative s.e. of the variance ~ sqrt(2 (1 + a^2) / ((1 - a^2) n)) <= 0.7 %: 5 % is > 7 s.e.
     assert np.var(X) == pytest.approx(sigma**2, rel=0.05)
-    assert abs(np.mean(X)) < 0.01 * sigma * 10
+    assert abs(np.mean(X)) < 0.03 * sigma  # s.e. of the mean <= sigma / sqrt(44000) ~ 0.005 sigma
     a = 1.0 - 1.0 / tau
     Z = X - X.mean()
     for lag in (1, 2, 3):
