@@ -183,18 +183,28 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
         self._act_space = _flat_box(env.action_space, "the action space")
         self._obs_space = _flat_box(env.observation_space, "the observation space")
         self.model_params = model if model is not None else WorldModelParams()
-        self.world_model: OnlineWorldModel | None = None  # created lazily if no inner curiosity wrapper
+        self._own_model: OnlineWorldModel | None = None  # created lazily if no inner curiosity wrapper
         self._seed = seed
         self._obs: np.ndarray | None = None
         self._y_hat: np.ndarray | None = None
         self._shift_norm = 0.0
+
+    @property
+    def world_model(self) -> OnlineWorldModel | None:
+        """The model whose virtual controller values are used: the inner curiosity's, else our own."""
+        if self._own_model is not None:
+            return self._own_model
+        try:
+            return self.env.get_wrapper_attr("world_model")
+        except AttributeError:
+            return None
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
         obs, info = self.env.reset(seed=seed, options=options)
         if seed is not None:
             self._seed = seed
             self.strategy = self._make_strategy(self.strategy_name, self.strategy_params, 1)
-            self.world_model = None
+            self._own_model = None
         self._obs = np.array(obs, dtype=np.float64)
         self._y_hat, self._shift_norm = None, 0.0
         return obs, info
@@ -217,14 +227,10 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
         if INFO_VIRTUAL in info and INFO_SHIFT in info:  # an inner curiosity wrapper learnt the model
             self._y_hat, self._shift_norm = np.asarray(info[INFO_VIRTUAL]), float(info[INFO_SHIFT])
         else:
-            if self.world_model is None:
-                self.world_model = OnlineWorldModel(
-                    self.model_params,
-                    self._act_space.shape[0],
-                    self._obs_space.shape[0],
-                    _model_rng(self._seed),
-                )
-            transition = self.world_model.learn(sent, self._obs, obs)
+            if self._own_model is None:
+                n_act, n_obs = self._act_space.shape[0], self._obs_space.shape[0]
+                self._own_model = OnlineWorldModel(self.model_params, n_act, n_obs, _model_rng(self._seed))
+            transition = self._own_model.learn(sent, self._obs, obs)
             self._y_hat, self._shift_norm = transition.virtual_action, transition.shift_norm
             info = dict(info)
             info.update(

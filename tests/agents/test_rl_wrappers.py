@@ -184,7 +184,8 @@ def test_strategy_uses_the_inner_curiosity_model() -> None:
         if prev_virtual is not None and info[INFO_ACTIVE]:  # FAR with rho 0: y = y_hat of the last step
             assert np.allclose(info[INFO_Y], np.clip(prev_virtual, -1, 1), atol=1e-6)
         prev_virtual = info[INFO_VIRTUAL]
-    assert env.world_model is None  # no second model was learnt
+    assert env._own_model is None  # no second model was learnt
+    assert env.world_model is env.env.world_model
 
 
 def test_seeded_reset_reproduces_and_unseeded_reset_keeps_learning() -> None:

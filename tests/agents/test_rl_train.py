@@ -1,0 +1,128 @@
+"""SB3 training on the Turni envs: a 2,048-step PPO run, reload, determinism, vec envs, the slow check."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import turni_env  # noqa: F401
+from agents.rl.playback import rollout
+from agents.rl.training import TrainParams, algo_kwargs, load_run, train
+
+pytestmark = pytest.mark.rl
+
+
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+    """One 2,048-step PPO run on Turni-v0 with the shift-norm curiosity on top of the task reward."""
+    out = tmp_path_factory.mktemp("ppo")
+    params = TrainParams(env="Turni-v0", steps=2048, seed=0, intrinsic="shift", intrinsic_coef=0.1, progress=False)
+    return train(params, out, env_kwargs={"task": "forward"}), out
+
+
+def test_ppo_2048_steps_on_turni_writes_model_curve_and_png(ppo_run) -> None:  # noqa: ANN001
+    result, out = ppo_run
+    assert result.agent.num_timesteps == 2048
+    for name in ("model.zip", "run.json", "curve.json", "curve.png"):
+        assert (out / name).stat().st_size > 0, name
+    curve = json.loads((out / "curve.json").read_text())
+    # Turni-v0 episodes are 1,000 steps (registration): two finished episodes in 2,048 steps.
+    assert curve["steps"] == [1000, 2000]
+    assert len(curve["returns"]) == len(curve["task_returns"]) == 2
+    # the optimised return = task return + intrinsic reward (>= 0, clipped)
+    assert all(r >= t - 1e-6 for r, t in zip(curve["returns"], curve["task_returns"], strict=True))
+    run = json.loads((out / "run.json").read_text())
+    assert run["train"]["intrinsic"] == "shift" and run["env_kwargs"] == {"task": "forward"}
+
+
+def test_saved_model_reloads_and_gives_the_same_actions(ppo_run) -> None:  # noqa: ANN001
+    result, out = ppo_run
+    loaded, run = load_run(out / "model.zip")
+    obs = np.random.default_rng(0).uniform(-2, 2, size=(50, 2)).astype(np.float32)
+    a_mem, _ = result.agent.predict(obs, deterministic=True)
+    a_disk, _ = loaded.predict(obs, deterministic=True)
+    assert np.array_equal(a_mem, a_disk)
+    assert run["train"]["algo"] == "ppo"
+
+
+def test_rollout_of_the_saved_model_is_deterministic(ppo_run) -> None:  # noqa: ANN001
+    _, out = ppo_run
+    model, run = load_run(out / "model.zip")
+    a, b = rollout(model, run, steps=120, seed=3), rollout(model, run, steps=120, seed=3)
+    assert np.array_equal(a.obs, b.obs) and np.array_equal(a.shift, b.shift)
+    assert np.all(np.isfinite(a.det)) and np.all(a.shift >= 0)
+    assert np.all(np.isfinite(a.pose))  # Turni-v0 reports the pose
+
+
+def test_same_seed_same_training_run(tmp_path) -> None:  # noqa: ANN001
+    params = TrainParams(env="TurniLinear-v0", steps=512, n_steps=256, batch_size=64, intrinsic="error", progress=False)
+    a = train(params, tmp_path / "a").agent
+    b = train(params, tmp_path / "b").agent
+    obs = np.random.default_rng(1).uniform(-1, 1, size=(20, 2)).astype(np.float32)
+    assert np.array_equal(a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0])
+
+
+def test_several_envs_per_process_each_with_its_own_world_model(tmp_path) -> None:  # noqa: ANN001
+    params = TrainParams(
+        env="TurniLinear-v0", steps=512, n_envs=2, n_steps=128, batch_size=64, intrinsic="shift",
+        strategy="middle", progress=False,
+    )  # fmt: skip
+    result = train(params, tmp_path)
+    assert result.agent.num_timesteps == 512
+    vec = result.agent.get_env()
+    models = vec.get_attr("world_model")
+    assert len(models) == 2 and models[0] is not models[1]
+    assert not np.array_equal(models[0].net.W, models[1].net.W)  # different seeds, different data
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3"])
+def test_off_policy_algorithms_run(tmp_path, algo: str) -> None:  # noqa: ANN001
+    params = TrainParams(env="TurniLinear-v0", algo=algo, steps=150, progress=False)
+    result = train(params, tmp_path, hyperparams={"learning_starts": 100, "batch_size": 32})
+    assert result.agent.num_timesteps == 150 and result.model_path.exists()
+
+
+def test_flags_map_onto_sb3_kwargs() -> None:
+    params = TrainParams(algo="ppo", learning_rate=1e-3, n_steps=64, discount=0.9, net_arch="32,32")
+    assert algo_kwargs(params, {"clip_range": 0.1}) == {
+        "learning_rate": 1e-3, "gamma": 0.9, "n_steps": 64,
+        "policy_kwargs": {"net_arch": [32, 32]}, "clip_range": 0.1,
+    }  # fmt: skip
+    with pytest.raises(ValueError, match=re.escape("algo must be one of ('ppo', 'sac', 'td3'), got 'ppo2'")):
+        TrainParams(algo="ppo2")
+    with pytest.raises(ValueError, match="net_arch must be comma-separated integers"):
+        TrainParams(net_arch="64,x")
+
+
+def _mean_return(env_id: str, policy, seeds: list[int], env_kwargs: dict) -> float:  # noqa: ANN001
+    returns = []
+    for seed in seeds:
+        env = gym.make(env_id, **env_kwargs)
+        obs, _ = env.reset(seed=seed)
+        env.action_space.seed(seed)
+        total, done = 0.0, False
+        while not done:
+            obs, r, terminated, truncated, _ = env.step(policy(env, obs))
+            total += float(r)
+            done = terminated or truncated
+        returns.append(total)
+    return float(np.mean(returns))
+
+
+@pytest.mark.slow
+def test_ppo_on_the_task_reward_beats_random_actions(tmp_path) -> None:  # noqa: ANN001
+    """PPO (20,480 steps) vs uniformly random actions on Turni-v0's forward task, 3 training seeds."""
+    kwargs = {"task": "forward"}
+    eval_seeds = [100, 101]
+    random_return = _mean_return("Turni-v0", lambda env, obs: env.action_space.sample(), eval_seeds, kwargs)
+    for seed in range(3):
+        params = TrainParams(env="Turni-v0", steps=20_480, seed=seed, progress=False)
+        agent = train(params, tmp_path / str(seed), env_kwargs=kwargs).agent
+        ppo_return = _mean_return(
+            "Turni-v0", lambda env, obs, a=agent: a.predict(obs, deterministic=True)[0], eval_seeds, kwargs
+        )
+        assert ppo_return > random_return + 50, (seed, ppo_return, random_return)
