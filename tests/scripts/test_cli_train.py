@@ -1,0 +1,100 @@
+"""``turni train`` / ``turni enjoy`` as a user runs them: tiny-budget subprocess smoke tests and bad input."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytestmark = pytest.mark.rl
+
+ROOT = Path(__file__).resolve().parents[2]
+TURNI = [sys.executable, "-m", "scripts.cli"]
+
+
+def _run(args: list[str], cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    return subprocess.run(TURNI + args, cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("cli")
+    config = out / "train.toml"
+    config.write_text('steps = 512\nn-steps = 256\nintrinsic = "shift"\n[env_kwargs]\ntask = "forward"\n')
+    res = _run([
+        "train", "--env", "Turni-v0", "--config", str(config), "--seed", "3", "--intrinsic-coef", "0.5",
+        "--strategy", "faradapt", "--beta", "0.1", "--hyperparams", "clip_range:0.1", "--out", str(out / "run"),
+    ])  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    return out / "run"
+
+
+def test_train_writes_outputs_and_records_flags_over_toml(trained: Path) -> None:
+    for name in ("model.zip", "run.json", "curve.json", "curve.png"):
+        assert (trained / name).stat().st_size > 0, name
+    run = json.loads((trained / "run.json").read_text())
+    assert run["train"]["steps"] == 512 and run["train"]["n_steps"] == 256  # from the TOML file
+    assert run["train"]["seed"] == 3 and run["train"]["intrinsic_coef"] == 0.5  # flags
+    assert run["env_kwargs"] == {"task": "forward"} and run["hyperparams"] == {"clip_range": 0.1}
+    assert run["train"]["strategy"] == "faradapt" and run["strategy_params"]["beta"] == 0.1
+
+
+def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Path) -> None:
+    rrd = tmp_path / "enjoy.rrd"
+    res = _run(["enjoy", "--model", str(trained / "model.zip"), "--steps", "60", "--rerun-save", str(rrd)])
+    assert res.returncode == 0, res.stderr
+    assert "mean det" in res.stdout
+    assert rrd.stat().st_size > 0
+    from rerun.chunk import RrdReader
+
+    paths = {c.entity_path for c in RrdReader(str(rrd)).stream().to_chunks()}
+    assert {"/model/det", "/model/shift"} <= paths, paths
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (["--algo", "ppp"], "algo must be one of ('ppo', 'sac', 'td3'), got 'ppp' (did you mean 'ppo'?)"),
+        (["--env", "Turni-v1"], "--env:"),
+        (["--env-kwargs", "task"], "--env-kwargs takes key:value pairs, got 'task'"),
+        (["--intrinsic", "shfit"], "did you mean 'shift'"),
+        (["--strategy", "midle"], "did you mean 'middle'"),
+        (["--config", "/nonexistent.toml"], "does not exist"),
+    ],
+)
+def test_bad_input_exits_2_with_a_message(args: list[str], message: str, tmp_path: Path) -> None:
+    from scripts import train
+
+    parser = argparse.ArgumentParser()
+    train.add_arguments(parser)
+    ns = parser.parse_args(["--out", str(tmp_path / "never"), *args])
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert train.main(ns) == 2
+    assert message in err.getvalue()
+    assert not (tmp_path / "never").exists()  # nothing ran
+
+
+def test_enjoy_bad_model_path_exits_2(tmp_path: Path) -> None:
+    res = _run(["enjoy", "--model", str(tmp_path / "missing.zip")])
+    assert res.returncode == 2 and "does not exist" in res.stderr
+
+
+@pytest.mark.slow
+def test_example_script_runs(tmp_path: Path) -> None:
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    res = subprocess.run(
+        [sys.executable, str(ROOT / "scripts" / "example_sb3.py")], cwd=tmp_path, env=env,
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "episode return" in res.stdout and (tmp_path / "ppo_turni.zip").exists()
