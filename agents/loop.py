@@ -20,6 +20,7 @@ numpy calls plus one numba call per learning-rule group (agents/benchmark.py mea
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from typing import Any
 
 import numpy as np
@@ -62,6 +63,7 @@ class SensorimotorLoop:
         self.world, self.controller, self.model, self.strategy = world, controller, model, strategy
         self.seeds = [int(s) for s in seeds]
         self.R = R
+        self.config: dict[str, Any] = {}  # set by build_loop (agents.checkpoint rebuilds from it)
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
@@ -72,15 +74,27 @@ class SensorimotorLoop:
         trace: Trace | None = None,
         offset: int = 0,
         progress: Callable[[int], None] | None = None,
+        fast: bool | None = None,
     ) -> Trace:
         """Run ``steps`` steps; write them into ``trace`` rows ``offset..`` (a new Trace if None).
 
-        progress: called with the number of steps done, every 1000 steps.
+        progress: called with the number of steps done (every 1000 steps, or per chunk).
+        fast: use the compiled path of :mod:`agents.fast` (None: wherever it applies); both paths give
+        bit-identical traces.
         """
         R = self.R
         if trace is None:
             trace = Trace.empty(steps, R, pose=self.world.has_pose)
             offset = 0
+        from agents import fast as fast_path
+
+        if fast is None:
+            fast = fast_path.eligible(self)
+        elif fast and not fast_path.eligible(self):
+            raise ValueError("the fast path needs TurniLinear-v0, a sine controller and the linear model")
+        if fast:
+            fast_path.run_fast(self, steps, trace, offset, progress)
+            return trace
         model, strategy, world = self.model, self.strategy, self.world
         sine = isinstance(self.controller, SineController)
         yk_seq = self.controller.sequence(self.t, steps) if sine else None
@@ -100,7 +114,7 @@ class SensorimotorLoop:
                 err[i] = np.nan
             else:
                 v, e = model.learn(y_prev, x)  # the pattern (y_{t-1}, x_t), step 2
-                norm = np.hypot(v[:, 0], v[:, 1])
+                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
                 y, active = strategy.mix(y_K, y_prev + v, norm)  # step 4
                 shift[i] = norm
                 act[i] = active
@@ -171,4 +185,16 @@ def build_loop(
     strategy = combine([make_strategy(name, p, 1) for name, p in zip(strategies, sp, strict=True)])
     model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds))
     world = make_world(env_id, R, world_params, **env_kwargs)
-    return SensorimotorLoop(world, controller, model, strategy, seeds)
+    loop = SensorimotorLoop(world, controller, model, strategy, seeds)
+    sine = controller if isinstance(controller, SineController) else None
+    loop.config = {  # what agents.checkpoint needs to rebuild this loop (JSON-able)
+        "env_id": env_id, "strategies": list(strategies), "learners": list(learners),
+        "seeds": [int(s) for s in seeds], "strategy_params": [asdict(p or StrategyParams()) for p in sp],
+        "model_params": asdict(model.params), "world_params": asdict(world_params or WorldParams()),
+        "env_kwargs": dict(env_kwargs),
+        "controller": None if sine is None else {
+            "name": sine.name, "amplitude": sine.amplitude.tolist(), "omega": sine.omega.tolist(),
+            "phase": sine.phase.tolist(),
+        },
+    }  # fmt: skip
+    return loop

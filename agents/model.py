@@ -24,18 +24,10 @@ from agents.params import ModelParams, init_scale
 
 
 def _wm():  # noqa: ANN202
-    """The worldmodels API (imported on first use)."""
+    """The worldmodels package (imported on first use, so importing agents stays light)."""
     import worldmodels
 
-    if hasattr(worldmodels, "make_learner"):
-        return worldmodels
-    from worldmodels import network, params, rules  # before the package exports its API
-
-    class _API:
-        NetworkSpec, Network = network.NetworkSpec, network.Network
-        LearnParams, RULES, make_learner = params.LearnParams, params.RULES, rules.make_learner
-
-    return _API
+    return worldmodels
 
 
 def check_rule(name: str) -> str:
@@ -145,18 +137,12 @@ class WorldModel:
         """(R,) whether all weights of each replica are finite."""
         return np.isfinite(self.weights()).all(axis=1)
 
-    def state_dict(self) -> dict[str, np.ndarray]:
-        """Every group's learner state, keys prefixed ``g<k>/`` (numpy arrays and scalars; no pickle)."""
-        state: dict[str, np.ndarray] = {}
-        for k, (_, _, _, learner) in enumerate(self.groups):
-            for key, value in learner.state_dict().items():
-                state[f"g{k}/{key}"] = np.asarray(value)
-        return state
+    def state_dict(self) -> dict[str, dict[str, object]]:
+        """Every group's learner state under ``g<k>`` (numpy arrays and scalars; no pickle)."""
+        return {f"g{k}": dict(learner.state_dict()) for k, (_, _, _, learner) in enumerate(self.groups)}
 
-    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
-        for k, (_, _, _, learner) in enumerate(self.groups):
-            prefix = f"g{k}/"
-            sub = {key[len(prefix) :]: value for key, value in state.items() if key.startswith(prefix)}
-            if not sub:
-                raise ValueError(f"model state lacks group {k} ({self.groups[k][0]})")
-            learner.load_state_dict(sub)
+    def load_state_dict(self, state: dict[str, dict[str, object]]) -> None:
+        for k, (rule, _, _, learner) in enumerate(self.groups):
+            if f"g{k}" not in state:
+                raise ValueError(f"model state lacks group {k} ({rule})")
+            learner.load_state_dict(state[f"g{k}"])

@@ -1,0 +1,71 @@
+"""Checkpoint and resume (agents.checkpoint): an .npz without pickle; a resumed run continues exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents import checkpoint
+from agents.controllers import make_controller, turni
+from agents.loop import build_loop
+from agents.params import ModelParams, WorldParams
+from agents.strategies import STRATEGIES, StrategyParams
+
+
+def _loop(world=None):
+    strategies = list(STRATEGIES) + ["farlimit"]
+    learners = ["backprop", "backmodel", "backmodel", "backmodel-fullbp", "backmodelgiant", "backmodel"]
+    return build_loop("TurniLinear-v0", turni(0.07), strategies, learners, [0, 1, 2, 3, 4, 5],
+                      StrategyParams(limit=4, beta=0.05), ModelParams(init="0.2", damping=0.002),
+                      world or WorldParams(noise="coloured", tau=3.0))  # fmt: skip
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_resume_continues_bit_identically(tmp_path, fast):
+    a = _loop()
+    a.run(300, fast=fast)
+    path = checkpoint.save(a, tmp_path / "agent.npz")
+    expected = a.run(1500, fast=fast)  # crosses the env's 1024-step noise block
+    b = checkpoint.load(path)  # rebuilt from the recorded configuration
+    assert b.t == 300
+    got = b.run(1500, fast=fast)
+    for key, value in expected.arrays().items():
+        np.testing.assert_array_equal(got.arrays()[key], value, err_msg=key)
+    np.testing.assert_array_equal(a.model.weights(), b.model.weights())
+
+
+def test_file_loads_without_pickle_and_holds_the_state(tmp_path):
+    a = _loop(WorldParams())
+    a.run(50)
+    path = checkpoint.save(a, tmp_path / "agent.npz")
+    with np.load(path, allow_pickle=False) as data:
+        assert "model/g0/W" in data.files and "strategy/rho_adapt" in data.files
+    state, config = checkpoint.read(path)
+    assert state["t"] == 50 and config["strategies"][4] == "faradapt"
+    np.testing.assert_array_equal(state["strategy"]["counter"], a.strategy.counter)
+    assert len(state["world"]["rng_states"]) == 6
+
+
+def test_restore_into_an_existing_loop_and_policy_needs_controller(tmp_path):
+    a = _loop()
+    a.run(20)
+    path = checkpoint.save(a, tmp_path / "a.npz")
+    b = checkpoint.load(path, loop=_loop())
+    assert b.t == 20
+    policy = build_loop("TurniLinear-v0", make_controller(lambda o: -o), ["far"], ["backmodel"], [0])
+    p_path = checkpoint.save(policy, tmp_path / "p.npz")
+    with pytest.raises(ValueError, match="pass controller="):
+        checkpoint.load(p_path)
+    assert checkpoint.load(p_path, controller=make_controller(lambda o: -o)).t == 0
+
+
+def test_unreadable_and_mismatched_checkpoints(tmp_path):
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a checkpoint")
+    with pytest.raises(ValueError, match="is not a readable loop checkpoint"):
+        checkpoint.read(bad)
+    a = _loop()
+    path = checkpoint.save(a, tmp_path / "a.npz")
+    other = build_loop("TurniLinear-v0", turni(), ["far"], ["backmodel"], [9])
+    with pytest.raises(ValueError, match="seeds"):
+        checkpoint.load(path, loop=other)
