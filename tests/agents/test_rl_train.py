@@ -20,7 +20,9 @@ pytestmark = pytest.mark.rl
 def ppo_run(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
     """One 2,048-step PPO run on Turni-v0 with the shift-norm curiosity on top of the task reward."""
     out = tmp_path_factory.mktemp("ppo")
-    params = TrainParams(env="Turni-v0", steps=2048, seed=0, intrinsic="shift", intrinsic_coef=0.1, progress=False)
+    params = TrainParams(
+        env="Turni-v0", steps=2048, seed=0, intrinsic="shift", intrinsic_coef=0.1, progress=False
+    )
     return train(params, out, env_kwargs={"task": "forward"}), out
 
 
@@ -59,7 +61,9 @@ def test_rollout_of_the_saved_model_is_deterministic(ppo_run) -> None:  # noqa: 
 
 
 def test_same_seed_same_training_run(tmp_path) -> None:  # noqa: ANN001
-    params = TrainParams(env="TurniLinear-v0", steps=512, n_steps=256, batch_size=64, intrinsic="error", progress=False)
+    params = TrainParams(
+        env="TurniLinear-v0", steps=512, n_steps=256, batch_size=64, intrinsic="error", progress=False
+    )
     a = train(params, tmp_path / "a").agent
     b = train(params, tmp_path / "b").agent
     obs = np.random.default_rng(1).uniform(-1, 1, size=(20, 2)).astype(np.float32)

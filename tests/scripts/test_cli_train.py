@@ -29,7 +29,8 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     config.write_text('steps = 512\nn-steps = 256\nintrinsic = "shift"\n[env_kwargs]\ntask = "forward"\n')
     res = _run([
         "train", "--env", "Turni-v0", "--config", str(config), "--seed", "3", "--intrinsic-coef", "0.5",
-        "--strategy", "faradapt", "--beta", "0.1", "--hyperparams", "clip_range:0.1", "--out", str(out / "run"),
+        "--strategy", "faradapt", "--beta", "0.1", "--hyperparams", "clip_range:0.1",
+        "--out", str(out / "run"),
     ])  # fmt: skip
     assert res.returncode == 0, res.stderr
     return out / "run"

@@ -1,0 +1,63 @@
+"""``turni enjoy``: run a policy trained by ``turni train`` (deterministic actions), optionally in Rerun.
+
+    turni enjoy --model runs/ppo/model.zip                      # print returns and model metrics
+    turni enjoy --model runs/ppo/model.zip --rerun spawn        # live viewer (needs a display)
+    turni enjoy --model runs/ppo/model.zip --rerun-save enjoy.rrd
+
+The env stack (env kwargs, curiosity, strategy, world model) is rebuilt from ``run.json`` next to the
+model. Rerun logging goes through the one Rerun layer, :mod:`agents.rerun_log`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+HELP = "run a trained stable-baselines3 policy, optionally live in Rerun"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--model", required=True, metavar="FILE", help="model.zip written by turni train")
+    parser.add_argument("--steps", type=int, default=1000, help="env steps to run. Default: 1000.")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the env's reset. Default: 0.")
+    parser.add_argument(
+        "--rerun", choices=("spawn", "none"), default="none", help="spawn: open the live Rerun viewer"
+    )
+    parser.add_argument("--rerun-save", metavar="FILE", default=None, help="save the Rerun recording (.rrd)")
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.steps < 1:
+        print(f"turni enjoy: error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
+        return 2
+    from agents.rl.training import load_run
+
+    try:
+        model, run = load_run(args.model)
+    except ValueError as err:
+        print(f"turni enjoy: error: {err}", file=sys.stderr)
+        return 2
+    from agents.rl.playback import rollout
+
+    result = rollout(model, run, args.steps, seed=args.seed)
+    if args.rerun == "spawn" or args.rerun_save:
+        from agents.rl.rerun import log_rollout
+
+        log_rollout(result, spawn=args.rerun == "spawn", save=args.rerun_save, name=run["train"]["env"])
+    returns = result.episode_returns
+    print(
+        f"{run['train']['algo'].upper()} on {run['train']['env']}: {args.steps} steps, "
+        f"{len(returns)} finished episodes"
+        + (f" (mean return {np.mean(returns):.2f})" if returns else "")
+        + f", return over the steps {result.reward.sum():.2f}"
+    )
+    if np.isfinite(result.det).any():
+        print(
+            f"world model: mean det {np.nanmean(result.det):.3f}, mean shift {np.nanmean(result.shift):.3f}, "
+            f"mean error {np.nanmean(result.error):.4f}"
+        )
+    if args.rerun_save:
+        print(f"wrote {args.rerun_save}")
+    return 0

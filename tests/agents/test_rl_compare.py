@@ -1,0 +1,39 @@
+"""experiments/rl_compare.py: the quality measures and (slow) the whole quick comparison."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from experiments import rl_compare
+
+pytestmark = pytest.mark.rl
+
+
+def test_quality_of_the_true_model_is_det_1_and_the_noise_power() -> None:
+    from worldmodels import Network, NetworkSpec
+
+    spec = NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,))
+    net = Network.from_weights(spec, [np.stack([np.eye(2), 0.5 * np.eye(2)])])  # R = 2: W = I and W = I/2
+    Y, X = rl_compare.held_out("TurniLinear-v0", n=200)
+    q = rl_compare.quality(net.forward, net.jacobian, 2, Y, X)
+    assert q["det"] == pytest.approx([1.0, 0.25])
+    noise = np.mean(np.sum((X - Y) ** 2, axis=1))  # eq. 6.1 with A = I: x = y + xi
+    assert q["heldout_mse"][0] == pytest.approx(noise)
+    assert 2 * 0.05**2 * 0.7 < noise < 2 * 0.05**2 * 1.3  # sigma 0.05 per component
+    assert q["heldout_mse"][1] == pytest.approx(np.mean(np.sum((X - 0.5 * Y) ** 2, axis=1)))
+
+
+def test_random_actions_teach_the_model_the_world() -> None:
+    Y, X = rl_compare.held_out("TurniLinear-v0", n=200)
+    row = rl_compare.run_random("TurniLinear-v0", seed=0, steps=1000, Y=Y, X=X)
+    assert row["det"] > 0.5 and row["heldout_mse"] < 0.05
+
+
+@pytest.mark.slow
+def test_quick_comparison_writes_a_report(tmp_path) -> None:  # noqa: ANN001
+    path = rl_compare.main(tmp_path, quick=True)
+    text = path.read_text()
+    for method in rl_compare.METHODS:
+        assert f"| {method} |" in text
+    assert (tmp_path / "rl_compare.json").exists()
