@@ -86,14 +86,25 @@ def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, y
                       extent=(-0.5, x.size - 0.5, -0.5, y.size - 0.5))
     ax.set_xticks(range(x.size), [f"{v:g}" for v in x])
     ax.set_yticks(range(y.size), [f"{v:g}" for v in y])
+    finite = z[np.isfinite(z)]
+    lo, hi = (finite.min(), finite.max()) if finite.size else (0.0, 1.0)
     for i in range(y.size):
         for j in range(x.size):
             if np.isfinite(z[i, j]):
-                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6, color="white")
+                bright = (z[i, j] - lo) <= 0.5 * (hi - lo)  # viridis_r: low values are bright
+                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6,
+                        color="black" if bright else "white")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.figure.colorbar(image, ax=ax, label=zlabel)
     return image
+
+
+def log_x(ax: Any, values: Sequence[float]) -> None:
+    """A logarithmic x axis ticked at exactly the simulated values."""
+    ax.set_xscale("log")
+    ax.set_xticks(list(values), [f"{v:g}" for v in values])
+    ax.minorticks_off()
 
 
 def new_figure(rows: int = 1, cols: int = 1, width: float = 4.0, height: float = 3.2):

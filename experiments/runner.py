@@ -204,6 +204,12 @@ def _run_pool(fn, todo, workers, finish, failures) -> None:  # noqa: ANN001 - pr
             err = future.exception()
             if err is None:
                 finish(key, future.result())
+            elif isinstance(err, cf.process.BrokenProcessPool):
+                raise RuntimeError(
+                    "the process pool broke (a worker died or could not start). A script that calls "
+                    "run_tasks with the process backend must guard its top level with "
+                    "`if __name__ == '__main__':` (workers are spawned and re-import the main module); "
+                    "a worker killed for lack of memory gives the same error") from err
             else:
                 failures.append((key, err))
     except BaseException:

@@ -1,0 +1,91 @@
+"""`turni bench` section "sweeps": wall time of the 4-Parity comparison grid of §4.6.2.
+
+The grid: BACKPROP, BACKMODELGIANT, BACKMODEL, BACKMODELFULLBP x eta {0.05, 0.1, 0.2, 0.4} x init
+{0.01, 0.1} x order {ordered, sampled} x 25 seeds, cap 32 000 presentations (64 configurations,
+1 600 runs). Measured three ways in the same run, so the ratios are meaningful on a noisy machine:
+
+- ``pool``: one task per configuration (25 replicas batched) on the local process pool (2 workers);
+- ``pool_eta_batched``: one task per (rule, init, order) with the 4 learning rates as per-replica eta
+  (R = 100 replicas in one learner, 16 tasks) on the same pool;
+- ``inline``: the per-configuration tasks in this process, one after the other (only in quick mode and
+  on a sub-grid: the full grid inline would take minutes) -> ``pool_speedup`` on that sub-grid.
+
+Where the time goes: presentations that still run after their replicas are solved do not exist
+(inactive replicas are skipped), so the cost is the unsolved replicas running to the cap —
+BACKMODELGIANT with init 0.01 and ordered presentation spends ~60 shift iterations per presentation
+for 32 000 presentations — plus per-epoch Python overhead (evaluation and index drawing).
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+SECTION = "sweeps"
+RULES4 = ("backprop", "backmodelgiant", "backmodel", "backmodel-fullbp")
+ETAS = (0.05, 0.1, 0.2, 0.4)
+
+
+def comparison_grid(
+    seeds: int = 25,
+    cap: int = 32000,
+    rules=RULES4,
+    etas=ETAS,
+    inits=(0.01, 0.1),  # noqa: ANN001
+    orders=("ordered", "sampled"),
+    eta_batched: bool = False,
+) -> list[dict]:
+    """The 4-Parity comparison grid as runner tasks (eta as a list per task if ``eta_batched``)."""
+    from experiments.sweeps import grid
+
+    lists = {
+        "n": [4],
+        "learner": list(rules),
+        "init": list(inits),
+        "order": list(orders),
+        "seeds": [seeds],
+        "cap": [cap],
+    }
+    if eta_batched:
+        lists["eta"] = [list(etas)]
+    else:
+        lists["eta"] = list(etas)
+    return grid("parity", lists)
+
+
+def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[float, list[dict]]:
+    from experiments.runner import run_tasks
+    from experiments.sweeps import run_config
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        rows = run_tasks(run_config, tasks, Path(tmp), backend=backend, workers=workers, progress=False)
+        return time.perf_counter() - start, rows
+
+
+def run(quick: bool = False) -> dict[str, float]:
+    """Wall times in seconds; quick: 5 seeds, cap 8 000 (seconds instead of a minute)."""
+    from experiments.sweeps import run_config
+
+    seeds, cap = (5, 8000) if quick else (25, 32000)
+    prefix = f"sweeps/parity4-grid/seeds{seeds}-cap{cap}"
+    run_config(comparison_grid(1, 100, rules=RULES4[:1], etas=(0.1,), inits=(0.1,), orders=("ordered",))[0])
+    out: dict[str, float] = {}
+    tasks = comparison_grid(seeds, cap)
+    wall, rows = _time_grid(tasks, "process", 2)
+    out[f"{prefix}/pool2/seconds"] = round(wall, 2)
+    presentations = sum(r["presentations"] for r in rows)
+    out[f"{prefix}/presentations"] = float(presentations)
+    out[f"{prefix}/pool2/us_per_presentation"] = round(1e6 * wall / presentations, 3)
+    wall_b, _ = _time_grid(comparison_grid(seeds, cap, eta_batched=True), "process", 2)
+    out[f"{prefix}/pool2_eta_batched/seconds"] = round(wall_b, 2)
+    out[f"{prefix}/eta_batched_speedup"] = round(wall / wall_b, 3)
+    # in-process vs pool on a sub-grid (BACKPROP and BACKMODEL-FULLBP only, so inline stays short)
+    sub = comparison_grid(seeds, cap, rules=("backprop", "backmodel-fullbp"))
+    wall_in, _ = _time_grid(sub, "inline", None)
+    wall_pool, _ = _time_grid(sub, "process", 2)
+    out[f"{prefix}/subgrid-bp-fullbp/inline/seconds"] = round(wall_in, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/pool2/seconds"] = round(wall_pool, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/pool2_speedup"] = round(wall_in / wall_pool, 3)
+    return out
