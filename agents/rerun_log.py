@@ -1,0 +1,195 @@
+"""All Rerun calls of the project, behind one small layer (rerun-sdk 0.41).
+
+Entity paths (one replica per recording)::
+
+    model/det          det W, or det of the model's Jacobian (MLP)
+    speed/forward      (x1 + x2) / 2
+    speed/turn         (x1 - x2) / 2
+    shift/norm         |v|
+    shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
+    strategy/active    1 while the virtual value drives the robot, else 0
+    world/arena        the walls (Turni-v0, static)
+    world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
+
+Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
+(``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
+bulk with ``send_columns`` (one call per series per chunk of steps): ~20 ms per 20,000 steps
+(~1 µs per step) instead of ~1 s for 20,000 ``log`` calls; that is <= 20 % of the per-step Python loop,
+though about half of a one-replica run of the compiled fast path (agents/fast.py), which is ~50 ms.
+An explicit :class:`rerun.RecordingStream` is used,
+never the global one, so tests can save and read back a recording.
+
+Modes: ``spawn`` (open a viewer; without ``DISPLAY``/``WAYLAND_DISPLAY`` it falls back to saving,
+with a message, because ``rr.spawn`` would hang for ~17 s and show nothing), ``save`` (write an
+``.rrd`` file, no viewer), ``connect`` (stream to a running viewer at a gRPC URL).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.types import Trace
+
+MODES = ("spawn", "save", "connect")
+SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace field, colour)
+    "model/det": ("det", (0, 0, 0)),
+    "speed/forward": ("forward", (220, 40, 40)),
+    "speed/turn": ("turn", (40, 80, 220)),
+    "shift/norm": ("shift_norm", (30, 150, 60)),
+    "shift/threshold": ("threshold", (0, 190, 190)),
+    "strategy/active": ("active", (230, 130, 0)),
+}
+FALLBACK_FILE = "turni-run.rrd"
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def blueprint(world: bool = False) -> Any:
+    """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
+    with the robot's trajectory and heading for Turni-v0."""
+    import rerun.blueprint as rrb
+
+    plots = rrb.Vertical(
+        rrb.TimeSeriesView(origin="/model", contents=["/model/det"], name="model: det W"),
+        rrb.TimeSeriesView(origin="/speed", name="forward and turning speed"),
+        rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
+        rrb.TimeSeriesView(origin="/strategy", name="active learning"),
+    )
+    if not world:
+        return rrb.Blueprint(plots, collapse_panels=True)
+    history = rrb.VisibleTimeRange("step", start=rrb.TimeRangeBoundary.infinite(),
+                                   end=rrb.TimeRangeBoundary.cursor_relative())  # fmt: skip
+    arena = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/robot"], name="arena")
+    trajectory = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/trajectory"],
+                                   name="trajectory", time_ranges=history)  # fmt: skip
+    return rrb.Blueprint(rrb.Horizontal(plots, rrb.Vertical(arena, trajectory)), collapse_panels=True)
+
+
+class RerunLog:
+    """One recording of one replica of a loop run.
+
+    mode: ``spawn``, ``save`` (``target`` = .rrd path) or ``connect`` (``target`` = gRPC URL or None for
+    the default). world: log the Turni-v0 arena (``arena_size`` in m) and robot.
+    """
+
+    def __init__(
+        self,
+        mode: str,
+        target: str | Path | None = None,
+        world: bool = False,
+        arena_size: float = 1.0,
+        app_id: str = "turni",
+        recording_id: str | None = None,
+    ) -> None:
+        import rerun as rr
+
+        if mode not in MODES:
+            raise ValueError(f"rerun mode must be one of {', '.join(MODES)}, got {mode!r}")
+        self.rr = rr
+        self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
+        self.world = world
+        self.path: Path | None = None
+        bp = blueprint(world)
+        if mode == "spawn" and not has_display():
+            self.path = Path(target or FALLBACK_FILE)
+            print(
+                f"rerun: no display (DISPLAY/WAYLAND_DISPLAY unset), so no viewer is spawned; saving the "
+                f"recording to {self.path} instead (open it with: rerun {self.path})",
+                file=sys.stderr,
+            )
+            mode = "save"
+        if mode == "save":
+            self.path = Path(target or FALLBACK_FILE)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self.rec.save(self.path, default_blueprint=bp)
+        elif mode == "spawn":
+            self.rec.spawn(default_blueprint=bp)
+        else:
+            self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
+        self.mode = mode
+        self._styles(arena_size)
+
+    def _styles(self, arena_size: float) -> None:
+        rr = self.rr
+        for path, (name, colour) in SERIES.items():
+            self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+        if self.world:
+            h = arena_size / 2
+            square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
+            self.rec.log("world/arena", rr.LineStrips2D([square], colors=[(70, 70, 70)]), static=True)
+
+    def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
+        """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""
+        rr = self.rr
+        rows = steps or slice(0, trace.steps)
+        n = len(range(*rows.indices(trace.steps)))
+        if n == 0:
+            return
+        first = start + (rows.start or 0)
+        times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
+        for path, (field, _) in SERIES.items():
+            values = np.asarray(getattr(trace, field)[rows, replica], dtype=np.float64)
+            self.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+        if self.world and trace.pose is not None:
+            pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
+            xy = pose[:, :2]
+            heading = 0.05 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+            self.rec.send_columns("world/robot", indexes=times,
+                                  columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
+            dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
+            self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+
+    def log_step(
+        self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None
+    ) -> None:
+        """Log one step with ``rr.log`` (for callers that step by hand; the loop logs in bulk).
+
+        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``).
+        """
+        rr = self.rr
+        self.rec.set_time("step", sequence=int(t))
+        for path, (field, _) in SERIES.items():
+            if field in values:
+                self.rec.log(path, rr.Scalars(float(values[field])))
+        if self.world and pose is not None:
+            x, y, theta = pose
+            self.rec.log(
+                "world/robot",
+                rr.Arrows2D(origins=[[x, y]], vectors=[[0.05 * np.cos(theta), 0.05 * np.sin(theta)]]),
+            )
+            self.rec.log("world/trajectory", rr.Points2D([[x, y]], radii=[0.003]))
+
+    def close(self) -> None:
+        """Flush and end the recording (the .rrd file is complete afterwards)."""
+        self.rr.disconnect(recording=self.rec)
+
+
+def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Read a saved recording back with the SDK's reader: entity path -> (steps, values), sorted."""
+    from rerun.chunk import RrdReader
+
+    parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    for chunk in RrdReader(str(path)).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        names = batch.schema.names
+        if "Scalars:scalars" not in names or "step" not in names:
+            continue
+        steps = np.asarray(batch.column("step").to_numpy(zero_copy_only=False), dtype=np.int64)
+        values = np.array(
+            [np.nan if v is None else v[0] for v in batch.column("Scalars:scalars").to_pylist()]
+        )
+        parts.setdefault(str(chunk.entity_path).lstrip("/"), []).append((steps, values))
+    out = {}
+    for entity, chunks in parts.items():
+        steps = np.concatenate([c[0] for c in chunks])
+        values = np.concatenate([c[1] for c in chunks])
+        order = np.argsort(steps, kind="stable")
+        out[entity] = (steps[order], values[order])
+    return out

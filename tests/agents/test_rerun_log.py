@@ -1,0 +1,105 @@
+"""The Rerun layer: a saved .rrd read back with the SDK's reader holds the run's values."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from agents.controllers import turni
+from agents.loop import build_loop
+from agents.rerun_log import RerunLog, read_scalars
+
+
+@pytest.fixture(scope="module")
+def run():
+    loop = build_loop("TurniLinear-v0", turni(), ["farlimit"], ["backmodel"], [0])
+    return loop.run(3000)
+
+
+def test_saved_recording_holds_det_and_speeds(tmp_path, run):
+    path = tmp_path / "run.rrd"
+    log = RerunLog("save", path)
+    log.log_trace(run, start=0)
+    log.close()
+    data = read_scalars(path)
+    for entity, field in (("model/det", "det"), ("speed/forward", "forward"), ("speed/turn", "turn"),
+                          ("shift/norm", "shift_norm"), ("shift/threshold", "threshold")):  # fmt: skip
+        steps, values = data[entity]
+        np.testing.assert_array_equal(steps, np.arange(3000))
+        np.testing.assert_array_equal(values.astype(np.float32), getattr(run, field)[:, 0], err_msg=entity)
+    np.testing.assert_array_equal(data["strategy/active"][1], run.active[:, 0].astype(float))
+
+
+def test_chunked_logging_equals_one_bulk_call(tmp_path, run):
+    path = tmp_path / "chunks.rrd"
+    log = RerunLog("save", path)
+    for start in range(0, 3000, 700):
+        log.log_trace(run, steps=slice(start, min(start + 700, 3000)))
+    log.close()
+    steps, values = read_scalars(path)["model/det"]
+    np.testing.assert_array_equal(steps, np.arange(3000))
+    np.testing.assert_array_equal(values.astype(np.float32), run.det[:, 0])
+
+
+def test_spawn_without_display_falls_back_to_saving(tmp_path, monkeypatch, capsys, run):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    start = time.perf_counter()
+    log = RerunLog("spawn", tmp_path / "fallback.rrd")
+    log.log_step(7, {"det": 0.5, "forward": 0.25})
+    log.close()
+    assert time.perf_counter() - start < 5  # no 17 s hang of a viewer that cannot start
+    assert "no display" in capsys.readouterr().err
+    data = read_scalars(tmp_path / "fallback.rrd")
+    assert data["model/det"][0].tolist() == [7] and data["speed/forward"][1].tolist() == [0.25]
+
+
+def test_turni_v0_logs_the_robot(tmp_path):
+    from rerun.chunk import RrdReader
+
+    loop = build_loop("Turni-v0", turni(), ["middle"], ["backmodel"], [0])
+    trace = loop.run(50)
+    log = RerunLog("save", tmp_path / "world.rrd", world=True, arena_size=loop.world.arena_size)
+    log.log_trace(trace)
+    log.close()
+    columns = {}
+    for chunk in RrdReader(str(tmp_path / "world.rrd")).stream().to_chunks():
+        columns.setdefault(str(chunk.entity_path), set()).update(chunk.to_record_batch().schema.names)
+    assert "Arrows2D:origins" in columns["/world/robot"] and "Arrows2D:vectors" in columns["/world/robot"]
+    assert "Points2D:positions" in columns["/world/trajectory"]
+    assert "LineStrips2D:strips" in columns["/world/arena"]
+
+
+def test_bulk_logging_costs_at_most_a_fifth_of_the_run(tmp_path):
+    """Logging 20,000 steps vs running them in the per-step loop (the compiled fast path is ~20x
+    faster than that; against it logging is about half: docs/interpretation/loop.md, "Rerun cost")."""
+    import rerun  # noqa: F401  (import time is not logging time)
+
+    def best(fn):
+        times = []
+        for _ in range(3):
+            start = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - start)
+        return min(times)
+
+    def make():
+        return build_loop("TurniLinear-v0", turni(), ["farlimit"], ["backmodel"], [0])
+
+    start = time.perf_counter()
+    trace = make().run(20000, fast=False)
+    loop_time = time.perf_counter() - start
+
+    def log():
+        rec = RerunLog("save", tmp_path / "cost.rrd")
+        rec.log_trace(trace)
+        rec.close()
+
+    assert best(log) <= 0.2 * loop_time
+
+
+def test_invalid_mode():
+    with pytest.raises(ValueError, match="rerun mode must be one of spawn, save, connect, got 'live'"):
+        RerunLog("live")
