@@ -8,7 +8,9 @@ how good is the model when the data come from
     FARLIMIT, FARADAPT) — the agents loop (:func:`agents.loop.build_loop`);
 (b) a PPO agent whose only reward is the shift norm ``||v||`` of its transitions (§5.1);
 (c) a PPO agent whose only reward is the prediction error E;
-(d) uniformly random actions?
+(d) uniformly random actions? And, as a control for PPO, (e) ``random-gauss``: actions ``clip(N(0, 1))``
+    per component, the action distribution of PPO's *untrained* policy (mean 0, log std 0) — how much of
+    PPO's result is its action distribution (mostly saturated commands) rather than what it learnt.
 
 Quality (of the model at the end of the run): ``det`` — det(W) of eq. 6.3 (the Jacobian det, averaged
 over the held-out inputs, for a nonlinear model); 1 is the true world (A = I), 0 the degenerate
@@ -32,7 +34,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-METHODS = ("passive", "middle", "farlimit", "faradapt", "ppo-shift", "ppo-error", "random")
+METHODS = ("passive", "middle", "farlimit", "faradapt", "ppo-shift", "ppo-error", "random", "random-gauss")
 ENVS = ("TurniLinear-v0", "Turni-v0")
 N_HELDOUT = 500
 PPO_N_STEPS = 512  # rollout length: several PPO updates even in the quick budget
@@ -131,8 +133,8 @@ def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X
     return out
 
 
-def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray) -> dict:
-    """(d): uniformly random actions (from the action space seeded with ``seed``)."""
+def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray, gauss: bool = False) -> dict:
+    """(d): uniformly random actions; (e) ``gauss``: clip(N(0, 1)) actions (PPO's initial policy)."""
     import turni_env  # noqa: F401
     from agents.rl.wrappers import BackwardModellingCuriosity, CuriosityParams
 
@@ -140,9 +142,10 @@ def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray)
         gym.make(env_id, **_env_kwargs()), CuriosityParams("none"), _model_params()
     )
     env.reset(seed=seed)
-    env.action_space.seed(seed)
+    rng = np.random.default_rng([seed, 7])
     for _ in range(steps):
-        _, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        y = np.clip(rng.standard_normal(2), -1, 1) if gauss else rng.uniform(-1, 1, size=2)
+        _, _, terminated, truncated, _ = env.step(y.astype(np.float32))
         if terminated or truncated:
             env.reset()
     out = {"seed": seed, **_wm_quality(env.world_model, Y, X)}
@@ -161,7 +164,7 @@ def compare(env_id: str, seeds: list[int], steps: int) -> dict[str, list[dict]]:
         elif method.startswith("ppo-"):
             rows[method] = [run_ppo(env_id, method[4:], s, steps, Y, X) for s in seeds]
         else:
-            rows[method] = [run_random(env_id, s, steps, Y, X) for s in seeds]
+            rows[method] = [run_random(env_id, s, steps, Y, X, gauss=method == "random-gauss") for s in seeds]
         for row in rows[method]:
             row["seconds"] = (time.perf_counter() - start) / len(seeds)
     return rows
@@ -180,7 +183,8 @@ def report(results: dict[str, dict[str, list[dict]]], steps: int, seeds: list[in
         f"Same world model (linear 2x2, BACKMODEL, damping 0.001), {steps} env steps per run, seeds "
         f"{seeds}. det = det(W) (1: the true world A = I; 0: the degenerate W_deg of eq. 6.10); held-out "
         f"MSE on {N_HELDOUT} transitions of uniformly random actions. (a) Turni controller through the "
-        "strategy (agents loop); (b) PPO on ||v|| only; (c) PPO on E only; (d) random actions. "
+        "strategy (agents loop); (b) PPO on ||v|| only; (c) PPO on E only; (d) uniform random actions; "
+        "(e) random-gauss: clip(N(0, 1)) actions, the action distribution of PPO's untrained policy. "
         "Mean ± std over seeds; rows sorted by held-out MSE (best first).",
         "",
     ]

@@ -41,11 +41,20 @@ def main(args: argparse.Namespace) -> int:
         return 2
     from agents.rl.playback import rollout
 
-    result = rollout(model, run, args.steps, seed=args.seed)
+    log = None
     if args.rerun == "spawn" or args.rerun_save:
-        from agents.rl.rerun import log_rollout
+        from agents.rerun_log import RerunLog
 
-        log_rollout(result, spawn=args.rerun == "spawn", save=args.rerun_save, name=run["train"]["env"])
+        mode = "spawn" if args.rerun == "spawn" else "save"
+        world = run["train"]["env"].startswith("Turni-")
+        arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
+        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy")
+    live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
+    result = rollout(model, run, args.steps, seed=args.seed, on_step=log.log_step if live else None)
+    if log is not None:
+        if not live:
+            log.log_trace(result.trace())
+        log.close()
     returns = result.episode_returns
     print(
         f"{run['train']['algo'].upper()} on {run['train']['env']}: {args.steps} steps, "
@@ -58,6 +67,6 @@ def main(args: argparse.Namespace) -> int:
             f"world model: mean det {np.nanmean(result.det):.3f}, mean shift {np.nanmean(result.shift):.3f}, "
             f"mean error {np.nanmean(result.error):.4f}"
         )
-    if args.rerun_save:
-        print(f"wrote {args.rerun_save}")
+    if log is not None and log.path is not None:
+        print(f"wrote {log.path}")
     return 0

@@ -7,6 +7,7 @@ of what the Rerun layer shows (model det/shift/error, rewards, speeds, strategy 
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -14,7 +15,18 @@ import numpy as np
 
 from agents.rl.training import TrainParams, make_env
 from agents.rl.world_model import WorldModelParams
-from agents.rl.wrappers import INFO_ACTIVE, INFO_DET, INFO_ERROR, INFO_SHIFT, INFO_TASK
+from agents.rl.wrappers import (
+    INFO_ACTIVE,
+    INFO_DET,
+    INFO_ERROR,
+    INFO_SHIFT,
+    INFO_TASK,
+    INFO_THRESHOLD,
+    INFO_Y,
+)
+
+# on_step(t, values, pose): values by agents.types.Trace field name, pose (x, y, theta) or None
+StepCallback = Callable[[int, dict[str, float], "tuple[float, float, float] | None"], None]
 
 
 @dataclass
@@ -22,21 +34,42 @@ class Rollout:
     """Per-step arrays of a rollout, S steps.
 
     obs (S, n_obs) the observation after the step; action (S, n_action) the policy's action;
-    reward, task_reward, det, shift, error (S,) (NaN where the stack has no world model);
+    sent (S, n_action) the command the env got (after a strategy); reward, task_reward (S,);
+    det, shift, error, threshold (S,) (NaN where the stack has no world model / strategy);
     active (S,) bool; pose (S, 3) x, y (m), theta (rad), NaN if the env reports none;
     episode_returns: returns of the finished episodes.
     """
 
     obs: np.ndarray
     action: np.ndarray
+    sent: np.ndarray
     reward: np.ndarray
     task_reward: np.ndarray
     det: np.ndarray
     shift: np.ndarray
     error: np.ndarray
+    threshold: np.ndarray
     active: np.ndarray
     pose: np.ndarray
     episode_returns: list[float]
+
+    def trace(self) -> Any:
+        """The rollout as a one-replica :class:`agents.types.Trace` (what agents.rerun_log logs).
+
+        forward / turn are ``(x1 + x2) / 2`` and ``(x1 - x2) / 2`` of the observation (two wheel speeds).
+        """
+        from agents.types import Trace
+
+        S = self.obs.shape[0]
+        tr = Trace.empty(S, 1, pose=bool(np.isfinite(self.pose).all()))
+        tr.det[:, 0], tr.shift_norm[:, 0], tr.error[:, 0] = self.det, self.shift, self.error
+        tr.active[:, 0], tr.threshold[:, 0] = self.active, self.threshold
+        tr.forward[:, 0] = 0.5 * (self.obs[:, 0] + self.obs[:, 1])
+        tr.turn[:, 0] = 0.5 * (self.obs[:, 0] - self.obs[:, 1])
+        tr.y[:, 0] = self.sent[:, :2]
+        if tr.pose is not None:
+            tr.pose[:, 0] = self.pose
+        return tr
 
 
 def env_from_run(run: dict[str, Any]) -> Any:
@@ -56,24 +89,31 @@ def env_from_run(run: dict[str, Any]) -> Any:
     )
 
 
-def rollout(model: Any, run: dict[str, Any], steps: int, seed: int = 0) -> Rollout:
-    """``steps`` steps of ``model.predict(obs, deterministic=True)`` on the run's env, reset with ``seed``."""
+def rollout(
+    model: Any, run: dict[str, Any], steps: int, seed: int = 0, on_step: StepCallback | None = None
+) -> Rollout:
+    """``steps`` steps of ``model.predict(obs, deterministic=True)`` on the run's env, reset with ``seed``.
+
+    on_step: called after every step (e.g. the live Rerun view) with the step's Trace-field values.
+    """
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     env = env_from_run(run)
     obs, _ = env.reset(seed=seed)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
     out = Rollout(
-        obs=np.empty((steps, n_obs)), action=np.empty((steps, n_act)),
+        obs=np.empty((steps, n_obs)), action=np.empty((steps, n_act)), sent=np.empty((steps, n_act)),
         reward=np.empty(steps), task_reward=np.empty(steps), det=np.full(steps, np.nan),
-        shift=np.full(steps, np.nan), error=np.full(steps, np.nan), active=np.zeros(steps, bool),
-        pose=np.full((steps, 3), np.nan), episode_returns=[],
+        shift=np.full(steps, np.nan), error=np.full(steps, np.nan), threshold=np.full(steps, np.nan),
+        active=np.zeros(steps, bool), pose=np.full((steps, 3), np.nan), episode_returns=[],
     )  # fmt: skip
     episode = 0.0
     for t in range(steps):
         action, _ = model.predict(obs, deterministic=True)
         obs, reward, terminated, truncated, info = env.step(action)
         out.obs[t], out.action[t], out.reward[t] = obs, action, float(reward)
+        out.sent[t] = info.get(INFO_Y, action)
+        out.threshold[t] = info.get(INFO_THRESHOLD, np.nan)
         out.task_reward[t] = float(info.get(INFO_TASK, reward))
         out.det[t] = info.get(INFO_DET, np.nan)
         out.shift[t] = info.get(INFO_SHIFT, np.nan)
@@ -81,6 +121,13 @@ def rollout(model: Any, run: dict[str, Any], steps: int, seed: int = 0) -> Rollo
         out.active[t] = bool(info.get(INFO_ACTIVE, False))
         if "x" in info:
             out.pose[t] = info["x"], info["y"], info.get("theta", np.nan)
+        if on_step is not None:
+            values = {
+                "det": out.det[t], "shift_norm": out.shift[t], "error": out.error[t],
+                "active": float(out.active[t]), "threshold": out.threshold[t],
+                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[0] - obs[1]),
+            }  # fmt: skip
+            on_step(t, values, tuple(out.pose[t]) if "x" in info else None)
         episode += float(reward)
         if terminated or truncated:
             out.episode_returns.append(episode)

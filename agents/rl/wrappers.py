@@ -31,6 +31,7 @@ INFO_DET, INFO_SHIFT, INFO_ERROR = "model/det", "model/shift", "model/error"
 INFO_VIRTUAL = "model/virtual_action"
 INFO_INTRINSIC, INFO_TASK = "reward/intrinsic", "reward/task"
 INFO_ACTIVE, INFO_Y_K, INFO_Y = "strategy/active", "strategy/y_K", "strategy/y"
+INFO_THRESHOLD = "strategy/threshold"  # the threshold ||v|| was compared with (NaN for passive, middle)
 
 
 @dataclass
@@ -221,6 +222,7 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
     def step(self, action: Any) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
         if self._obs is None:
             raise gym.error.ResetNeeded("call reset() before step()")
+        threshold = float(self.strategy.threshold[0])
         y, active = self.mix(action)
         sent = y.astype(self._act_space.dtype)
         obs, reward, terminated, truncated, info = self.env.step(sent)
@@ -238,7 +240,8 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
             )
         self._obs = np.array(obs, dtype=np.float64)
         info = dict(info)
-        info.update({INFO_ACTIVE: active, INFO_Y_K: np.asarray(action, dtype=np.float64), INFO_Y: y})
+        y_K = np.asarray(action, dtype=np.float64)
+        info.update({INFO_ACTIVE: active, INFO_THRESHOLD: threshold, INFO_Y_K: y_K, INFO_Y: y})
         return obs, reward, terminated, truncated, info
 
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytestmark = pytest.mark.rl
@@ -52,10 +53,12 @@ def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Pa
     assert res.returncode == 0, res.stderr
     assert "mean det" in res.stdout
     assert rrd.stat().st_size > 0
-    from rerun.chunk import RrdReader
+    from agents.rerun_log import read_scalars
 
-    paths = {c.entity_path for c in RrdReader(str(rrd)).stream().to_chunks()}
-    assert {"/model/det", "/model/shift"} <= paths, paths
+    scalars = read_scalars(rrd)
+    steps, det = scalars["model/det"]
+    assert list(steps) == list(range(60)) and np.all(np.isfinite(det))
+    assert np.all(scalars["shift/norm"][1] >= 0)
 
 
 @pytest.mark.parametrize(
