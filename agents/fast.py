@@ -24,7 +24,11 @@ from agents.controllers import SineController
 from agents.strategies import FAR, FARADAPT
 from agents.types import Trace
 from agents.world import LinearWorld
-from worldmodels.kernels_rules import learn_kernel
+
+try:  # the kernel worldmodels' Learner itself calls (private to worldmodels: guarded, and self-checked)
+    from worldmodels.rules import learn_kernel
+except ImportError:  # pragma: no cover - the reference loop still works
+    learn_kernel = None
 
 CHUNK = 4096  # steps per kernel call (noise pulled from the env per chunk)
 

@@ -1,0 +1,149 @@
+"""Strategy/learner comparisons over seeds: the task function of ``turni compare`` and chapter 6.
+
+One task is one ``strategy/learner`` pair over ``seeds`` seeds (replicas of one batched loop); it
+writes its per-step traces to ``<traces>/<strategy>_<learner>.npz`` and returns one result row per seed
+(:func:`agents.summary.rows`), so the sweep runner (``experiments.runner.run_tasks``) keeps every
+finished pair when a comparison is interrupted.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.controllers import ControllerParams, make_controller
+from agents.loop import build_loop
+from agents.params import ModelParams, WorldParams
+from agents.strategies import StrategyParams, check_strategy_name
+from agents.summary import aggregate, rows, summarize
+
+TRACE_KEYS = ("det", "forward", "turn", "shift_norm", "active", "threshold", "error")
+
+
+def parse_pairs(text: str) -> list[tuple[str, str]]:
+    """``"passive/backprop,middle/backmodel"`` -> [(strategy, learner), ...], names checked (did-you-mean)."""
+    from agents.model import check_rule
+
+    pairs = []
+    for part in (p.strip() for p in text.split(",")):
+        if not part:
+            continue
+        if part.count("/") != 1:
+            raise ValueError(
+                f"a run must be written strategy/learner (e.g. farlimit/backmodel), got {part!r}"
+            )
+        strategy, learner = part.split("/")
+        pairs.append((check_strategy_name(strategy), check_rule(learner)))
+    if not pairs:
+        raise ValueError(f"--runs must name at least one strategy/learner pair, got {text!r}")
+    if len(set(pairs)) != len(pairs):
+        raise ValueError(f"--runs names a pair twice: {text!r}")
+    return pairs
+
+
+def make_task(
+    env: str,
+    controller: str,
+    strategy: str,
+    learner: str,
+    seeds: int,
+    steps: int,
+    strategy_params: StrategyParams,
+    model_params: ModelParams,
+    world_params: WorldParams,
+    controller_params: ControllerParams,
+    traces: str | Path | None,
+    label: str = "",
+) -> dict[str, Any]:
+    """The JSON-able task of one pair (its key covers every parameter)."""
+    return {
+        "env": env, "controller": controller, "strategy": strategy, "learner": learner,
+        "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
+        "strategy_params": asdict(strategy_params), "model_params": asdict(model_params),
+        "world_params": asdict(world_params), "controller_params": asdict(controller_params),
+        "traces": None if traces is None else str(traces),
+    }  # fmt: skip
+
+
+def trace_file(task: dict[str, Any]) -> Path | None:
+    if task.get("traces") is None:
+        return None
+    name = task["label"].replace("/", "_").replace(" ", "_").replace("=", "")
+    return Path(task["traces"]) / f"{name}.npz"
+
+
+def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """Run one pair over its seeds; write its traces; return one row per seed."""
+    seeds = list(range(int(task["seeds"])))
+    loop = build_loop(
+        task["env"],
+        make_controller(task["controller"], ControllerParams(**task["controller_params"])),
+        [task["strategy"]] * len(seeds),
+        [task["learner"]] * len(seeds),
+        seeds,
+        StrategyParams(**task["strategy_params"]),
+        ModelParams(**task["model_params"]),
+        WorldParams(**task["world_params"]),
+    )
+    trace = loop.run(int(task["steps"]))
+    summary = summarize(trace, loop.model.finite())
+    path = trace_file(task)
+    if path is not None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        arrays = {k: getattr(trace, k) for k in TRACE_KEYS}
+        if trace.pose is not None:
+            arrays["pose"] = trace.pose
+        tmp = path.with_suffix(".tmp.npz")
+        np.savez(tmp, seeds=np.array(seeds), **arrays)
+        tmp.replace(path)  # a finished pair's file is complete or absent
+    return rows(summary, seeds)
+
+
+def load_traces(path: str | Path) -> dict[str, np.ndarray]:
+    """The arrays of a pair's trace file: each (S, seeds), ``seeds`` (seeds,)."""
+    with np.load(path, allow_pickle=False) as data:
+        return {k: data[k] for k in data.files}
+
+
+def summarize_pairs(tasks: list[dict[str, Any]], result_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """One entry per task: its parameters and the aggregate over its seeds (``"runs"`` of summary.json)."""
+    from experiments.runner import task_key
+
+    out = []
+    for task in tasks:
+        key = task_key(task)
+        mine = [r for r in result_rows if r.get("task_key") == key]
+        agg = aggregate(mine) if mine else {"seeds": 0, "diverged": 0}
+        params = {**task["strategy_params"], **task["model_params"], **task["world_params"]}
+        entry = {"label": task["label"], "strategy": task["strategy"], "learner": task["learner"],
+                 "steps": task["steps"], **agg, "env": task["env"], "controller": task["controller"],
+                 "params": params}  # fmt: skip
+        path = trace_file(task)
+        if path is not None:
+            entry["traces"] = str(path)
+        out.append(entry)
+    return out
+
+
+COLUMNS = (("det_mean", "det"), ("det_std", "±std"), ("abs_det_mean", "|det|"), ("abs_forward_mean", "|fwd|"),
+           ("abs_turn_mean", "|turn|"), ("active_fraction", "active"), ("mean_active_run", "run len"),
+           ("diverged", "diverged"))  # fmt: skip
+
+
+def table(entries: list[dict[str, Any]]) -> str:
+    """A plain-text table of the pairs (second-half averages, mean over seeds)."""
+    width = max(len(e["label"]) for e in entries) + 2
+    head = "pair".ljust(width) + "".join(f"{name:>9s}" for _, name in COLUMNS) + f"{'seeds':>7s}"
+    lines = [head, "-" * len(head)]
+    for e in entries:
+        cells = []
+        for key, _ in COLUMNS:
+            v = e.get(key, float("nan"))
+            cells.append(
+                f"{v:9d}" if key == "diverged" else f"{v:9.3f}" if key != "mean_active_run" else f"{v:9.1f}"
+            )
+        lines.append(e["label"].ljust(width) + "".join(cells) + f"{e.get('seeds', 0):7d}")
+    return "\n".join(lines)
