@@ -11,7 +11,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from worldmodels.kernels_rules import learn_kernel
+from worldmodels.kernels import learn_kernel
 from worldmodels.network import Network
 from worldmodels.params import N_PARAMS, RULES, LearnParams, check_rule
 

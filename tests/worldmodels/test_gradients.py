@@ -87,37 +87,32 @@ def test_backmodelgiant_learns_at_virtual_then_real_input(name):
 
 
 def _layerwise_reference(variant: str, spec, w, x, y):
-    """Alg. 4 from its definition: sub-network l-1 -> l, output first; the shift of a hidden layer
-    lives in its net-input space, its virtual activation is the target of the sub-network below."""
+    """Alg. 4 from its definition: sub-network l-1 -> l, output first. A hidden layer's shift lives in
+    activation space, a_virtual = a + v, with the step of eq. 4.25, v = eps0 g'(a) (-1/2 dF/da); the
+    virtual activation is the target of the sub-network below."""
     L = len(spec.sizes) - 1
     w0, w = w.copy(), w.copy()
     target = y
     v_in = None
     for l in range(L, 0, -1):
         mask = ref.layer_mask(spec, l)
+        a = ref.forward_from(spec, w0, x, 0, l - 1)
         if l > 1:
-            z = ref.net_input(spec, w0, x, l - 1)
             g = spec.activations[l - 2]
-
-            def inp(u, z=z, g=g):
-                return ref.act(g, z + u)
+            slope = {"tanh": 1 - a * a, "sigmoid": a * (1 - a)}.get(g, np.ones_like(a))
         else:
+            slope = np.ones_like(a)
 
-            def inp(u):
-                return x + u
+        def sub_error(wq, u, l=l, target=target, a=a):
+            return ref.sq(target - ref.forward_from(spec, wq, a + u, l - 1, l))
 
-        def sub_error(wq, u, l=l, target=target, inp=inp):
-            return ref.sq(target - ref.forward_from(spec, wq, inp(u), l - 1, l))
-
-        u = -EPS0 / 2 * ref.fd_grad(lambda u, w=w, f=sub_error: f(w, u), np.zeros(spec.sizes[l - 1]))
+        u = -EPS0 / 2 * slope * ref.fd_grad(lambda u, w=w, f=sub_error: f(w, u), np.zeros_like(a))
         w_before = w.copy()
-        w = w - ETA / 2 * ref.fd_grad(
-            lambda q, u=u, f=sub_error: f(q, u), w, mask
-        )  # eq. 4.26 on this sub-network
+        w = w - ETA / 2 * ref.fd_grad(lambda q, u=u, f=sub_error: f(q, u), w, mask)  # eq. 4.26 here
         if variant == "backmodel":  # local BP step with the error before shifting
             w = w - ETA / 2 * ref.fd_grad(lambda q, u=u, f=sub_error: f(q, 0 * u), w_before, mask)
         if l > 1:
-            target = inp(u)
+            target = a + u
         else:
             v_in = u
     if variant == "backmodel-fullbp":
