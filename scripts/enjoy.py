@@ -5,13 +5,15 @@
     turni enjoy --model runs/ppo/model.zip --rerun-save enjoy.rrd
 
 The env stack (env kwargs, curiosity, strategy, world model) is rebuilt from ``run.json`` next to the
-model. Rerun logging goes through the one Rerun layer, :mod:`agents.rerun_log`.
+model; the world model continues from ``world_model.npz`` (the state training ended with) unless
+``--fresh-model``. Rerun logging goes through the one Rerun layer, :mod:`agents.rerun_log`.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -26,6 +28,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--rerun", choices=("spawn", "none"), default="none", help="spawn: open the live Rerun viewer"
     )
     parser.add_argument("--rerun-save", metavar="FILE", default=None, help="save the Rerun recording (.rrd)")
+    parser.add_argument(
+        "--fresh-model", action="store_true", help="start a fresh world model instead of DIR/world_model.npz"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -50,7 +55,12 @@ def main(args: argparse.Namespace) -> int:
         arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
         log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy")
     live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
-    result = rollout(model, run, args.steps, seed=args.seed, on_step=log.log_step if live else None)
+    wm_path = Path(args.model).parent / "world_model.npz"  # continue with the trained world model
+    wm_state = (
+        dict(np.load(wm_path, allow_pickle=False)) if wm_path.exists() and not args.fresh_model else None
+    )
+    on_step = log.log_step if live else None
+    result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:
         if not live:
             log.log_trace(result.trace())

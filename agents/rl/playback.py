@@ -90,16 +90,25 @@ def env_from_run(run: dict[str, Any]) -> Any:
 
 
 def rollout(
-    model: Any, run: dict[str, Any], steps: int, seed: int = 0, on_step: StepCallback | None = None
+    model: Any,
+    run: dict[str, Any],
+    steps: int,
+    seed: int = 0,
+    on_step: StepCallback | None = None,
+    world_model_state: dict[str, Any] | None = None,
 ) -> Rollout:
     """``steps`` steps of ``model.predict(obs, deterministic=True)`` on the run's env, reset with ``seed``.
 
     on_step: called after every step (e.g. the live Rerun view) with the step's Trace-field values.
+    world_model_state: a learner state (``world_model.npz`` of the run) to start the env's world model
+    from, instead of a fresh model.
     """
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
     env = env_from_run(run)
     obs, _ = env.reset(seed=seed)
+    if world_model_state is not None:
+        env.get_wrapper_attr("world_model").load_state_dict(world_model_state)
     n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
     out = Rollout(
         obs=np.empty((steps, n_obs)), action=np.empty((steps, n_act)), sent=np.empty((steps, n_act)),

@@ -7,6 +7,8 @@ out) in :class:`BackwardModellingCuriosity` (if ``intrinsic != 'none'``), :class
 
 * ``model.zip``  — the SB3 model (``PPO.load``);
 * ``run.json``   — every parameter, so ``turni enjoy`` rebuilds the same env stack;
+* ``world_model.npz`` — the learner state of env 0's world model at the end (if the stack has one),
+  so ``turni enjoy`` continues with the model the agent trained with;
 * ``curve.json`` — the learning curve: per finished episode the total step count, the return the agent
   optimised and the task return (without the intrinsic reward);
 * ``curve.png``  — that curve.
@@ -264,6 +266,9 @@ def train(
     start = time.perf_counter()
     agent.learn(total_timesteps=params.steps, callback=callback)
     seconds = time.perf_counter() - start
+    world_model = vec.get_attr("world_model", indices=[0])[0] if vec.has_attr("world_model") else None
+    if world_model is not None:
+        np.savez(out / "world_model.npz", **world_model.state_dict())
     vec.close()
     model_path = out / "model.zip"
     agent.save(model_path)

@@ -60,6 +60,18 @@ def test_rollout_of_the_saved_model_is_deterministic(ppo_run) -> None:  # noqa: 
     assert np.all(np.isfinite(a.pose))  # Turni-v0 reports the pose
 
 
+def test_enjoy_continues_with_the_trained_world_model(ppo_run) -> None:  # noqa: ANN001
+    result, out = ppo_run
+    state = dict(np.load(out / "world_model.npz", allow_pickle=False))
+    trained_W = result.agent.get_env().get_attr("world_model", indices=[0])[0].net.W
+    assert np.array_equal(state["W"], trained_W)
+    model, run = load_run(out / "model.zip")
+    fresh = rollout(model, run, steps=5, seed=0)
+    cont = rollout(model, run, steps=5, seed=0, world_model_state=state)
+    assert np.array_equal(fresh.obs[0], cont.obs[0])  # same env, same first action
+    assert fresh.shift[0] != cont.shift[0]  # but another model
+
+
 def test_same_seed_same_training_run(tmp_path) -> None:  # noqa: ANN001
     params = TrainParams(
         env="TurniLinear-v0", steps=512, n_steps=256, batch_size=64, intrinsic="error", progress=False
