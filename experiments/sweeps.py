@@ -24,6 +24,7 @@ import numpy as np
 from worldmodels.network import Network
 from worldmodels.params import RULES, LearnParams, did_you_mean
 from worldmodels.rules import make_learner
+from worldmodels.selection import QueryParams
 from worldmodels.tasks import (
     TASKS,
     EncoderParams,
@@ -85,7 +86,7 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
     every parameter dataclass (a ValueError names the bad parameter). Unknown names are refused."""
     if task not in TASKS:
         raise did_you_mean("task", task, TASKS)
-    known = {n for cls in (TASK_PARAMS[task], *GROUPS) for n in _names(cls)}
+    known = {n for cls in (TASK_PARAMS[task], *GROUPS, QueryParams) for n in _names(cls)}
     for name in values:
         if name not in known:
             raise did_you_mean(f"parameter of {task}", name, sorted(known))
@@ -94,10 +95,12 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
         for f in dataclasses.fields(cls):
             if f.init:
                 config[f.name] = f.default
+    if any(n in values for n in _names(QueryParams)):  # virtual inputs as queries (§5.2), only if asked
+        config.update({f.name: f.default for f in dataclasses.fields(QueryParams)})
     config.update(COMMON_DEFAULTS)
     config.update(TASK_DEFAULTS[task])
     config.update(values)
-    for cls in GROUPS:  # float | ndarray fields arrive from the CLI as text
+    for cls in (*GROUPS, QueryParams):  # float | ndarray fields arrive from the CLI as text
         for f in dataclasses.fields(cls):
             if isinstance(f.default, float) and isinstance(config.get(f.name), str):
                 try:
@@ -105,6 +108,7 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
                 except ValueError:
                     raise ValueError(f"{f.name} must be a number, got {config[f.name]!r}") from None
     build(config)
+    query_params(config)
     return config
 
 
@@ -143,9 +147,17 @@ def rngs_for(seeds: list[int]) -> tuple[list[np.random.Generator], list[np.rando
     return init, order
 
 
-def train_config(config: dict[str, Any], query=None) -> tuple[TrainResult, Network, list[int]]:  # noqa: ANN001
+def query_params(config: dict[str, Any]) -> QueryParams | None:
+    """The configuration's QueryParams if it uses queries (a 'strategy' field), else None."""
+    if config.get("strategy") is None:
+        return None
+    return QueryParams(**{n: config[n] for n in _names(QueryParams) if n in config})
+
+
+def train_config(config: dict[str, Any]) -> tuple[TrainResult, Network, list[int]]:
     """Train every replica of a configuration; returns the result, the trained network and replica seeds."""
     task_params, learn, train_params, run = build(config)
+    query = query_params(config)
     data, spec = dataset_and_spec(task_params, run.data_seed)
     groups = len(config["eta"]) if isinstance(config.get("eta"), list) else 1
     seeds = [run.seed0 + s for s in range(run.seeds)] * groups

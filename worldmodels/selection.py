@@ -121,6 +121,7 @@ class QueryParams:
 class QueryStrategy:
     """Chooses each replica's next input from its last query and the next regular pattern (§5.2.2).
 
+    For a continuous environment queries are clipped to the box spanned by the dataset's inputs.
     ``choose`` returns ``(x, idx, queried)``: inputs (R, n_in), dataset indices (R,) (-1 for a
     continuous input that is no dataset pattern) and (R,) True where the queried pattern is used.
     """
@@ -130,11 +131,14 @@ class QueryStrategy:
         self.patterns = np.asarray(patterns, dtype=np.float64)
         self.rngs = rngs
         self.run = np.zeros(len(rngs), dtype=np.int64)  # queried patterns in a row (FARLIMIT)
+        # a continuous environment answers inside its domain, the box spanned by the dataset's inputs:
+        # unbounded queries on Square run away (x + v grows, so does the target x^2, so does the shift)
+        self.low, self.high = self.patterns.min(axis=0), self.patterns.max(axis=0)
 
     def answer(self, query: np.ndarray, current: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The answered input (R, n_in) and index (R,) of a query (R, n_in)."""
         if self.p.continuous:
-            return query, np.full(query.shape[0], -1)
+            return np.clip(query, self.low, self.high), np.full(query.shape[0], -1)
         idx = nearest_pattern(query, self.patterns, self.p.rule, self.rngs, current, self.p.theta)
         return self.patterns[idx], idx
 

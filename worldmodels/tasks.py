@@ -150,7 +150,7 @@ def square(p: SquareParams, rng: np.random.Generator) -> Dataset:
     extrapolation: n_train (40) samples uniform in [-1.5, 1.5], fixed noise; test 150 evenly on [-3, 3].
     noise: n_train (40) clean samples evenly in [-1.5, 1.5], fresh noise each epoch; validation 40 clean
       samples uniform in [-1.5, 1.5]; test = validation.
-    active: 10 samples uniform in [-1.5, 1.5] with fixed noise in (-0.15, 0.15); validation 20 samples
+    active: 10 samples evenly in [-1.5, 1.5] with fixed noise in (-0.15, 0.15); validation 20 samples
       evenly on [-2, 2]; test 150 evenly on [-2, 2]. Validation and test targets are noiseless.
     """
     noise = SQUARE_NOISE if p.noise < 0 else float(p.noise)
@@ -161,7 +161,9 @@ def square(p: SquareParams, rng: np.random.Generator) -> Dataset:
         return Dataset("square-noise", x, _square_f(x), x_val, _square_f(x_val), x_val, _square_f(x_val),
                        noise=noise, f=_square_f)
     n = p.n_train or (10 if p.setting == "active" else 40)
-    x = rng.uniform(-1.5, 1.5, (n, 1))
+    # 'active': 10 evenly spaced samples (random ones may miss the ends of the interval, and the
+    # validation set on [-2, 2] then measures mostly extrapolation); 'extrapolation': 40 uniform samples
+    x = np.linspace(-1.5, 1.5, n)[:, None] if p.setting == "active" else rng.uniform(-1.5, 1.5, (n, 1))
     y = _square_f(x) + rng.uniform(-noise, noise, (n, 1))
     if p.setting == "active":
         x_val = np.linspace(-2.0, 2.0, 20)[:, None]

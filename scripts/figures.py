@@ -1,0 +1,72 @@
+"""Reproduce the thesis's figures of one chapter as PNGs, with a report.md of claims and measurements.
+
+Chapter 4: Figs 4.10-4.21 (n-Parity, Encoder, Square); chapter 5: Figs 5.2-5.4 (PROPSELECTION,
+queries); chapter 6: the sensorimotor-loop figures (experiments.chapter6). Sweeps are resumable: run
+the same command again after an interruption and finished configurations are not redone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from pathlib import Path
+
+HELP = "reproduce the thesis's figures and write a report"
+CHAPTERS = {4: "experiments.chapter4", 5: "experiments.chapter5", 6: "experiments.chapter6"}
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--chapter", type=int, required=True, help="4, 5 or 6")
+    parser.add_argument("--out", type=Path, required=True, help="output folder (PNGs, report.md, runs/)")
+    parser.add_argument("--quick", action="store_true", help="tiny grids, caps and seeds: a smoke run")
+    parser.add_argument("--seeds", type=int, default=25, help="runs per configuration. Default: 25 (thesis).")
+    parser.add_argument(
+        "--backend", default="process", help="process (default), ray or inline (chapters 4, 5)"
+    )
+    parser.add_argument(
+        "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
+    )
+
+
+def main(args: argparse.Namespace) -> int:
+    if args.chapter not in CHAPTERS:
+        print(f"turni figures: error: --chapter must be one of 4, 5, 6, got {args.chapter}", file=sys.stderr)
+        return 2
+    if args.seeds < 1:
+        print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.backend not in ("process", "ray", "inline"):
+        print(
+            f"turni figures: error: --backend must be process, ray or inline, got {args.backend!r}",
+            file=sys.stderr,
+        )
+        return 2
+    if args.workers is not None and args.workers < 1:
+        print(f"turni figures: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
+        return 2
+    name = CHAPTERS[args.chapter]
+    try:
+        module = importlib.import_module(name)
+    except ModuleNotFoundError as err:
+        if err.name != name:
+            raise
+        print(
+            f"turni figures: error: chapter {args.chapter} is not available ({name} is missing)",
+            file=sys.stderr,
+        )
+        return 2
+    start = time.perf_counter()
+    kwargs = {"quick": args.quick, "seeds": args.seeds}
+    if args.chapter in (4, 5):
+        kwargs.update(backend=args.backend, workers=args.workers)
+    try:
+        report = module.main(args.out, **kwargs)
+    except KeyboardInterrupt:
+        return 130
+    except ImportError as err:  # e.g. the ray extra
+        print(f"turni figures: error: {err}", file=sys.stderr)
+        return 2
+    print(f"chapter {args.chapter}: wrote {report} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    return 0
