@@ -71,6 +71,19 @@ def _flat_box(space: gym.Space, name: str) -> gym.spaces.Box:
     return space
 
 
+def model_info(transition: Transition) -> dict[str, Any]:
+    """The world model's metrics of one transition as ``info`` entries (det only where it is defined:
+    NaN != NaN would make equal steps look different to the env checkers)."""
+    info = {
+        INFO_SHIFT: transition.shift_norm,
+        INFO_ERROR: transition.error,
+        INFO_VIRTUAL: transition.virtual_action,
+    }
+    if np.isfinite(transition.det):
+        info[INFO_DET] = transition.det
+    return info
+
+
 def _model_rng(seed: int | None) -> np.random.Generator:
     # The model's weights get their own stream, independent of the env's np_random (which the env owns).
     return np.random.default_rng(np.random.SeedSequence(0 if seed is None else seed, spawn_key=(6,)))
@@ -139,16 +152,8 @@ class BackwardModellingCuriosity(gym.Wrapper, RecordConstructorArgs):
         intrinsic = self.intrinsic_reward(transition)
         reward = intrinsic + (float(task_reward) if self.params.task_reward else 0.0)
         info = dict(info)
-        info.update(
-            {
-                INFO_DET: transition.det,
-                INFO_SHIFT: transition.shift_norm,
-                INFO_ERROR: transition.error,
-                INFO_VIRTUAL: transition.virtual_action,
-                INFO_INTRINSIC: intrinsic,
-                INFO_TASK: float(task_reward),
-            }
-        )
+        info.update(model_info(transition))
+        info.update({INFO_INTRINSIC: intrinsic, INFO_TASK: float(task_reward)})
         return obs, reward, terminated, truncated, info
 
 
@@ -235,13 +240,12 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
             transition = self._own_model.learn(sent, self._obs, obs)
             self._y_hat, self._shift_norm = transition.virtual_action, transition.shift_norm
             info = dict(info)
-            info.update(
-                {INFO_DET: transition.det, INFO_SHIFT: transition.shift_norm, INFO_ERROR: transition.error}
-            )
+            info.update(model_info(transition))
         self._obs = np.array(obs, dtype=np.float64)
         info = dict(info)
-        y_K = np.asarray(action, dtype=np.float64)
-        info.update({INFO_ACTIVE: active, INFO_THRESHOLD: threshold, INFO_Y_K: y_K, INFO_Y: y})
+        info.update({INFO_ACTIVE: active, INFO_Y_K: np.asarray(action, dtype=np.float64), INFO_Y: y})
+        if np.isfinite(threshold):  # only switching strategies have one (NaN != NaN would fail the checker)
+            info[INFO_THRESHOLD] = threshold
         return obs, reward, terminated, truncated, info
 
 
