@@ -92,14 +92,33 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     summary = summarize(trace, loop.model.finite())
     path = trace_file(task)
     if path is not None:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        arrays = {k: getattr(trace, k) for k in TRACE_KEYS}
-        if trace.pose is not None:
-            arrays["pose"] = trace.pose
-        tmp = path.with_suffix(".tmp.npz")
-        np.savez(tmp, seeds=np.array(seeds), **arrays)
-        tmp.replace(path)  # a finished pair's file is complete or absent
-    return rows(summary, seeds)
+        save_traces(path, trace, seeds, int(task.get("trace_block", 1)))
+    out = rows(summary, seeds)
+    if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed
+        for row, W in zip(out, loop.model.matrix(), strict=True):
+            row["W"] = W.tolist()
+    return out
+
+
+def save_traces(path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 500) -> None:
+    """Write a pair's traces: each field (S // block, seeds) as block means (block = 1: every step;
+    ``active`` becomes the active fraction per block), plus the last ``window`` raw steps of every
+    field as ``window_<field>``. Written to a temporary name first, so the file is complete or absent."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    S = trace.steps
+    arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block)}
+    for key in TRACE_KEYS:
+        a = getattr(trace, key)
+        if block > 1:
+            n = S // block
+            a = a[: n * block].astype(np.float32).reshape(n, block, -1).mean(axis=1)
+        arrays[key] = a
+        arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
+    if trace.pose is not None:
+        arrays["pose"] = trace.pose[::block]
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **arrays)
+    tmp.replace(path)
 
 
 def load_traces(path: str | Path) -> dict[str, np.ndarray]:

@@ -49,13 +49,13 @@ def _clip1(a: float) -> float:
 
 @numba.njit(cache=True)
 def _chunk_kernel(rule, W, M, tab, bv, prm,
-                  codes, rho, limit, beta, w_active, counter, armed, rho_adapt,
+                  codes, rho, limit, pause, beta, w_active, counter, off, rho_adapt,
                   yk, eta, A, identity, h, t0, y_prev, x,
                   det, shift, act, thr, err, ys, obs):  # fmt: skip
     """C steps of Rg replicas of one rule group.
 
     yk (C, 2) controller values; eta (C, Rg, 2) noise; y_prev, x (Rg, 2) updated in place; strategy
-    state counter, armed, rho_adapt (Rg,) updated in place; outputs (C, Rg) and ys, obs (C, Rg, 2).
+    state counter, off, rho_adapt (Rg,) updated in place; outputs (C, Rg) and ys, obs (C, Rg, 2).
     """
     C, Rg = yk.shape[0], W.shape[0]
     X1 = np.empty((1, 1, 2))
@@ -87,11 +87,16 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 u0, u1 = yp0 + v0, yp1 + v1
                 finite = np.isfinite(norm) and np.isfinite(u0) and np.isfinite(u1)
                 above = finite and norm > th
-                active = (above and armed[r]) if switching else (finite and w_active[r] < 1.0)
-                counter[r] = counter[r] + 1 if active else 0
-                armed[r] = (armed[r] and counter[r] < limit[r]) if above else True
-                if not armed[r]:
-                    counter[r] = 0
+                active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0)
+                c = counter[r] + 1 if active else 0
+                if c >= limit[r]:
+                    off[r] = pause[r]
+                    c = 0
+                elif above:
+                    off[r] = max(off[r] - 1, 0)
+                else:
+                    off[r] = 0
+                counter[r] = c
                 if adaptive and finite:
                     rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
                 if finite:
@@ -181,19 +186,22 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
             ys = np.empty((C, Rg, 2))
             ob = np.empty((C, Rg, 2), np.float32)
             counter = strategy.counter[sel].copy()
-            armed = strategy.armed[sel].copy()
+            off = strategy.off[sel].copy()
             rho_adapt = strategy._rho_adapt[sel].copy()
             y_prev = np.ascontiguousarray(loop.y_prev[sel])
             x = np.ascontiguousarray(loop.obs[sel])
-            st = [a[sel].copy() for a in (strategy.codes, strategy.rho, strategy.limit, strategy.beta)]
+            st = [
+                a[sel].copy()
+                for a in (strategy.codes, strategy.rho, strategy.limit, strategy.pause, strategy.beta)
+            ]
             w_active = strategy._w_active[sel].copy()
             eta_g = np.ascontiguousarray(eta[:, sel])
             _chunk_kernel(
                 learner._code, net.W, learner.M, net.table, net.spec.bias_value, learner._prm,
-                *st, w_active, counter, armed, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
+                *st, w_active, counter, off, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
                 out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
             )  # fmt: skip
-            strategy.counter[sel], strategy.armed[sel], strategy._rho_adapt[sel] = counter, armed, rho_adapt
+            strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt
             loop.y_prev[sel], loop.obs[sel] = y_prev, x
             trace.det[rows, sel] = out["det"]
             trace.shift_norm[rows, sel] = out["shift"]

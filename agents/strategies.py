@@ -14,11 +14,12 @@ faradapt   FAR with the adaptive threshold ``rho_{t+1} = (1 - beta) rho_t + beta
 ========== ===========================================================================================
 
 FARLIMIT reading (docs/interpretation/loop.md, "FARLIMIT"): "active learning is disabled after at least
-k cycles of active learning control" (§6.2.1). Here an active period ends after ``k`` consecutive active
-steps and the strategy stays disabled until the shift norm has dropped to the threshold or below once
-(it re-arms on the next rising edge). A shift that never falls below the threshold therefore gives one
-period of ``k`` active steps, not ``k`` active steps interrupted by single passive ones: the thesis
-wants the limit to "avoid endless active learning controlled behaviour".
+k cycles of active learning control" (§6.2.1). Here, after ``k`` consecutive active steps active learning
+is disabled for ``limit_pause`` steps (default 1) or until the shift norm drops to the threshold,
+whichever comes first; then it may switch on again. ``limit_pause = 0`` keeps it disabled until the
+shift drops. The default follows the thesis's Fig. 6.5 text, "for a low threshold the behaviour is
+similar to the one of MIDDLE": with a pause that lasts until the shift drops, a low threshold (which
+noise alone exceeds) would give one period of k active steps and then none.
 
 Saturation: the virtual value is clipped to the action space [-1, 1] before mixing (a near-singular
 model produces huge shifts; a real motor saturates), and the mixed command is clipped again. A
@@ -26,8 +27,8 @@ non-finite virtual value or shift norm makes that replica's step passive (``y = 
 leaves its adaptive threshold unchanged; the loop counts such replicas as diverged.
 
 All replicas are mixed in one vectorised operation; replicas may run different strategies (per-replica
-strategy codes), see :func:`combine`. State per replica: the consecutive-active counter, the armed flag
-of the limit, the adaptive threshold.
+strategy codes), see :func:`combine`. State per replica: the consecutive-active counter, the remaining
+disabled steps of the limit, the adaptive threshold.
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ import numpy as np
 STRATEGIES: tuple[str, ...] = ("passive", "middle", "far", "farlimit", "faradapt")
 PASSIVE, MIDDLE, FAR, FARLIMIT, FARADAPT = range(5)
 NO_LIMIT = np.iinfo(np.int64).max  # limit value of strategies without a limit
+UNTIL_DROP = 2**62  # pause of limit_pause = 0: disabled until |v| drops to the threshold
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,14 @@ class StrategyParams:
             "range": ">= 1",
         },
     )
+    limit_pause: int = field(
+        default=1,
+        metadata={
+            "help": "FARLIMIT (and a FARADAPT limit): steps active learning stays disabled after k "
+            "consecutive active steps, or until |v| drops to the threshold; 0: until it drops.",
+            "range": ">= 0",
+        },
+    )
     rho0: float | None = field(
         default=None,
         metadata={"help": "FARADAPT: initial threshold rho_0 (none: start at rho).", "range": "[0, inf)"},
@@ -85,6 +95,8 @@ class StrategyParams:
             raise ValueError(f"beta must be in (0, 1], got {self.beta}")
         if self.faradapt_limit is not None and (not _is_int(self.faradapt_limit) or self.faradapt_limit < 1):
             raise ValueError(f"faradapt_limit must be an integer >= 1 or None, got {self.faradapt_limit}")
+        if not _is_int(self.limit_pause) or self.limit_pause < 0:
+            raise ValueError(f"limit_pause must be an integer >= 0, got {self.limit_pause}")
         if self.rho0 is not None and (not _is_real(self.rho0) or not self.rho0 >= 0.0):
             raise ValueError(f"rho0 must be >= 0 or None, got {self.rho0}")
 
@@ -115,13 +127,15 @@ class Strategy:
     float64, ``limit (R,)`` int64 (:data:`NO_LIMIT` where no limit applies).
     """
 
-    def __init__(self, codes, alpha, rho, limit, beta, rho0) -> None:  # noqa: ANN001 (arrays)
+    def __init__(self, codes, alpha, rho, limit, beta, rho0, pause=1) -> None:  # noqa: ANN001 (arrays)
         self.codes = np.asarray(codes, dtype=np.int64)
         R = self.codes.shape[0]
         self.alpha, self.rho, self.beta, self.rho0 = (
             np.broadcast_to(np.asarray(a, dtype=np.float64), (R,)).copy() for a in (alpha, rho, beta, rho0)
         )
         self.limit = np.broadcast_to(np.asarray(limit, dtype=np.int64), (R,)).copy()
+        pause = np.broadcast_to(np.asarray(pause, dtype=np.int64), (R,))
+        self.pause = np.where(pause == 0, UNTIL_DROP, pause)  # disabled steps after a limited period
         self._adaptive = self.codes == FARADAPT
         self._switching = self.codes >= FAR  # far, farlimit, faradapt: all-or-nothing switching
         self._middle = self.codes == MIDDLE
@@ -139,10 +153,10 @@ class Strategy:
         return [STRATEGIES[c] for c in self.codes]
 
     def reset(self) -> None:
-        """Start state: counters 0, limits armed, adaptive thresholds at rho0."""
+        """Start state: counters 0, no pause, adaptive thresholds at rho0."""
         R = self.replicas
         self.counter = np.zeros(R, dtype=np.int64)  # consecutive active steps so far
-        self.armed = np.ones(R, dtype=bool)  # False after a limited period, until |v| <= threshold
+        self.off = np.zeros(R, dtype=np.int64)  # remaining disabled steps after a limited period
         self._rho_adapt = self.rho0.copy()
 
     @property
@@ -165,11 +179,12 @@ class Strategy:
         finite = np.isfinite(shift_norm) & np.isfinite(y_virtual).all(axis=1)
         thr = np.where(self._adaptive, self._rho_adapt, self.rho)
         above = finite & (shift_norm > thr)
-        active = np.where(self._switching, above & self.armed, finite & (self._w_active < 1.0))
-        # limit: after `limit` consecutive active steps disarm until |v| <= threshold (FARLIMIT reading)
-        self.counter = np.where(active, self.counter + 1, 0)
-        self.armed = np.where(above, self.armed & (self.counter < self.limit), True)
-        self.counter = np.where(self.armed, self.counter, 0)
+        active = np.where(self._switching, above & (self.off == 0), finite & (self._w_active < 1.0))
+        # limit: after `limit` consecutive active steps, disabled for `pause` steps or until |v| drops
+        counter = np.where(active, self.counter + 1, 0)
+        hit = counter >= self.limit
+        self.off = np.where(hit, self.pause, np.where(above, np.maximum(self.off - 1, 0), 0))
+        self.counter = np.where(hit, 0, counter)
         # eq. 6.13: rho_{t+1} = (1 - beta) rho_t + beta |v_t| (finite shifts only)
         upd = self._adaptive & finite
         self._rho_adapt = np.where(
@@ -190,14 +205,15 @@ class Strategy:
             "limit": self.limit.copy(),
             "beta": self.beta.copy(),
             "rho0": self.rho0.copy(),
+            "pause": self.pause.copy(),
             "counter": self.counter.copy(),
-            "armed": self.armed.copy(),
+            "off": self.off.copy(),
             "rho_adapt": self._rho_adapt.copy(),
         }
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         """Restore the per-replica state; the parameters in ``state`` must equal this strategy's."""
-        for key in ("codes", "alpha", "rho", "limit", "beta", "rho0"):
+        for key in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause"):
             if key not in state:
                 raise ValueError(f"strategy state lacks {key!r}")
             if not np.array_equal(np.asarray(state[key]), getattr(self, key)):
@@ -205,11 +221,11 @@ class Strategy:
                     f"strategy state was saved with different {key}: {state[key]} != {getattr(self, key)}"
                 )
         R = self.replicas
-        for key in ("counter", "armed", "rho_adapt"):
+        for key in ("counter", "off", "rho_adapt"):
             if np.shape(state[key]) != (R,):
                 raise ValueError(f"strategy state {key!r} must have shape ({R},), got {np.shape(state[key])}")
         self.counter = np.asarray(state["counter"], dtype=np.int64).copy()
-        self.armed = np.asarray(state["armed"], dtype=bool).copy()
+        self.off = np.asarray(state["off"], dtype=np.int64).copy()
         self._rho_adapt = np.asarray(state["rho_adapt"], dtype=np.float64).copy()
 
 
@@ -227,7 +243,7 @@ def make_strategy(name: str, params: StrategyParams | None = None, replicas: int
         limit = NO_LIMIT
     rho0 = params.rho if params.rho0 is None else params.rho0
     codes = np.full(replicas, code, dtype=np.int64)
-    return Strategy(codes, params.alpha, params.rho, limit, params.beta, rho0)
+    return Strategy(codes, params.alpha, params.rho, limit, params.beta, rho0, params.limit_pause)
 
 
 def combine(strategies: list[Strategy]) -> Strategy:
@@ -236,7 +252,7 @@ def combine(strategies: list[Strategy]) -> Strategy:
         raise ValueError("combine needs at least one strategy")
     cat = {
         k: np.concatenate([getattr(s, k) for s in strategies])
-        for k in ("codes", "alpha", "rho", "limit", "beta", "rho0")
+        for k in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause")
     }
     out = Strategy(**cat)
     out.load_state_dict(
@@ -244,7 +260,7 @@ def combine(strategies: list[Strategy]) -> Strategy:
             **out.state_dict(),
             **{
                 "counter": np.concatenate([s.counter for s in strategies]),
-                "armed": np.concatenate([s.armed for s in strategies]),
+                "off": np.concatenate([s.off for s in strategies]),
                 "rho_adapt": np.concatenate([s._rho_adapt for s in strategies]),
             },
         }

@@ -136,3 +136,16 @@ def test_mlp_model_and_policy_controller_on_turni_v0():
         "Turni-v0", policy, ["middle"], ["backmodel-fullbp"], [1], model_params=ModelParams(hidden=4)
     )
     _equal(trace.select([1]), alone.run(40))
+
+
+def test_fast_path_equals_reference_with_per_replica_parameters():
+    values = ((0.05, 2, 0, 0.1, 3), (0.2, 5, 3, 0.01, None), (0.01, 1, 1, 1.0, 2))
+    params = [StrategyParams(rho=r, limit=k, limit_pause=p, beta=b, faradapt_limit=fl)
+              for r, k, p, b, fl in values]  # fmt: skip
+    names = ["farlimit", "faradapt", "faradapt"]
+
+    def make():
+        return build_loop("TurniLinear-v0", turni(), names, ["backmodel"] * 3, [5, 6, 7], params)
+
+    a, b = make(), make()
+    _equal(a.run(800, fast=True), b.run(800, fast=False))

@@ -51,9 +51,24 @@ def test_far_switches_on_the_threshold():
     assert np.all(s.threshold == 0.5)
 
 
-def test_farlimit_disables_after_k_steps_until_the_shift_drops():
+def test_farlimit_pauses_one_step_after_k_active_steps():
     k = 3
     s = make_strategy("farlimit", StrategyParams(rho=0.1, limit=k))
+    flags = [bool(_step(s, [0, 0], [1, 1], 1.0)[1][0]) for _ in range(12)]
+    # a shift that stays large: k active, one passive, k active, ... (like MIDDLE for a low rho, §6.2.1)
+    assert flags == ([True] * k + [False]) * 3
+
+
+def test_farlimit_pause_ends_early_when_the_shift_drops():
+    s = make_strategy("farlimit", StrategyParams(rho=0.1, limit=2, limit_pause=5))
+    norms = [1.0, 1.0, 1.0, 1.0, 0.05, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+    flags = [bool(_step(s, [0, 0], [1, 1], n)[1][0]) for n in norms]
+    assert flags == [True, True, False, False, False, True, True] + [False] * 5 + [True]
+
+
+def test_farlimit_pause_zero_disables_until_the_shift_drops():
+    k = 3
+    s = make_strategy("farlimit", StrategyParams(rho=0.1, limit=k, limit_pause=0))
     norms = [1.0] * 7 + [0.05] + [1.0] * 4
     flags = [bool(_step(s, [0, 0], [1, 1], n)[1][0]) for n in norms]
     # k active steps, disabled while the shift stays large, re-armed by the drop below rho
@@ -90,9 +105,9 @@ def test_faradapt_threshold_rises_with_a_shift_burst_and_switches_off():
 
 
 def test_faradapt_optional_limit():
-    s = make_strategy("faradapt", StrategyParams(beta=0.001, rho0=0.0, faradapt_limit=4))
+    s = make_strategy("faradapt", StrategyParams(beta=0.001, rho0=0.0, faradapt_limit=4, limit_pause=3))
     flags = [bool(_step(s, [0, 0], [1, 1], 1.0)[1][0]) for _ in range(10)]
-    assert flags == [True] * 4 + [False] * 6
+    assert flags == [True] * 4 + [False] * 3 + [True] * 3
 
 
 def test_non_finite_virtual_value_is_passive_and_keeps_threshold():
@@ -118,7 +133,7 @@ def test_combined_batch_equals_separate_strategies():
 
 
 def test_state_dict_round_trip_continues_identically():
-    p = StrategyParams(limit=3, beta=0.2)
+    p = StrategyParams(limit=3, beta=0.2, limit_pause=2)
     a = combine([make_strategy(n, p, replicas=3) for n in STRATEGIES])
     rng = np.random.default_rng(2)
     for _ in range(7):
@@ -148,6 +163,7 @@ def test_state_dict_rejects_other_parameters():
         ({"beta": 1.5}, "beta must be in (0, 1], got 1.5"),
         ({"faradapt_limit": 0}, "faradapt_limit must be an integer >= 1 or None, got 0"),
         ({"rho0": -0.5}, "rho0 must be >= 0 or None, got -0.5"),
+        ({"limit_pause": -1}, "limit_pause must be an integer >= 0, got -1"),
     ],
 )
 def test_invalid_parameters_name_the_value(kwargs, message):
