@@ -102,18 +102,20 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
 
 def save_traces(path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 500) -> None:
     """Write a pair's traces: each field (S // block, seeds) as block means (block = 1: every step;
-    ``active`` becomes the active fraction per block), plus the last ``window`` raw steps of every
+    ``active`` becomes the active fraction per block; ``abs_forward``, ``abs_turn`` are block means of
+    the speeds' magnitudes), plus the last ``window`` raw steps of every
     field as ``window_<field>``. Written to a temporary name first, so the file is complete or absent."""
     path.parent.mkdir(parents=True, exist_ok=True)
     S = trace.steps
     arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block)}
-    for key in TRACE_KEYS:
-        a = getattr(trace, key)
+    n = S // block
+    for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
+        a = np.abs(getattr(trace, key[4:])) if key.startswith("abs_") else getattr(trace, key)
         if block > 1:
-            n = S // block
             a = a[: n * block].astype(np.float32).reshape(n, block, -1).mean(axis=1)
         arrays[key] = a
-        arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
+        if not key.startswith("abs_"):
+            arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
     tmp = path.with_name(path.stem + ".tmp.npz")

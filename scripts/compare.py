@@ -1,0 +1,117 @@
+"""``turni compare``: every strategy/learner pair over many seeds (thesis chapter 6, Fig. 6.3).
+
+Example (the project's main job, ``make demo``)::
+
+    turni compare --env TurniLinear-v0 --controller turni \\
+        --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel \\
+        --seeds 25 --steps 20000 --out runs/compare
+
+Prints a table of second-half averages (mean over seeds) and writes ``DIR/summary.json`` (one entry
+per pair under ``"runs"``), ``DIR/traces/<strategy>_<learner>.npz`` (per-step traces, each (steps,
+seeds)), ``DIR/figures/*.png`` (mean line with a ±std hose over seeds) and ``DIR/results.jsonl`` (one
+row per seed; a second run with the same options resumes: finished pairs are not redone). Ctrl-C keeps
+every finished pair.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from scripts.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
+
+HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
+DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel"
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_common_arguments(parser)
+    parser.add_argument(
+        "--runs", default=None, help=f"comma-separated strategy/learner pairs. Default: {DEFAULT_RUNS}."
+    )
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (0 .. N-1). Default: 25.")
+    parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
+    parser.add_argument("--backend", default=None, choices=["process", "inline", "ray"],
+                        help="where the pairs run: a local process pool, this process, or Ray. "
+                        "Default: process.")  # fmt: skip
+    parser.add_argument("--workers", type=int, default=None, help="parallel pairs. Default: the CPU count.")
+    parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+
+
+def _finite_or_none(obj: Any) -> Any:
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, list):
+        return [_finite_or_none(v) for v in obj]
+    return obj
+
+
+def main(args: argparse.Namespace) -> int:
+    from agents.compare import make_task, parse_pairs
+    from agents.controllers import make_controller
+    from agents.world import check_env_id
+
+    try:
+        allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "out": 0, "backend": 0, "workers": 0}
+        config = read_config(args, allowed)
+        sp, mp, wp, cp = parameters(args, config)
+        env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
+        controller = option(args, config, "controller", TOP_LEVEL["controller"])
+        make_controller(controller, cp)  # validates the name
+        pairs = parse_pairs(option(args, config, "runs", DEFAULT_RUNS))
+        seeds = positive_int("seeds", option(args, config, "seeds", 25))
+        steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
+        out = Path(option(args, config, "out", "runs/compare"))
+        backend = option(args, config, "backend", "process")
+        if backend not in ("process", "inline", "ray"):
+            raise ValueError(f"backend must be process, inline or ray, got {backend!r}")
+        workers = option(args, config, "workers", None)
+        if workers is not None:
+            positive_int("workers", workers)
+    except ValueError as err:
+        print(f"turni compare: error: {err}", file=sys.stderr)
+        return 2
+
+    from agents.compare import run_pair, summarize_pairs, table
+    from experiments.runner import RESULTS, run_tasks
+
+    tasks = [
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
+    ]
+    start = time.perf_counter()
+    try:
+        result_rows = run_tasks(run_pair, tasks, out, backend=backend, workers=workers,
+                                desc=f"compare ({seeds} seeds x {steps} steps per pair)",
+                                progress=not args.no_progress)  # fmt: skip
+    except KeyboardInterrupt:
+        print(f"turni compare: interrupted. Every finished pair is kept: rows in {out / RESULTS}, "
+              f"traces in {out / 'traces'}; run the same command again to finish the rest.",
+              file=sys.stderr)  # fmt: skip
+        return 130
+    wall = time.perf_counter() - start
+    entries = summarize_pairs(tasks, result_rows)
+    summary = {
+        "env": env, "controller": controller, "seeds": seeds, "steps": steps, "wall_seconds": round(wall, 2),
+        "averages": "second half of each run; mean and std over seeds; diverged = count of replicas with a "
+                    "non-finite value (excluded from the means)",
+        "runs": entries,
+    }  # fmt: skip
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "summary.json").write_text(json.dumps(_finite_or_none(summary), indent=1) + "\n")
+    print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
+          f"(second-half averages, mean over seeds):\n")  # fmt: skip
+    print(table(entries))
+    print(f"\nwall time {wall:.1f} s; wrote {out / 'summary.json'}, traces in {out / 'traces'}")
+    if not args.no_figures:
+        from experiments.chapter6 import plot_pairs
+
+        paths = plot_pairs(entries, out / "figures", title=f"{env}, controller {controller}")
+        print(f"figures: {', '.join(str(p) for p in paths)}")
+    return 0

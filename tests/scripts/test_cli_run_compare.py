@@ -1,0 +1,104 @@
+"""Tiny-budget subprocess smoke tests of ``turni run`` and ``turni compare`` (real CLI, real files)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def turni(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "scripts.cli", *args], capture_output=True, text=True,
+                          cwd=cwd or ROOT, timeout=240)  # fmt: skip
+
+
+def test_run_writes_trace_summary_checkpoint_and_rrd(tmp_path):
+    rrd = tmp_path / "run.rrd"
+    res = turni("run", "--env", "TurniLinear-v0", "--controller", "turni", "--strategy", "farlimit",
+                "--learner", "backmodel", "--steps", "600", "--seed", "3", "--rerun-save", str(rrd),
+                "--out", str(tmp_path / "out"), "--checkpoint", str(tmp_path / "agent.npz"),
+                "--no-progress")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "det" in res.stdout and "W = " in res.stdout
+    trace = np.load(tmp_path / "out" / "trace.npz")
+    assert trace["det"].shape == (600, 1)
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["seeds"] == 1 and summary["diverged"] == 0
+    from agents.rerun_log import read_scalars
+
+    steps, det = read_scalars(rrd)["model/det"]
+    np.testing.assert_array_equal(det.astype(np.float32), trace["det"][:, 0])
+    resumed = turni("run", "--resume", str(tmp_path / "agent.npz"), "--steps", "100", "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "steps 600..699" in resumed.stdout
+
+
+def test_run_invalid_parameter_exits_2_in_a_subprocess():
+    res = turni("run", "--steps", "10", "--alpha", "1.5")
+    assert res.returncode == 2 and "alpha must be in [0, 1], got 1.5" in res.stderr
+    assert "W = " not in res.stdout
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--rho", "-1"], "rho must be >= 0, got -1.0"),
+        (["--limit", "0"], "limit must be an integer >= 1, got 0"),
+        (["--beta", "0"], "beta must be in (0, 1], got 0.0"),
+        (["--strategy", "farlimt"], "did you mean 'farlimit'?"),
+        (["--learner", "backmodell"], "did you mean 'backmodel'?"),
+        (["--config", "missing.toml"], "does not exist"),
+        (["--env", "TurniLinear-v1"], "did you mean 'TurniLinear-v0'?"),
+        (["--noise", "pink"], "noise must be one of white, coloured, got 'pink'"),
+    ],
+)
+def test_run_invalid_input_exits_2_before_running(args, message, capsys):
+    from scripts.cli import main
+
+    assert main(["run", "--steps", "10", *args]) == 2
+    captured = capsys.readouterr()
+    assert message in captured.err and "W = " not in captured.out
+
+
+def test_compare_table_summary_traces_figures_and_resume(tmp_path):
+    out = tmp_path / "cmp"
+    config = tmp_path / "cmp.toml"
+    config.write_text('runs = "passive/backprop,farlimit/backmodel"\nseeds = 3\nsteps = 400\nrho = 0.2\n')
+    res = turni("compare", "--config", str(config), "--out", str(out), "--backend", "inline", "--no-progress")
+    assert res.returncode == 0, res.stderr
+    assert "passive/backprop" in res.stdout and "farlimit/backmodel" in res.stdout and "det" in res.stdout
+    summary = json.loads((out / "summary.json").read_text())
+    runs = {r["label"]: r for r in summary["runs"]}
+    assert set(runs) == {"passive/backprop", "farlimit/backmodel"}
+    for entry in runs.values():
+        for key in ("strategy", "learner", "seeds", "steps", "det_mean", "det_std", "abs_forward_mean",
+                    "abs_turn_mean", "active_fraction", "mean_active_run", "diverged"):  # fmt: skip
+            assert key in entry
+        assert entry["seeds"] == 3 and entry["steps"] == 400 and entry["params"]["rho"] == 0.2
+    assert runs["passive/backprop"]["active_fraction"] == 0.0
+    traces = np.load(out / "traces" / "farlimit_backmodel.npz")
+    assert traces["det"].shape == (400, 3)
+    assert (out / "figures" / "compare.png").stat().st_size > 0
+    lines = (out / "results.jsonl").read_text().splitlines()
+    again = turni(
+        "compare", "--config", str(config), "--out", str(out), "--backend", "inline", "--no-progress"
+    )
+    assert again.returncode == 0 and (out / "results.jsonl").read_text().splitlines() == lines  # resumed
+
+
+def test_compare_invalid_input_exits_2(tmp_path):
+    res = turni("compare", "--runs", "middle/backprop,farlimit/bakmodel", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and "did you mean 'backmodel'?" in res.stderr
+    assert not (tmp_path / "x").exists()
+    res = turni("compare", "--runs", "middle", "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and "strategy/learner" in res.stderr
+    bad = tmp_path / "bad.toml"
+    bad.write_text("alfa = 0.3\n")
+    res = turni("compare", "--config", str(bad))
+    assert res.returncode == 2 and "did you mean 'alpha'?" in res.stderr
