@@ -135,10 +135,10 @@ def _update(W, M, r, tab, bias_value, A, D, l, eta, alpha, decay):
             W[r, base + j] += dw
 
 
-@numba.njit(cache=True)
-def _update_all(W, M, r, tab, bias_value, A, D, p):
+@numba.njit(cache=True, inline="always")
+def _update_all(W, M, r, tab, bias_value, A, D, prm):
     for l in range(1, tab.shape[0]):
-        _update(W, M, r, tab, bias_value, A, D, l, p[P_ETA], p[P_MOMENTUM], p[P_DECAY])
+        _update(W, M, r, tab, bias_value, A, D, l, prm[r, P_ETA], prm[r, P_MOMENTUM], prm[r, P_DECAY])
 
 
 @numba.njit(cache=True, inline="always")
@@ -147,7 +147,7 @@ def _clip(eps, lo, hi):
 
 
 @numba.njit(cache=True)
-def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l1, p):
+def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l1, prm):
     """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
 
     On entry A, Z hold the activations at the unshifted input and D the deltas backpropagated from
@@ -158,9 +158,9 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
     ub = tab[l1, T_UOFF] + tab[l1, T_SIZE]
-    gamma, lam = p[P_GAMMA], p[P_LAMBDA]
-    eps, eps_min, eps_max, mu, tau = p[P_EPS0], p[P_EPS_MIN], p[P_EPS_MAX], p[P_MU], p[P_TAU]
-    max_iter, flat = int(p[P_MAX_ITER]), p[P_FLAT]
+    gamma, lam = prm[r, P_GAMMA], prm[r, P_LAMBDA]
+    eps, eps_min, eps_max = prm[r, P_EPS0], prm[r, P_EPS_MIN], prm[r, P_EPS_MAX]
+    mu, tau, max_iter, flat = prm[r, P_MU], prm[r, P_TAU], int(prm[r, P_MAX_ITER]), prm[r, P_FLAT]
     penalty = lam >= 0.0
     for i in range(n0):
         v[i] = 0.0
@@ -217,15 +217,16 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
 
 
 @numba.njit(cache=True)
-def _hit(it, F, e0, p):
+def _hit(it, F, e0, prm, r):
     """max_iter reached without meeting eq. 4.7 (penalty variant: max_iter reached)."""
-    if it < int(p[P_MAX_ITER]):
+    if it < int(prm[r, P_MAX_ITER]):
         return False
-    return p[P_LAMBDA] >= 0.0 or p[P_GAMMA] * e0 < F
+    return prm[r, P_LAMBDA] >= 0.0 or prm[r, P_GAMMA] * e0 < F
 
 
 @numba.njit(cache=True, inline="always")
 def _set_input(A, Z, x, n0):
+    """Put the pattern x (n0,) on the input units."""
     for i in range(n0):
         A[i] = x[i]
         Z[i] = x[i]
@@ -269,19 +270,20 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
     L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
     A, Z, D, Abak = np.empty(U), np.empty(U), np.empty(U), np.empty(U)
     n0 = tab[0, T_SIZE]
-    v, vnew, x0 = np.empty(n0), np.empty(n0), np.empty(n0)
+    v, vnew, x0, y = np.empty(n0), np.empty(n0), np.empty(n0), np.empty(tab[L, T_SIZE])
     for r in range(W.shape[0]):
-        p = prm[r]
+        for j in range(y.shape[0]):
+            y[j] = T[r, j]
         _set_input(A, Z, X[r], n0)
         _forward(W, r, tab, bias_value, A, Z, 0, L)
-        _out_delta(A, D, tab, L, T[r], p[P_FLAT])
-        _backward(W, r, tab, A, D, 0, L, p[P_FLAT])
-        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, T[r], 0, L, p)
+        _out_delta(A, D, tab, L, y, prm[r, P_FLAT])
+        _backward(W, r, tab, A, D, 0, L, prm[r, P_FLAT])
+        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, y, 0, L, prm)
         for i in range(n0):
             V[r, i] = v[i]
         ITER[r] = it
         RATIO[r] = F / e0 if e0 > 0.0 else 0.0
-        HIT[r] = _hit(it, F, e0, p)
+        HIT[r] = _hit(it, F, e0, prm, r)
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -291,60 +293,16 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
 # ---------------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, inline="always")
-def _backprop_step(W, M, r, tab, bv, A, Z, D, x, y, p):
-    """Alg. 1 at (x, y); returns E before the update."""
-    L = tab.shape[0] - 1
-    _set_input(A, Z, x, tab[0, T_SIZE])
-    _forward(W, r, tab, bv, A, Z, 0, L)
-    err = _error(A, tab, L, y)
-    _out_delta(A, D, tab, L, y, p[P_FLAT])
-    _backward(W, r, tab, A, D, 1, L, p[P_FLAT])
-    _update_all(W, M, r, tab, bv, A, D, p)
-    return err
-
-
 @numba.njit(cache=True)
-def _giant_step(W, M, r, tab, bv, B, x, y, p, v_out):
-    """Alg. 3: shift the inputs, learn with the virtual inputs (eq. 4.26), then BACKPROP at (x, y)."""
-    A, Z, D, Abak = B[0], B[1], B[2], B[3]
-    L, n0 = tab.shape[0] - 1, tab[0, T_SIZE]
-    _set_input(A, Z, x, n0)
-    _forward(W, r, tab, bv, A, Z, 0, L)
-    err = _error(A, tab, L, y)
-    _out_delta(A, D, tab, L, y, p[P_FLAT])
-    _backward(W, r, tab, A, D, 0, L, p[P_FLAT])
-    it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, v_out, B[4], B[10], y, 0, L, p)
-    _update_all(W, M, r, tab, bv, A, D, p)  # A, D are at the virtual input: eq. 4.26
-    _backprop_step(W, M, r, tab, bv, A, Z, D, x, y, p)  # "Additional BACKPROP step" (§4.5.1)
-    return it, err, _hit(it, F, e0, p)
-
-
-@numba.njit(cache=True)
-def _layerwise_step(W, M, r, tab, bv, B, x, y, p, v_out, variant):
+def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
-    activations of layer l-1 become the targets of the sub-network below (§4.4.1)."""
-    A, Z, D, Abak, vbuf, vnew, tgt, Aorig, Zorig, Dpre = (
-        B[0],
-        B[1],
-        B[2],
-        B[3],
-        B[4],
-        B[5],
-        B[6],
-        B[7],
-        B[8],
-        B[9],
-    )
+    activations of layer l-1 become the targets of the sub-network below (§4.4.1).
+    On entry A, Z are the activations at the real input. Returns (iterations summed over the
+    sub-networks, hit_max of any); v_in: the input shift. BACKMODELFULLBP's BACKPROP step is the caller's."""
     L, n0 = tab.shape[0] - 1, tab[0, T_SIZE]
-    flat = p[P_FLAT]
-    _set_input(A, Z, x, n0)
-    _forward(W, r, tab, bv, A, Z, 0, L)
-    err = _error(A, tab, L, y)
-    U = A.shape[0]
-    for u in range(U):
+    flat, eta, alpha, decay = prm[r, P_FLAT], prm[r, P_ETA], prm[r, P_MOMENTUM], prm[r, P_DECAY]
+    for u in range(A.shape[0]):
         Aorig[u] = A[u]
-        Zorig[u] = Z[u]
     for j in range(tab[L, T_SIZE]):
         tgt[j] = y[j]
     total, hit = 0, False
@@ -357,40 +315,33 @@ def _layerwise_step(W, M, r, tab, bv, B, x, y, p, v_out, variant):
         for j in range(nl):
             Dpre[ul + j] = D[ul + j]
         _backward(W, r, tab, A, D, l - 1, l, flat)
-        it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, vbuf, vnew, B[10], tgt, l - 1, l, p)
+        it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, v, vnew, x0, tgt, l - 1, l, prm)
         total += it
-        hit = hit or _hit(it, F, e0, p)
-        _update(W, M, r, tab, bv, A, D, l, p[P_ETA], p[P_MOMENTUM], p[P_DECAY])  # eq. 4.26
+        hit = hit or _hit(it, F, e0, prm, r)
+        _update(W, M, r, tab, bv, A, D, l, eta, alpha, decay)  # eq. 4.26 on this sub-network
         if variant == R_BACKMODEL:
-            _update(W, M, r, tab, bv, Aorig, Dpre, l, p[P_ETA], p[P_MOMENTUM], p[P_DECAY])
+            _update(W, M, r, tab, bv, Aorig, Dpre, l, eta, alpha, decay)
         if l > 1:
             for i in range(ni):  # nominal value of layer l-1: its virtual activation (Alg. 4 line 14)
                 tgt[i] = A[ui + i]
         else:
             for i in range(n0):
-                v_out[i] = vbuf[i]
+                v_in[i] = v[i]
         for u in range(ui, ul + nl):  # restore the sub-network's activations (Alg. 4 line 15)
             A[u] = Aorig[u]
-            Z[u] = Zorig[u]
-    if variant == R_FULLBP:
-        _backprop_step(W, M, r, tab, bv, A, Z, D, x, y, p)
-    return total, err, hit
+    return total, hit
 
 
 @numba.njit(cache=True)
-def _sim_step(W, r, tab, bv, B, Wbak, W0, x, y, p, v):
+def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
     """§4.5.2 BACKMODELSIM: shift the inputs and change the weights together (plain eq. 3.5 steps)
-    until eq. 4.7 holds or max_iter, then take back the fraction take_back of the weight change."""
-    A, Z, D, Abak, vnew = B[0], B[1], B[2], B[3], B[5]
+    until eq. 4.7 holds or max_iter, then take back the fraction take_back of the weight change.
+    On entry A, D are the activations and deltas (down to the inputs) at the real input."""
     L, n0, P = tab.shape[0] - 1, tab[0, T_SIZE], W.shape[1]
-    gamma, eta, flat = p[P_GAMMA], p[P_ETA], p[P_FLAT]
-    eps, eps_min, eps_max, mu, tau = p[P_EPS0], p[P_EPS_MIN], p[P_EPS_MAX], p[P_MU], p[P_TAU]
-    max_iter = int(p[P_MAX_ITER])
-    _set_input(A, Z, x, n0)
-    _forward(W, r, tab, bv, A, Z, 0, L)
+    gamma, eta, flat = prm[r, P_GAMMA], prm[r, P_ETA], prm[r, P_FLAT]
+    eps, eps_min, eps_max = prm[r, P_EPS0], prm[r, P_EPS_MIN], prm[r, P_EPS_MAX]
+    mu, tau, max_iter = prm[r, P_MU], prm[r, P_TAU], int(prm[r, P_MAX_ITER])
     err = _error(A, tab, L, y)
-    _out_delta(A, D, tab, L, y, flat)
-    _backward(W, r, tab, A, D, 0, L, flat)
     for q in range(P):
         W0[q] = W[r, q]
     for i in range(n0):
@@ -407,7 +358,7 @@ def _sim_step(W, r, tab, bv, B, Wbak, W0, x, y, p, v):
             _update(W, W, r, tab, bv, A, D, l, eta, 0.0, 0.0)
         for i in range(n0):
             vnew[i] = v[i] + eps * D[i]
-            A[i] = x[i] + vnew[i]
+            A[i] = xb[i] + vnew[i]
         _forward(W, r, tab, bv, A, Z, 0, L)
         F_new = _error(A, tab, L, y)
         if F_new < F:
@@ -422,15 +373,12 @@ def _sim_step(W, r, tab, bv, B, Wbak, W0, x, y, p, v):
                 W[r, q] = Wbak[q]
             for u in range(U):
                 A[u] = Abak[u]
-            eps = (
-                eps_min
-                if not math.isfinite(F_new)
-                else _clip(eps / (1.0 + math.sqrt(F_new / F)), eps_min, eps_max)
-            )
-    keep = 1.0 - p[P_TAKE_BACK]
+            ok = math.isfinite(F_new)
+            eps = _clip(eps / (1.0 + math.sqrt(F_new / F)), eps_min, eps_max) if ok else eps_min
+    keep = 1.0 - prm[r, P_TAKE_BACK]
     for q in range(P):
         W[r, q] = W0[q] + keep * (W[r, q] - W0[q])
-    return it, err, it >= max_iter and gamma * e0 < F
+    return it, it >= max_iter and gamma * e0 < F
 
 
 @numba.njit(cache=True)
@@ -438,31 +386,56 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
     """S online steps of ``rule`` per active replica: X (S, R, n_in), T (S, R, n_out), active (R,).
     Writes V (S, R, n_in) input shifts, ITER (S, R) shift iterations, ERR (S, R) squared error E before
     each step at the real input, HIT (S, R) whether max_iter was hit; inactive replicas are untouched
-    (V = 0, ITER = 0, ERR = nan, HIT = False)."""
+    (V = 0, ITER = 0, ERR = nan, HIT = False). Replica-major: replica r's S steps, then r + 1."""
     S, R = X.shape[0], X.shape[1]
     L, P = tab.shape[0] - 1, W.shape[1]
     U = tab[L, T_UOFF] + tab[L, T_SIZE]
-    B = np.zeros((11, U))  # A, Z, D, Abak, v, vnew, target, Aorig, Zorig, Dpre, x0 (U >= any layer)
+    n0, nL = tab[0, T_SIZE], tab[L, T_SIZE]
+    A, Z, D, Abak, Aorig, Dpre = np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U)
+    v, vnew, x0, tgt, v_in = np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(n0)
+    xb, y = np.zeros(n0), np.zeros(nL)
     Wbak, W0 = np.empty(P), np.empty(P)
-    n0 = tab[0, T_SIZE]
     for r in range(R):
-        p = prm[r]
-        damp = 1.0 - p[P_DAMPING]
+        damp = 1.0 - prm[r, P_DAMPING]
         for s in range(S):
-            for i in range(n0):
-                V[s, r, i] = 0.0
             if not active[r]:
+                for i in range(n0):
+                    V[s, r, i] = 0.0
                 ITER[s, r], ERR[s, r], HIT[s, r] = 0, np.nan, False
                 continue
-            it, hit = 0, False
-            if rule == R_BACKPROP:
-                err = _backprop_step(W, M, r, tab, bv, B[0], B[1], B[2], X[s, r], T[s, r], p)
-            elif rule == R_GIANT:
-                it, err, hit = _giant_step(W, M, r, tab, bv, B, X[s, r], T[s, r], p, V[s, r])
-            elif rule == R_SIM:
-                it, err, hit = _sim_step(W, r, tab, bv, B, Wbak, W0, X[s, r], T[s, r], p, V[s, r])
-            else:
-                it, err, hit = _layerwise_step(W, M, r, tab, bv, B, X[s, r], T[s, r], p, V[s, r], rule)
+            for i in range(n0):
+                xb[i] = X[s, r, i]
+            for j in range(nL):
+                y[j] = T[s, r, j]
+            it, hit, flat = 0, False, prm[r, P_FLAT]
+            # activate at the real input (Alg. 1, 3, 4 line 6)
+            _set_input(A, Z, xb, n0)
+            _forward(W, r, tab, bv, A, Z, 0, L)
+            err = _error(A, tab, L, y)
+            if rule in (R_GIANT, R_SIM):
+                _out_delta(A, D, tab, L, y, flat)
+                _backward(W, r, tab, A, D, 0, L, flat)
+                if rule == R_GIANT:  # Alg. 3: shift, then learn at the virtual input (eq. 4.26)
+                    it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, v, vnew, x0, y, 0, L, prm)
+                    hit = _hit(it, F, e0, prm, r)
+                    _update_all(W, M, r, tab, bv, A, D, prm)
+                else:
+                    it, hit = _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0)
+            elif rule != R_BACKPROP:
+                it, hit = _layerwise_step(
+                    W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, rule
+                )
+                for i in range(n0):
+                    v[i] = v_in[i]
+            if rule in (R_GIANT, R_FULLBP):  # re-activate at the real input (§4.5.1)
+                _set_input(A, Z, xb, n0)
+                _forward(W, r, tab, bv, A, Z, 0, L)
+            if rule in (R_BACKPROP, R_GIANT, R_FULLBP):  # Alg. 1 lines 7-11
+                _out_delta(A, D, tab, L, y, flat)
+                _backward(W, r, tab, A, D, 1, L, flat)
+                _update_all(W, M, r, tab, bv, A, D, prm)
+            for i in range(n0):
+                V[s, r, i] = v[i] if it > 0 else 0.0
             if damp != 1.0:  # §6.2.1 weight damping, once per learning step
                 for q in range(P):
                     W[r, q] *= damp

@@ -1,0 +1,94 @@
+"""Benchmark of the learning rules (``turni bench --only worldmodels``).
+
+Microseconds per presentation per replica for BACKPROP, BACKMODELGIANT and BACKMODELFULLBP on a 4-6-1
+tanh network learning 4-parity from a small initialisation (§4.6.2: init 0.1, eta 0.2, flat-spot 0.05,
+ordered presentation, from the first epoch on) and on the 2x2 linear model of chapter 6 learning a noisy
+identity, single (R = 1) and batched (R = 1000); the mean shift iterations; the cost ratios against
+BACKPROP measured in the same run (the machine is shared, so ratios are the robust figures); and the
+cost of one ``learn`` call of the agents' case (2x2, R = 125).
+"""
+
+from __future__ import annotations
+
+import itertools
+import time
+
+import numpy as np
+
+from worldmodels import LearnParams, Network, NetworkSpec, make_learner
+
+SECTION = "worldmodels"
+RULES_TIMED = ("backprop", "backmodelgiant", "backmodel-fullbp")
+
+
+def _parity_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, float]:
+    X = np.array(list(itertools.product([-1.0, 1.0], repeat=4)))
+    Y = np.where((X > 0).sum(1) % 2 == 1, 0.9, -0.9)[:, None]
+    idx = np.arange(S) % 16  # ordered presentation
+    Xs = np.ascontiguousarray(np.broadcast_to(X[idx][:, None], (S, R, 4)))
+    Ys = np.ascontiguousarray(np.broadcast_to(Y[idx][:, None], (S, R, 1)))
+    return NetworkSpec(sizes=(4, 6, 1), activations=("tanh", "tanh"), bias=(True, True)), Xs, Ys, 0.1
+
+
+def _linear_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, float]:
+    rng = np.random.default_rng(0)
+    Xs = rng.uniform(-1, 1, (S, R, 2))
+    Ys = Xs + rng.normal(0, 0.05, (S, R, 2))  # the world of eq. 6.1 with A = identity, plus noise
+    return NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,)), Xs, Ys, 0.1
+
+
+TASKS = {"4-6-1": _parity_task, "2x2": _linear_task}
+
+
+def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, float]:
+    """(best seconds for S steps of R replicas from a fresh init, mean shift iterations)."""
+    spec, Xs, Ys, init = TASKS[task](S, R)
+    params = LearnParams(eta=0.2 if task == "4-6-1" else 0.1, flat_spot=0.05 if task == "4-6-1" else 0.0)
+    best, iters = np.inf, 0.0
+    for _ in range(reps):
+        net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
+        learner = make_learner(rule, net, params)
+        start = time.perf_counter()
+        info = learner.learn_sequence(Xs, Ys)
+        best = min(best, time.perf_counter() - start)
+        iters = float(info.iterations.mean())
+    return best, iters
+
+
+def _time_learn_calls(rule: str, calls: int, R: int = 125) -> float:
+    """Microseconds per ``learner.learn(x, target)`` call (all R replicas) on the 2x2 linear model."""
+    spec, Xs, Ys, init = _linear_task(calls, R)
+    net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
+    learner = make_learner(rule, net, LearnParams(eta=0.1))
+    learner.learn(Xs[0], Ys[0])
+    start = time.perf_counter()
+    for s in range(calls):
+        learner.learn(Xs[s], Ys[s])
+    return (time.perf_counter() - start) / calls * 1e6
+
+
+def run(quick: bool = False) -> dict[str, float]:
+    """Flat, named figures; ``quick`` takes seconds (noisier)."""
+    sizes = {1: 400 if quick else 8000, 1000: 16 if quick else 320}  # R -> presentations per replica
+    reps = 1 if quick else 3
+    for rule in RULES_TIMED:  # compile (or load the cache) outside the timings
+        for task in TASKS:
+            _time_rule(rule, task, 2, 2, 1)
+    out: dict[str, float] = {}
+    for task in TASKS:
+        for R, S in sizes.items():
+            for rule in RULES_TIMED:
+                seconds, iters = _time_rule(rule, task, S, R, reps)
+                key = f"worldmodels/{rule}/{task}/R{R}"
+                out[f"{key}/us_per_presentation"] = seconds / (S * R) * 1e6
+                if rule != "backprop":
+                    out[f"{key}/mean_iterations"] = iters
+            bp = out[f"worldmodels/backprop/{task}/R{R}/us_per_presentation"]
+            for rule in RULES_TIMED[1:]:
+                ratio = out[f"worldmodels/{rule}/{task}/R{R}/us_per_presentation"] / bp
+                suffix = "" if R == 1000 else f"/R{R}"
+                out[f"worldmodels/ratio/{rule}_over_backprop/{task}{suffix}"] = ratio
+    calls = 2000 if quick else 20000
+    for rule in ("backprop", "backmodelgiant"):
+        out[f"worldmodels/learn_call/{rule}/2x2/R125/us_per_call"] = _time_learn_calls(rule, calls)
+    return out
