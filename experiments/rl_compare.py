@@ -10,9 +10,11 @@ how good is the model when the data come from
 (c) a PPO agent whose only reward is the prediction error E;
 (d) uniformly random actions? And, as a control for PPO, (e) ``random-gauss``: actions ``clip(N(0, 1))``
     per component, the action distribution of PPO's *untrained* policy (mean 0, log std 0) — how much of
-    PPO's result is its action distribution (mostly saturated commands) rather than what it learnt.
+    PPO's result is its action distribution (large commands) rather than what it learnt.
 
-Quality (of the model at the end of the run): ``det`` — det(W) of eq. 6.3 (the Jacobian det, averaged
+Quality of the model, assessed at 10 evenly spaced steps over the second half of each run (mean) and at
+its end — the model forgets within ~100 steps (eta 0.1, damping 0.001), so one final snapshot is
+noisy: ``det`` — det(W) of eq. 6.3 (the Jacobian det, averaged
 over the held-out inputs, for a nonlinear model); 1 is the true world (A = I), 0 the degenerate
 ``W_deg`` of eq. 6.10 — and ``heldout_mse``: the mean squared prediction error on 500 held-out
 transitions of uniformly random actions (own seed), so a model that is only right on its own data
@@ -37,6 +39,7 @@ import numpy as np
 METHODS = ("passive", "middle", "farlimit", "faradapt", "ppo-shift", "ppo-error", "random", "random-gauss")
 ENVS = ("TurniLinear-v0", "Turni-v0")
 N_HELDOUT = 500
+N_CHECKPOINTS = 10  # the model is assessed at 10 evenly spaced steps over the second half of a run
 PPO_N_STEPS = 512  # rollout length: several PPO updates even in the quick budget
 
 
@@ -86,6 +89,23 @@ def quality(forward: Any, jacobian: Any, R: int, Y: np.ndarray, X: np.ndarray) -
     return {"det": D.mean(axis=1), "heldout_mse": mse}
 
 
+def checkpoints(steps: int, n: int = N_CHECKPOINTS) -> list[int]:
+    """Step counts at which the model is assessed: n evenly spaced over the second half, the last = steps."""
+    return [steps // 2 + (i + 1) * (steps - steps // 2) // n for i in range(n)]
+
+
+def _rows(seeds: list[int], evals: list[dict[str, np.ndarray]], **extra: np.ndarray) -> list[dict]:
+    """Per seed: means over the checkpoints (``det``, ``heldout_mse``) and the final values."""
+    det = np.stack([e["det"] for e in evals])  # (n_checkpoints, R)
+    mse = np.stack([e["heldout_mse"] for e in evals])
+    return [
+        {"seed": s, "det": float(det[:, r].mean()), "heldout_mse": float(mse[:, r].mean()),
+         "det_final": float(det[-1, r]), "heldout_mse_final": float(mse[-1, r]),
+         **{k: float(v[r]) for k, v in extra.items()}}
+        for r, s in enumerate(seeds)
+    ]  # fmt: skip
+
+
 def run_strategy(
     env_id: str, strategy: str, seeds: list[int], steps: int, Y: np.ndarray, X: np.ndarray
 ) -> list[dict]:
@@ -98,25 +118,24 @@ def run_strategy(
         env_id, make_controller("turni"), [strategy] * len(seeds), ["backmodel"] * len(seeds), seeds,
         model_params=ModelParams(), world_params=WorldParams(),
     )  # fmt: skip
-    trace = loop.run(steps)
     net = loop.model.groups[0][2]
-    q = quality(net.forward, net.jacobian, len(seeds), Y, X)
-    active = np.asarray(trace.active, dtype=float).mean(axis=0)
-    return [
-        {"seed": s, "det": float(q["det"][r]), "heldout_mse": float(q["heldout_mse"][r]),
-         "active_fraction": float(active[r])}
-        for r, s in enumerate(seeds)
-    ]  # fmt: skip
+    evals, active, done = [], np.zeros(len(seeds)), 0
+    for stop in checkpoints(steps):  # the first segment also runs the first half
+        trace = loop.run(stop - done)
+        active += np.asarray(trace.active, dtype=float).sum(axis=0)
+        done = stop
+        evals.append(quality(net.forward, net.jacobian, len(seeds), Y, X))
+    return _rows(seeds, evals, active_fraction=active / steps)
 
 
-def _wm_quality(world_model: Any, Y: np.ndarray, X: np.ndarray) -> dict[str, float]:
-    q = quality(world_model.net.forward, world_model.net.jacobian, 1, Y, X)
-    return {"det": float(q["det"][0]), "heldout_mse": float(q["heldout_mse"][0])}
+def _wm_quality(world_model: Any, Y: np.ndarray, X: np.ndarray) -> dict[str, np.ndarray]:
+    return quality(world_model.net.forward, world_model.net.jacobian, 1, Y, X)
 
 
 def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray) -> dict:
     """(b)/(c): PPO on the intrinsic reward alone; quality of the world model inside its wrapper."""
     from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
 
     from agents.rl.training import TrainParams, make_vec, set_threads
 
@@ -125,12 +144,19 @@ def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X
         env=env_id, steps=steps, seed=seed, intrinsic=intrinsic, task_reward=False, progress=False
     )
     vec = make_vec(params, _env_kwargs(), _model_params())
-    agent = PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=seed, device="cpu", verbose=0)
-    agent.learn(total_timesteps=steps)
     world_model = vec.envs[0].get_wrapper_attr("world_model")
-    out = {"seed": seed, **_wm_quality(world_model, Y, X)}
+    at, evals = set(checkpoints(steps)), []
+
+    class Assess(BaseCallback):
+        def _on_step(self) -> bool:
+            if self.num_timesteps in at:  # one env: num_timesteps counts the model's transitions
+                evals.append(_wm_quality(world_model, Y, X))
+            return True
+
+    agent = PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=seed, device="cpu", verbose=0)
+    agent.learn(total_timesteps=steps, callback=Assess())
     vec.close()
-    return out
+    return _rows([seed], evals)[0]
 
 
 def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray, gauss: bool = False) -> dict:
@@ -143,14 +169,16 @@ def run_random(env_id: str, seed: int, steps: int, Y: np.ndarray, X: np.ndarray,
     )
     env.reset(seed=seed)
     rng = np.random.default_rng([seed, 7])
-    for _ in range(steps):
+    at, evals = set(checkpoints(steps)), []
+    for t in range(1, steps + 1):
         y = np.clip(rng.standard_normal(2), -1, 1) if gauss else rng.uniform(-1, 1, size=2)
         _, _, terminated, truncated, _ = env.step(y.astype(np.float32))
+        if t in at:
+            evals.append(_wm_quality(env.world_model, Y, X))
         if terminated or truncated:
             env.reset()
-    out = {"seed": seed, **_wm_quality(env.world_model, Y, X)}
     env.close()
-    return out
+    return _rows([seed], evals)[0]
 
 
 def compare(env_id: str, seeds: list[int], steps: int) -> dict[str, list[dict]]:
@@ -182,23 +210,29 @@ def report(results: dict[str, dict[str, list[dict]]], steps: int, seeds: list[in
         "",
         f"Same world model (linear 2x2, BACKMODEL, damping 0.001), {steps} env steps per run, seeds "
         f"{seeds}. det = det(W) (1: the true world A = I; 0: the degenerate W_deg of eq. 6.10); held-out "
-        f"MSE on {N_HELDOUT} transitions of uniformly random actions. (a) Turni controller through the "
+        f"MSE on {N_HELDOUT} transitions of uniformly random actions; both averaged over {N_CHECKPOINTS} "
+        "checkpoints in the second half of each run (the model forgets fast: eta 0.1, damping 0.001), "
+        "and at the end. (a) Turni controller through the "
         "strategy (agents loop); (b) PPO on ||v|| only; (c) PPO on E only; (d) uniform random actions; "
         "(e) random-gauss: clip(N(0, 1)) actions, the action distribution of PPO's untrained policy. "
-        "Mean ± std over seeds; rows sorted by held-out MSE (best first).",
+        "Mean ± std over seeds; rows sorted by mean held-out MSE (best first).",
         "",
     ]
     for env_id, rows in results.items():
-        lines += [f"### {env_id}", "", "| method | det | held-out MSE | s per run |", "|---|---|---|---|"]
+        lines += [
+            f"### {env_id}",
+            "",
+            "| method | det | held-out MSE | det at the end | held-out MSE at the end | s per run |",
+            "|---|---|---|---|---|---|",
+        ]
         order = sorted(rows, key=lambda m: float(np.mean([r["heldout_mse"] for r in rows[m]])))
         for m in order:
             r = rows[m]
-            lines.append(
-                f"| {m} | {_fmt([x['det'] for x in r])} | {_fmt([x['heldout_mse'] for x in r])} "
-                f"| {np.mean([x['seconds'] for x in r]):.1f} |"
-            )
-        best = order[0]
-        lines += ["", f"Best held-out error on {env_id}: **{best}**.", ""]
+            cells = [
+                _fmt([x[k] for x in r]) for k in ("det", "heldout_mse", "det_final", "heldout_mse_final")
+            ]
+            lines.append(f"| {m} | {' | '.join(cells)} | {np.mean([x['seconds'] for x in r]):.1f} |")
+        lines += ["", f"Best mean held-out error on {env_id}: **{order[0]}**.", ""]
     return "\n".join(lines) + "\n"
 
 
