@@ -5,7 +5,8 @@ overhead per step, whatever R is. For the thesis's world this kernel runs a whol
 replica in compiled code instead: the learning step is ``worldmodels``' own numba kernel
 (``learn_kernel``, called with one pattern), the strategy is :mod:`agents.strategies`' mix written out
 per replica, and the world is eq. 6.1 on noise pulled from the env's own noise stream (so the values
-are the env's). Replicas are independent, so the kernel runs replica after replica through the chunk.
+are the env's). Per step, one ``learn_kernel`` call learns all replicas of a rule group, then each replica's
+strategy and world step follow in the same compiled loop.
 
 Every operation is the reference path's, in the same order and in float64, so the two paths give
 bit-identical traces (tests/agents/test_loop.py checks it for every strategy and rule); the reference
@@ -58,33 +59,39 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
     state counter, off, rho_adapt (Rg,) updated in place; outputs (C, Rg) and ys, obs (C, Rg, 2).
     """
     C, Rg = yk.shape[0], W.shape[0]
-    X1 = np.empty((1, 1, 2))
-    T1 = np.empty((1, 1, 2))
-    V1 = np.empty((1, 1, 2))
-    I1 = np.empty((1, 1), dtype=np.int64)
-    E1 = np.empty((1, 1))
-    H1 = np.empty((1, 1), dtype=np.bool_)
-    one = np.ones(1, dtype=np.bool_)
+    X1 = np.empty((1, Rg, 2))  # the pattern (y_{t-1}, x_t) of every replica, one learn_kernel call per step
+    T1 = np.empty((1, Rg, 2))
+    V1 = np.empty((1, Rg, 2))
+    I1 = np.empty((1, Rg), dtype=np.int64)
+    E1 = np.empty((1, Rg))
+    H1 = np.empty((1, Rg), dtype=np.bool_)
+    everyone = np.ones(Rg, dtype=np.bool_)
     a11, a12, a21, a22 = A[0], A[1], A[2], A[3]
-    for r in range(Rg):
-        Wr, Mr, pr = W[r : r + 1], M[r : r + 1], prm[r : r + 1]
-        adaptive = codes[r] == FARADAPT
-        switching = codes[r] >= FAR
-        yp0, yp1, x0, x1 = y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1]
-        for s in range(C):
+    for s in range(C):
+        k0, k1 = yk[s, 0], yk[s, 1]
+        first = t0 + s == 0
+        if not first:
+            for r in range(Rg):
+                X1[0, r, 0], X1[0, r, 1], T1[0, r, 0], T1[0, r, 1] = (
+                    y_prev[r, 0],
+                    y_prev[r, 1],
+                    x[r, 0],
+                    x[r, 1],
+                )
+            learn_kernel(rule, W, M, tab, bv, prm, X1, T1, everyone, V1, I1, E1, H1)
+        for r in range(Rg):
+            adaptive = codes[r] == FARADAPT
+            switching = codes[r] >= FAR
             th = rho_adapt[r] if adaptive else rho[r]
             thr[s, r] = th if switching else np.nan
-            k0, k1 = yk[s, 0], yk[s, 1]
-            if t0 + s == 0:
+            if first:
                 y0, y1 = _clip1(k0), _clip1(k1)
                 shift[s, r], act[s, r], err[s, r] = 0.0, False, np.nan
             else:
-                X1[0, 0, 0], X1[0, 0, 1], T1[0, 0, 0], T1[0, 0, 1] = yp0, yp1, x0, x1
-                learn_kernel(rule, Wr, Mr, tab, bv, pr, X1, T1, one, V1, I1, E1, H1)
-                v0, v1 = V1[0, 0, 0], V1[0, 0, 1]
+                v0, v1 = V1[0, r, 0], V1[0, r, 1]
                 norm = math.sqrt(v0 * v0 + v1 * v1)
                 # agents.strategies.Strategy.mix, one replica
-                u0, u1 = yp0 + v0, yp1 + v1
+                u0, u1 = y_prev[r, 0] + v0, y_prev[r, 1] + v1
                 finite = np.isfinite(norm) and np.isfinite(u0) and np.isfinite(u1)
                 above = finite and norm > th
                 active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0)
@@ -106,8 +113,8 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 w = w_active[r] if active else 1.0
                 y0 = _clip1(w * k0 + (1.0 - w) * u0)
                 y1 = _clip1(w * k1 + (1.0 - w) * u1)
-                shift[s, r], act[s, r], err[s, r] = norm, active, E1[0, 0]
-            det[s, r] = Wr[0, 0] * Wr[0, 3] - Wr[0, 1] * Wr[0, 2]
+                shift[s, r], act[s, r], err[s, r] = norm, active, E1[0, r]
+            det[s, r] = W[r, 0] * W[r, 3] - W[r, 1] * W[r, 2]
             ys[s, r, 0], ys[s, r, 1] = y0, y1
             # eq. 6.1 as the env computes it: A y + eta, saturated sensors, float32
             if identity:
@@ -119,8 +126,7 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
             o0 = np.float32(min(max(z0, -h), h))
             o1 = np.float32(min(max(z1, -h), h))
             obs[s, r, 0], obs[s, r, 1] = o0, o1
-            yp0, yp1, x0, x1 = y0, y1, np.float64(o0), np.float64(o1)
-        y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = yp0, yp1, x0, x1
+            y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = y0, y1, np.float64(o0), np.float64(o1)
 
 
 _checked = False
