@@ -103,9 +103,27 @@ def rollout(
     world_model_state: a learner state (``world_model.npz`` of the run) to start the env's world model
     from, instead of a fresh model.
     """
+    env = env_from_run(run)
+    try:
+        return drive(env, model, steps, seed, on_step, world_model_state)
+    finally:
+        env.close()
+
+
+def drive(
+    env: Any,
+    policy: Any,
+    steps: int,
+    seed: int = 0,
+    on_step: StepCallback | None = None,
+    world_model_state: dict[str, Any] | None = None,
+) -> Rollout:
+    """Drive ``env`` for ``steps`` steps with ``policy``: an SB3 model (deterministic ``predict``) or
+    any callable ``obs -> action`` — e.g. the thesis's Turni controller as the restricted controller of
+    a :class:`~agents.rl.wrappers.StrategyActionWrapper`. The env is reset with ``seed`` first."""
     if steps < 1:
         raise ValueError(f"steps must be >= 1, got {steps}")
-    env = env_from_run(run)
+    act = (lambda o: policy.predict(o, deterministic=True)[0]) if hasattr(policy, "predict") else policy
     obs, _ = env.reset(seed=seed)
     if world_model_state is not None:
         env.get_wrapper_attr("world_model").load_state_dict(world_model_state)
@@ -118,7 +136,7 @@ def rollout(
     )  # fmt: skip
     episode = 0.0
     for t in range(steps):
-        action, _ = model.predict(obs, deterministic=True)
+        action = np.asarray(act(obs), dtype=env.action_space.dtype)
         obs, reward, terminated, truncated, info = env.step(action)
         out.obs[t], out.action[t], out.reward[t] = obs, action, float(reward)
         out.sent[t] = info.get(INFO_Y, action)
@@ -142,5 +160,4 @@ def rollout(
             out.episode_returns.append(episode)
             episode = 0.0
             obs, _ = env.reset()
-    env.close()
     return out

@@ -188,6 +188,27 @@ def test_strategy_uses_the_inner_curiosity_model() -> None:
     assert env.world_model is env.env.world_model
 
 
+def test_any_callable_is_the_restricted_controller() -> None:
+    """The thesis's Turni controller (a closure over the step count) through FARLIMIT, driven by drive()."""
+    from agents.rl.playback import drive
+
+    t = [0]
+
+    def turni(obs: np.ndarray) -> np.ndarray:  # y1 = -y2 = sin(omega t), §6.2
+        t[0] += 1
+        return np.array([np.sin(0.1 * t[0]), -np.sin(0.1 * t[0])])
+
+    env = StrategyActionWrapper(
+        BackwardModellingCuriosity(gym.make("TurniLinear-v0")), "farlimit", StrategyParams(rho=0.05, limit=10)
+    )
+    out = drive(env, turni, steps=400, seed=0)
+    assert np.allclose(out.action[:, 0], -out.action[:, 1])  # the controller only rotates
+    assert out.active.any() and not out.active.all()  # short active periods
+    active = out.active
+    assert np.abs(out.sent[active, 0] + out.sent[active, 1]).max() > 0.05  # queries go straight-ish
+    assert np.array_equal(out.sent[~active], np.clip(out.action[~active], -1, 1).astype(np.float32))
+
+
 def test_seeded_reset_reproduces_and_unseeded_reset_keeps_learning() -> None:
     env = BackwardModellingCuriosity(gym.make("Turni-v0"))
     actions = np.random.default_rng(1).uniform(-1, 1, size=(30, 2)).astype(np.float32)
