@@ -95,8 +95,10 @@ def test_summary_counts_unsolved_at_cap(tmp_path):
     tasks = [{"cap": 100, "seeds": 4}]
     key = task_key(tasks[0])
     runs = [(10, True, 1.0), (20, True, 2.0), (50, False, 3.0), (30, True, 4.0)]
-    rows = [{"task_key": key, "seed": s, "presentations": p, "solved": ok, "error": e}
-            for s, (p, ok, e) in enumerate(runs)]
+    rows = [
+        {"task_key": key, "seed": s, "presentations": p, "solved": ok, "error": e}
+        for s, (p, ok, e) in enumerate(runs)
+    ]
     doc = json.loads(write_summary(tmp_path, tasks, rows).read_text())
     (config,) = doc["configs"]
     assert config["seeds"] == 4 and config["cap"] == 100
@@ -106,3 +108,21 @@ def test_summary_counts_unsolved_at_cap(tmp_path):
     assert config["mean_presentations_solved_only"] == 20.0
     assert config["means"] == {"error": 2.5}
     assert "cap" in doc["counting"]
+
+
+def test_sweep_rows_same_inline_pool_and_eta_batched(tmp_path):
+    from experiments.sweeps import grid, run_config
+
+    tasks = grid(
+        "parity", {"n": [2], "learner": ["backmodel"], "eta": [0.2, 0.4], "seeds": [3], "cap": [800]}
+    )
+    inline = run_tasks(run_config, tasks, tmp_path / "a", backend="inline", progress=False)
+    pool = run_tasks(run_config, tasks, tmp_path / "b", backend="process", workers=2, progress=False)
+    assert json.dumps(pool) == json.dumps(inline)  # (NaN errors of sets that parity does not have)
+    batched = run_config(
+        grid("parity", {"n": [2], "learner": ["backmodel"], "eta": [[0.2, 0.4]], "seeds": [3], "cap": [800]})[
+            0
+        ]
+    )
+    measures = ("seed", "eta", "presentations", "solved", "train_error", "mean_shift")
+    assert [tuple(r[k] for k in measures) for r in batched] == [tuple(r[k] for k in measures) for r in inline]

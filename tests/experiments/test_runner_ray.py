@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import pytest
@@ -35,3 +36,14 @@ def test_ray_resumes(local_ray, tmp_path):
     rows = run_tasks(example_task, TASKS, tmp_path, backend="ray", progress=False)
     assert len(rows) == 8
     assert len((tmp_path / "results.jsonl").read_text().splitlines()) == 8
+
+
+def test_ray_sweep_rows_match_inline(local_ray, tmp_path):
+    from experiments.sweeps import grid, run_config
+
+    tasks = grid(
+        "parity", {"n": [2], "learner": ["backprop", "backmodel-fullbp"], "seeds": [2], "cap": [400]}
+    )
+    inline = run_tasks(run_config, tasks, tmp_path / "a", backend="inline", progress=False)
+    on_ray = run_tasks(run_config, tasks, tmp_path / "b", backend="ray", progress=False)
+    assert json.dumps(on_ray) == json.dumps(inline)  # (NaN errors of sets that parity does not have)
