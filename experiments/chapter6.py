@@ -505,6 +505,11 @@ def investigations(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]], see
         "|---|---|---|---|---|",
         *split_rows(t, rows, sign0),
         "",
+        "FARADAPT is the exception: its negative-start seeds end as well as its positive-start ones. A "
+        "likely reason is the one §6.2.1 gives for the adaptive threshold: the persistently large shifts of "
+        "a wrong-signed model raise rho_t (eq. 6.13) until active learning switches off, and the passive "
+        "steps in between let the error-driven part of learning correct the sign.",
+        "",
         "### Noise colour",
         "",
         "The thesis uses 'white or coloured noise' without saying which figure used which. With coloured "
@@ -523,6 +528,28 @@ def investigations(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]], see
     return lines
 
 
+def headline(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]]) -> list[str]:
+    """The one-paragraph summary of what does not reproduce and why."""
+    sign0 = initial_det_signs(per_seed(rows, t["middle"], "det_mean").size)
+
+    def split(name: str, key: str) -> str:
+        v = per_seed(rows, t[name], key)
+        return f"{np.mean(v[sign0[: v.size] > 0]):.2f} / {np.mean(v[sign0[: v.size] < 0]):.2f}"
+
+    return [
+        "What does not reproduce, and why: the failing claims are MIDDLE's and FARLIMIT's, and they fail "
+        "because both are bimodal over seeds from a tabula-rasa start. Seeds whose random initial W has "
+        "det > 0 behave as the thesis says, seeds with det < 0 end in a wrong-signed model (positive / "
+        f"negative start: MIDDLE det {split('middle', 'det_mean')}, FARLIMIT det "
+        f"{split('farlimit', 'det_mean')}, FARLIMIT active fraction {split('farlimit', 'active_fraction')}, "
+        f"no-damping det MIDDLE {split('middle_d0', 'det_mean')}, "
+        f"FARLIMIT {split('farlimit_d0', 'det_mean')}). "
+        "FARADAPT does not have the bad branch. Noise colour and the BACKMODEL variant do not change "
+        "this (Investigations).",
+        "",
+    ]
+
+
 def _cell(text: str) -> str:
     """Text for a markdown table cell: pipes escaped, one line."""
     return " ".join(text.replace("|", "\\|").split())
@@ -539,7 +566,8 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
         "",
         f"{seeds} seeds x {steps} steps per configuration"
         f"{' (quick run: numbers are rough)' if quick else ''}; "
-        f"{len({_key(v) for v in t.values()})} configurations in {wall:.0f} s. Measures are second-half "
+        f"{len({_key(v) for v in t.values()})} configurations ({wall:.0f} s in this invocation; finished "
+        "configurations in runs/ are reused). Measures are second-half "
         "averages per seed, then mean ± std over seeds; det = det W (1: W = A, 0: W = W_deg). Defaults "
         "unless a figure varies them: damping 0.001, alpha 0.1, rho 0.1, k 10 (pause 1), beta 0.01 "
         "(rho_0 = rho), "
@@ -547,8 +575,13 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
         f"tabula rasa init 0.1 (uniform). High damping = {HIGH_DAMPING}. "
         "Choices: docs/interpretation/loop.md.",
         "",
-        f"**{n_ok} of {n_all} claims reproduce.** Each test below was fixed before the numbers were seen.",
+        f"**{n_ok} of {n_all} claims reproduce.** Each test below was fixed before the numbers were seen "
+        "(one later change made a verdict stricter: 'marginal' for differences under 5 %). One reading was "
+        "decided by a claim: FARLIMIT's pause after k active steps is one step, because with 'disabled until "
+        "the shift drops' the Fig. 6.5 text (low threshold ~ MIDDLE) cannot hold (measured active fraction "
+        "0.002 at rho 0.001); docs/interpretation/loop.md, 'FARLIMIT'.",
         "",
+        *headline(t, rows),
     ]
     captions = {
         "6.3": "Model and behaviour of Turni: passive BACKPROP / BACKMODEL, MIDDLE, FARLIMIT",
