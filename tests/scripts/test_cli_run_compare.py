@@ -102,3 +102,28 @@ def test_compare_invalid_input_exits_2(tmp_path):
     bad.write_text("alfa = 0.3\n")
     res = turni("compare", "--config", str(bad))
     assert res.returncode == 2 and "did you mean 'alpha'?" in res.stderr
+
+
+def test_compare_ctrl_c_keeps_finished_pairs_and_says_where(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "cc"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "scripts.cli", "compare", "--runs", "passive/backprop,middle/backmodel",
+         "--seeds", "60", "--steps", "40000", "--out", str(out), "--backend", "inline", "--no-progress",
+         "--no-figures"],
+        cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    results = out / "results.jsonl"
+    deadline = time.time() + 120
+    while time.time() < deadline and not (results.exists() and len(results.read_text().splitlines()) >= 60):
+        time.sleep(0.1)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted" in err and str(results) in err
+    rows = [json.loads(line) for line in results.read_text().splitlines()]
+    assert len(rows) == 60 and {r["strategy"] for r in rows} == {"passive"}
+    assert (out / "traces" / "passive_backprop.npz").exists()
+    assert not (out / "traces" / "middle_backmodel.npz").exists()
