@@ -51,7 +51,9 @@ def comparison_grid(
         lists["eta"] = [list(etas)]
     else:
         lists["eta"] = list(etas)
-    return grid("parity", lists)
+    # the slowest first, so the pool's last tasks are short (BACKMODELGIANT, ordered, low init is slowest)
+    cost = {"backmodelgiant": 0, "backmodel": 1, "backmodel-fullbp": 2, "backprop": 3}
+    return sorted(grid("parity", lists), key=lambda t: (cost.get(t["learner"], 4), t["order"], t["init"]))
 
 
 def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[float, list[dict]]:
@@ -65,10 +67,10 @@ def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[fl
 
 
 def run(quick: bool = False) -> dict[str, float]:
-    """Wall times in seconds; quick: 5 seeds, cap 8 000 (seconds instead of a minute)."""
+    """Wall times in seconds; quick: 2 seeds, cap 2 000 (seconds instead of minutes)."""
     from experiments.sweeps import run_config
 
-    seeds, cap = (5, 8000) if quick else (25, 32000)
+    seeds, cap = (2, 2000) if quick else (25, 32000)
     prefix = f"sweeps/parity4-grid/seeds{seeds}-cap{cap}"
     run_config(comparison_grid(1, 100, rules=RULES4[:1], etas=(0.1,), inits=(0.1,), orders=("ordered",))[0])
     out: dict[str, float] = {}
