@@ -80,12 +80,17 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
             )
         else:
             s1 = success(par, gamma=1.0, **cond)
+            its = [r["mean_shift_iterations"] for r in select(par, gamma=1.0, **cond)]
             out.append(
                 Claim(
                     fig,
-                    "BACKMODEL with gamma = 1.0 still succeeds sometimes (the extra gradient step)",
-                    f"success at gamma 1.0, eta {eta}: {s1:.0%}",
+                    "BACKMODEL with gamma = 1.0 still succeeds sometimes (one shift step is done anyway)",
+                    f"success at gamma 1.0, eta {eta}: {s1:.0%}; mean shift iterations "
+                    f"{np.mean(its) if its else float('nan'):.2f}",
                     s1 > 0,
+                    "worldmodels checks the stopping criterion eq. 4.7 before the first shift step, so "
+                    "gamma = 1 gives v = 0 and BACKMODEL's hidden layers learn nothing; Alg. 3 is a "
+                    "repeat-until loop that always takes one shift step",
                 )
             )
         out.append(
