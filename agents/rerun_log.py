@@ -45,6 +45,7 @@ SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace
     "strategy/active": ("active", (230, 130, 0)),
 }
 FALLBACK_FILE = "turni-run.rrd"
+FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
 
 
 def has_display() -> bool:
@@ -167,7 +168,14 @@ class RerunLog:
             self.rec.log("world/trajectory", rr.Points2D([[x, y]], radii=[0.003]))
 
     def close(self) -> None:
-        """Flush and end the recording (the .rrd file is complete afterwards)."""
+        """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
+        reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
+        if self.mode == "connect":
+            try:
+                self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
+            except RuntimeError as err:  # no viewer at the URL
+                print(f"rerun: could not stream to the viewer ({err}); is it running? "
+                      "--rerun-save FILE.rrd records without one.", file=sys.stderr)  # fmt: skip
         self.rr.disconnect(recording=self.rec)
 
 
