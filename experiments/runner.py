@@ -257,7 +257,7 @@ def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN
 def example_task(task: dict[str, Any]) -> list[dict[str, Any]]:
     """A tiny deterministic task for tests and smoke runs: one row per seed with a seeded random draw.
 
-    task: ``{"x": float, "seeds": int, "fail": bool (optional), "sleep": float (optional)}``.
+    task: ``{"x": float, "seeds": int}``, optionally ``"fail"``, ``"interrupt"`` (bool), ``"sleep"`` (s).
     """
     import time
 
@@ -265,6 +265,8 @@ def example_task(task: dict[str, Any]) -> list[dict[str, Any]]:
 
     if task.get("fail"):
         raise ValueError(f"task asked to fail: {task}")
+    if task.get("interrupt"):  # stands in for Ctrl-C arriving while this task runs
+        raise KeyboardInterrupt
     time.sleep(float(task.get("sleep", 0.0)))
     rows = []
     for seed in range(int(task["seeds"])):

@@ -126,3 +126,12 @@ def test_sweep_rows_same_inline_pool_and_eta_batched(tmp_path):
     )
     measures = ("seed", "eta", "presentations", "solved", "train_error", "mean_shift")
     assert [tuple(r[k] for k in measures) for r in batched] == [tuple(r[k] for k in measures) for r in inline]
+
+
+def test_ctrl_c_keeps_finished_tasks_and_says_where(tmp_path, capsys):
+    tasks = [*TASKS[:2], {"x": 7.0, "seeds": 1, "interrupt": True}, TASKS[2]]
+    with pytest.raises(KeyboardInterrupt):
+        run_tasks(example_task, tasks, tmp_path, backend="inline", progress=False)
+    err = capsys.readouterr().err
+    assert "2 of 4 tasks are finished" in err and str(tmp_path / RESULTS) in err and "resume" in err
+    assert set(read_results(tmp_path)) == {task_key(t) for t in TASKS[:2]}
