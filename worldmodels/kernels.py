@@ -42,7 +42,7 @@ R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # 
 PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _g(z: float, act: int) -> float:
     if act == TANH:
         return math.tanh(z)
@@ -51,7 +51,7 @@ def _g(z: float, act: int) -> float:
     return z
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _dg(a: float, act: int, flat: float) -> float:
     """g' from the activation a; flat-spot elimination lifts it for tanh/sigmoid (§3.3.4)."""
     if act == TANH:
@@ -61,7 +61,7 @@ def _dg(a: float, act: int, flat: float) -> float:
     return 1.0  # choice: linear units (and inputs) are not lifted
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _forward(W, r, tab, bias_value, A, Z, l0, l1):
     """Activate unit layers l0+1 .. l1 from the activations of layer l0 (eq. 3.1)."""
     for l in range(l0 + 1, l1 + 1):
@@ -82,7 +82,7 @@ def _forward(W, r, tab, bias_value, A, Z, l0, l1):
             A[uo + j] = _g(Z[uo + j], act)
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _error(A, tab, l, target):
     """Squared error sum_j (target_j - A_j)^2 at unit layer l (eq. 3.4 / 4.4)."""
     n, uo = tab[l, T_SIZE], tab[l, T_UOFF]
@@ -93,7 +93,7 @@ def _error(A, tab, l, target):
     return e
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _out_delta(A, D, tab, l, target, flat):
     """Alg. 1 line 7: delta_j = g'(y_j) (target_j - y_j) at unit layer l."""
     n, uo, act = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_ACT]
@@ -101,7 +101,7 @@ def _out_delta(A, D, tab, l, target, flat):
         D[uo + j] = _dg(A[uo + j], act, flat) * (target[j] - A[uo + j])
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _backward(W, r, tab, A, D, l0, l1, flat):
     """Alg. 1 lines 8-10 (eq. 3.6, 4.25): deltas of layers l1-1 .. l0 from those of layer l1."""
     for l in range(l1, l0, -1):
@@ -115,7 +115,7 @@ def _backward(W, r, tab, A, D, l0, l1, flat):
             D[ui + i] = _dg(A[ui + i], act_in, flat) * s
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _update(W, M, r, tab, bias_value, A, D, l, eta, alpha, decay):
     """Alg. 1 line 11 for the weights into unit layer l: dw = eta a_i delta_j (eq. 3.5),
     minus decay * w (eq. 3.9, sign as the penalty of eq. 3.8 implies), with momentum (eq. 3.7)."""
@@ -135,19 +135,19 @@ def _update(W, M, r, tab, bias_value, A, D, l, eta, alpha, decay):
             W[r, base + j] += dw
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _update_all(W, M, r, tab, bias_value, A, D, prm):
     for l in range(1, tab.shape[0]):
         _update(W, M, r, tab, bias_value, A, D, l, prm[r, P_ETA], prm[r, P_MOMENTUM], prm[r, P_DECAY])
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _clip(eps, lo, hi):
     return lo if eps < lo else (hi if eps > hi else eps)
 
 
-@numba.njit(cache=True)
-def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l1, prm):
+@numba.njit(cache=True, error_model="numpy")
+def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm):
     """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
 
     On entry A, Z hold the activations at the unshifted input and D the deltas backpropagated from
@@ -157,7 +157,6 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
     On return v is the shift, A and D are at the virtual input. Returns (iterations, F(v), F(0)).
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
-    ub = tab[l1, T_UOFF] + tab[l1, T_SIZE]
     gamma, lam = prm[r, P_GAMMA], prm[r, P_LAMBDA]
     eps, eps_min, eps_max = prm[r, P_EPS0], prm[r, P_EPS_MIN], prm[r, P_EPS_MAX]
     mu, tau, max_iter, flat = prm[r, P_MU], prm[r, P_TAU], int(prm[r, P_MAX_ITER]), prm[r, P_FLAT]
@@ -177,15 +176,11 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
         for i in range(n0):  # eq. 4.24/4.25: dv_i = eps * delta_i (penalty: - eps * lambda * v_i)
             step = eps * (D[u0 + i] - lam * v[i]) if penalty else eps * D[u0 + i]
             vnew[i] = v[i] + step
-            if vnew[i] != v[i]:
-                moved = True
-        if not moved:  # Alg. 2: stationary (dv = 0)
+            moved = moved or vnew[i] != v[i]
+            A[u0 + i] = x0[i] + vnew[i]  # Alg. 3 line 16: the virtual input
+        if not moved:  # Alg. 2: stationary (dv = 0); A is unchanged
             break
         it += 1
-        for u in range(u0, ub):
-            Abak[u] = A[u]
-        for i in range(n0):
-            A[u0 + i] = x0[i] + vnew[i]
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
         F_new = _error(A, tab, l1, target)
         obj_new = F_new
@@ -207,8 +202,9 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
             # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
             # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
             # model is the largest stepwidth that does not overshoot.
-            for u in range(u0, ub):
-                A[u] = Abak[u]
+            for i in range(n0):  # back to the last accepted point (recomputed: same operations, same bits)
+                A[u0 + i] = x0[i] + v[i]
+            _forward(W, r, tab, bias_value, A, Z, l0, l1)
             if math.isfinite(obj_new):
                 eps = _clip(eps / (1.0 + math.sqrt(obj_new / obj)), eps_min, eps_max)
             else:
@@ -216,7 +212,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, target, l0, l
     return it, F, e0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _hit(it, F, e0, prm, r):
     """max_iter reached without meeting eq. 4.7 (penalty variant: max_iter reached)."""
     if it < int(prm[r, P_MAX_ITER]):
@@ -224,7 +220,7 @@ def _hit(it, F, e0, prm, r):
     return prm[r, P_LAMBDA] >= 0.0 or prm[r, P_GAMMA] * e0 < F
 
 
-@numba.njit(cache=True, inline="always")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _set_input(A, Z, x, n0):
     """Put the pattern x (n0,) on the input units."""
     for i in range(n0):
@@ -232,7 +228,7 @@ def _set_input(A, Z, x, n0):
         Z[i] = x[i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def forward_kernel(W, tab, bias_value, X, Y):
     """Y[r] = psi_r(X[r]): X (R, n_in), Y (R, n_out)."""
     L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
@@ -245,7 +241,7 @@ def forward_kernel(W, tab, bias_value, X, Y):
             Y[r, j] = A[uL + j]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def jacobian_kernel(W, tab, bias_value, X, J):
     """J[r, j, i] = d psi_r(X[r])_j / d x_i (no flat-spot lift): X (R, n_in), J (R, n_out, n_in)."""
     L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
@@ -263,12 +259,12 @@ def jacobian_kernel(W, tab, bias_value, X, J):
                 J[r, j, i] = D[i]
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
     """The whole-network shift (BACKMODELGIANT's) for X (R, n_in), T (R, n_out); weights unchanged.
     Writes V (R, n_in), ITER (R,), RATIO (R,) = F(v)/F(0) (0 if F(0) = 0), HIT (R,)."""
     L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
-    A, Z, D, Abak = np.empty(U), np.empty(U), np.empty(U), np.empty(U)
+    A, Z, D = np.empty(U), np.empty(U), np.empty(U)
     n0 = tab[0, T_SIZE]
     v, vnew, x0, y = np.empty(n0), np.empty(n0), np.empty(n0), np.empty(tab[L, T_SIZE])
     for r in range(W.shape[0]):
@@ -278,7 +274,7 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
         _forward(W, r, tab, bias_value, A, Z, 0, L)
         _out_delta(A, D, tab, L, y, prm[r, P_FLAT])
         _backward(W, r, tab, A, D, 0, L, prm[r, P_FLAT])
-        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, Abak, v, vnew, x0, y, 0, L, prm)
+        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, y, 0, L, prm)
         for i in range(n0):
             V[r, i] = v[i]
         ITER[r] = it
@@ -293,8 +289,8 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
 # ---------------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True)
-def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
+@numba.njit(cache=True, error_model="numpy")
+def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
     activations of layer l-1 become the targets of the sub-network below (§4.4.1).
     On entry A, Z are the activations at the real input. Returns (iterations summed over the
@@ -315,7 +311,7 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, A
         for j in range(nl):
             Dpre[ul + j] = D[ul + j]
         _backward(W, r, tab, A, D, l - 1, l, flat)
-        it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, v, vnew, x0, tgt, l - 1, l, prm)
+        it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, v, vnew, x0, tgt, l - 1, l, prm)
         total += it
         hit = hit or _hit(it, F, e0, prm, r)
         _update(W, M, r, tab, bv, A, D, l, eta, alpha, decay)  # eq. 4.26 on this sub-network
@@ -332,7 +328,7 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, A
     return total, hit
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
     """§4.5.2 BACKMODELSIM: shift the inputs and change the weights together (plain eq. 3.5 steps)
     until eq. 4.7 holds or max_iter, then take back the fraction take_back of the weight change.
@@ -381,7 +377,7 @@ def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
     return it, it >= max_iter and gamma * e0 < F
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
     """S online steps of ``rule`` per active replica: X (S, R, n_in), T (S, R, n_out), active (R,).
     Writes V (S, R, n_in) input shifts, ITER (S, R) shift iterations, ERR (S, R) squared error E before
@@ -416,14 +412,14 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
                 _out_delta(A, D, tab, L, y, flat)
                 _backward(W, r, tab, A, D, 0, L, flat)
                 if rule == R_GIANT:  # Alg. 3: shift, then learn at the virtual input (eq. 4.26)
-                    it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, Abak, v, vnew, x0, y, 0, L, prm)
+                    it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, v, vnew, x0, y, 0, L, prm)
                     hit = _hit(it, F, e0, prm, r)
                     _update_all(W, M, r, tab, bv, A, D, prm)
                 else:
                     it, hit = _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0)
             elif rule != R_BACKPROP:
                 it, hit = _layerwise_step(
-                    W, M, r, tab, bv, prm, A, Z, D, Abak, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, rule
+                    W, M, r, tab, bv, prm, A, Z, D, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, rule
                 )
                 for i in range(n0):
                     v[i] = v_in[i]
