@@ -5,7 +5,7 @@ pairs x 25 seeds: passive/backprop, passive/backmodel, middle/backmodel, farlimi
 faradapt/backmodel) in one batch, 20,000 steps each = 2.5 M agent-steps (env step + shift + learning +
 strategy + traces). Measured: the compiled fast path (agents/fast.py) and, as the peer in the same run,
 the reference loop (one batched numpy step per time step, the same numba learner), whose traces are
-bit-identical. ``quick`` runs 2,000 steps.
+bit-identical. ``quick`` runs 1,000 steps.
 """
 
 from __future__ import annotations
@@ -38,7 +38,7 @@ def _timed(seeds: int, steps: int, fast: bool) -> float:
 def run(quick: bool = False) -> dict[str, float]:
     seeds = 25
     R = seeds * len(PAIRS)
-    steps = 2000 if quick else 20000
+    steps = 1000 if quick else 20000
     ref_steps = steps  # the same run: the cost per step changes along a run (shift iterations)
     _timed(2, 50, True)  # compile / load the numba caches and run the self-check outside the timing
     _timed(2, 50, False)

@@ -534,7 +534,8 @@ def headline(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]]) -> list[s
 
     def split(name: str, key: str) -> str:
         v = per_seed(rows, t[name], key)
-        return f"{np.mean(v[sign0[: v.size] > 0]):.2f} / {np.mean(v[sign0[: v.size] < 0]):.2f}"
+        pos, neg = v[sign0[: v.size] > 0], v[sign0[: v.size] < 0]
+        return f"{pos.mean() if pos.size else np.nan:.2f} / {neg.mean() if neg.size else np.nan:.2f}"
 
     return [
         "What does not reproduce, and why: the failing claims are MIDDLE's and FARLIMIT's, and they fail "
