@@ -38,7 +38,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
     parser.add_argument("--backend", default=None, choices=["process", "inline", "ray"],
                         help="where the pairs run: a local process pool, this process, or Ray. "
-                        "Default: process.")  # fmt: skip
+                        "Default: inline (a pair takes ~1 s; measured faster than a pool here).")  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="parallel pairs. Default: the CPU count.")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
 
@@ -69,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         out = Path(option(args, config, "out", "runs/compare"))
-        backend = option(args, config, "backend", "process")
+        backend = option(args, config, "backend", "inline")
         if backend not in ("process", "inline", "ray"):
             raise ValueError(f"backend must be process, inline or ray, got {backend!r}")
         workers = option(args, config, "workers", None)
