@@ -155,14 +155,27 @@ def plan(quick: bool, seeds: int) -> list[dict[str, Any]]:
     return tasks
 
 
-def run_all(out: Path, quick: bool, seeds: int, backend: str = "process", workers: int | None = None):  # noqa: ANN201
-    """Run (or resume) every sweep of chapter 4; returns all rows."""
-    from experiments.runner import run_tasks
+def run_all(  # noqa: ANN201
+    out: Path,
+    quick: bool,
+    seeds: int,
+    backend: str = "process",
+    workers: int | None = None,
+    finished_only: bool = False,
+):
+    """Run (or resume) every sweep of chapter 4; returns all rows. finished_only: run nothing, use the
+    configurations already finished in OUT/runs (a partial report of an interrupted run)."""
+    from experiments.runner import read_results, run_tasks, task_key
     from experiments.summary import write_summary
     from experiments.sweeps import run_config
 
     tasks = plan(quick, seeds)
-    rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 4")
+    if finished_only:
+        done = read_results(out / "runs")
+        tasks = [t for t in tasks if task_key(t) in done]
+        rows = [r for t in tasks for r in done[task_key(t)]]
+    else:
+        rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 4")
     write_summary(out / "runs", tasks, rows)
     return rows
 
@@ -428,9 +441,16 @@ def square_extrapolation(out: Path, quick: bool, seeds: int) -> tuple[dict[str, 
 
 
 def main(
-    out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process", workers: int | None = None
+    out_dir: Path,
+    quick: bool = False,
+    seeds: int = 25,
+    backend: str = "process",
+    workers: int | None = None,
+    finished_only: bool = False,
 ) -> Path:
-    """Run chapter 4 (resumable), write Figs 4.10-4.21 and OUT/report.md; returns the report's path."""
+    """Run chapter 4 (resumable), write Figs 4.10-4.21 and OUT/report.md; returns the report's path.
+
+    finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
     from experiments.chapter4_claims import claims
     from experiments.report import write_report
 
@@ -438,7 +458,7 @@ def main(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     seeds = min(seeds, 3) if quick else seeds
-    rows = run_all(out, quick, seeds, backend, workers)
+    rows = run_all(out, quick, seeds, backend, workers, finished_only)
     made = figures(out, rows, quick)
     errors, fig420 = square_extrapolation(out, quick, seeds)
     made.insert(9, fig420)

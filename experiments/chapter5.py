@@ -270,11 +270,18 @@ def claims(rows: list[dict[str, Any]], g: dict[str, Any]) -> list[Claim]:
 
 
 def main(
-    out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process", workers: int | None = None
+    out_dir: Path,
+    quick: bool = False,
+    seeds: int = 25,
+    backend: str = "process",
+    workers: int | None = None,
+    finished_only: bool = False,
 ) -> Path:
-    """Run chapter 5 (resumable), write Figs 5.2-5.4 and OUT/report.md; returns the report's path."""
+    """Run chapter 5 (resumable), write Figs 5.2-5.4 and OUT/report.md; returns the report's path.
+
+    finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
     from experiments.report import write_report
-    from experiments.runner import run_tasks
+    from experiments.runner import read_results, run_tasks, task_key
     from experiments.summary import write_summary
     from experiments.sweeps import run_config
 
@@ -283,7 +290,12 @@ def main(
     out.mkdir(parents=True, exist_ok=True)
     seeds = min(seeds, 3) if quick else seeds
     tasks = plan(quick, seeds)
-    rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 5")
+    if finished_only:
+        done = read_results(out / "runs")
+        tasks = [t for t in tasks if task_key(t) in done]
+        rows = [r for t in tasks for r in done[task_key(t)]]
+    else:
+        rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 5")
     write_summary(out / "runs", tasks, rows)
     for row in rows:  # rows of passive runs have no query fields
         row.setdefault("strategy", None)
