@@ -28,6 +28,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
+    parser.add_argument(
+        "--finished-only",
+        action="store_true",
+        help="run nothing: figures and report from the configurations already finished in OUT/runs (4, 5)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -60,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     kwargs = {"quick": args.quick, "seeds": args.seeds}
     if args.chapter in (4, 5):
-        kwargs.update(backend=args.backend, workers=args.workers)
+        kwargs.update(backend=args.backend, workers=args.workers, finished_only=args.finished_only)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:
