@@ -84,7 +84,7 @@ class LearnParams:
         default=100, metadata={"help": "maximal shift iterations per pattern (Alg. 3)", "range": "[1, inf)"}
     )
     eps0: float | np.ndarray = field(
-        default=2.0,
+        default=0.5,
         metadata={
             "help": "stepwidth eps at the start of each pattern's shift loop (not in the thesis: "
             "docs/interpretation/worldmodels.md)",

@@ -43,7 +43,7 @@ def test_linear_shift_matches_eq_4_12(a, d_a, d_b, x, xi, gamma):
 
     While eps alpha^2 < 1 (no step overshoots the full shift) the iterates move monotonically towards the
     full shift and the loop stops at the first one with F(v)/F(0) <= gamma, so v* lies between its last two
-    iterates: that is the loop's tolerance. With the default eps0 = 2 a first step may overshoot the full
+    iterates: that is the loop's tolerance. With eps0 = 2 a first step may overshoot the full
     shift; the result still meets eq. 4.7, so v lies on v*'s side of 0, at least as far out as v*."""
     alpha, b = a + d_a, 0.3
     assume(abs(alpha) > 0.1 and abs(xi - d_a * x - d_b) > 1e-3)
@@ -58,7 +58,7 @@ def test_linear_shift_matches_eq_4_12(a, d_a, d_b, x, xi, gamma):
     v_prev = _iterates(net, x, y, params, n - 1)[-1] if n > 1 else 0.0
     lo, hi = sorted((v_prev, res.v[0, 0]))
     assert lo - 1e-12 <= v_star <= hi + 1e-12
-    default = shift(net, np.array([[x]]), np.array([[y]]), LearnParams(gamma=gamma, max_iter=1000))
+    default = shift(net, np.array([[x]]), np.array([[y]]), LearnParams(gamma=gamma, eps0=2.0, max_iter=1000))
     assert default.ratio[0] <= gamma
     assert default.v[0, 0] * np.sign(v_star) >= abs(v_star) * (1 - 1e-9)
 
