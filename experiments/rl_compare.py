@@ -144,13 +144,13 @@ def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X
         env=env_id, steps=steps, seed=seed, intrinsic=intrinsic, task_reward=False, progress=False
     )
     vec = make_vec(params, _env_kwargs(), _model_params())
-    world_model = vec.envs[0].get_wrapper_attr("world_model")
     at, evals = set(checkpoints(steps)), []
 
     class Assess(BaseCallback):
         def _on_step(self) -> bool:
             if self.num_timesteps in at:  # one env: num_timesteps counts the model's transitions
-                evals.append(_wm_quality(world_model, Y, X))
+                # looked up now: SB3's seeded first reset re-initialised the wrapper's model
+                evals.append(_wm_quality(vec.envs[0].get_wrapper_attr("world_model"), Y, X))
             return True
 
     agent = PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=seed, device="cpu", verbose=0)
