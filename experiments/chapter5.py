@@ -291,9 +291,11 @@ def main(
     seeds = min(seeds, 3) if quick else seeds
     tasks = plan(quick, seeds)
     if finished_only:
+        # every finished row, also of configurations whose defaults have changed since (the figures
+        # select rows by the parameters they plot)
         done = read_results(out / "runs")
         tasks = [t for t in tasks if task_key(t) in done]
-        rows = [r for t in tasks for r in done[task_key(t)]]
+        rows = [r for group in done.values() for r in group]
     else:
         rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 5")
     write_summary(out / "runs", tasks, rows)

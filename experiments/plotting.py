@@ -7,6 +7,7 @@ matplotlib is imported lazily and always with the Agg backend (no display needed
 from __future__ import annotations
 
 import os
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -59,9 +60,12 @@ def hose(
         runs = runs[None, :]
     if runs.ndim != 2 or runs.shape[1] != x.shape[0]:
         raise ValueError(f"runs must have shape (n_seeds, {x.shape[0]}), got {runs.shape}")
-    with np.errstate(invalid="ignore"):
-        mean = np.nanmean(np.where(np.isfinite(runs), runs, np.nan), axis=0) if runs.size else runs
-        std = np.nanstd(np.where(np.isfinite(runs), runs, np.nan), axis=0)
+    if runs.shape[0] == 0:  # nothing measured (yet): an empty line
+        runs = np.full((1, x.shape[0]), np.nan)
+    finite = np.where(np.isfinite(runs), runs, np.nan)
+    with warnings.catch_warnings():  # all-NaN columns give NaN, which is what is plotted
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean, std = np.nanmean(finite, axis=0), np.nanstd(finite, axis=0)
     if mark_x:
         for xv in x:
             ax.axvline(xv, color=MARK_COLOR, linestyle=":", linewidth=0.6, zorder=0)
