@@ -30,6 +30,22 @@ def test_random_actions_teach_the_model_the_world() -> None:
     assert row["det"] > 0.5 and row["heldout_mse"] < 0.05
 
 
+def test_ppo_row_assesses_the_model_ppo_trained() -> None:
+    """The model assessed is the one that learnt PPO's transitions (not the one before SB3's reset)."""
+    Y, X = rl_compare.held_out("TurniLinear-v0", n=100)
+    row = rl_compare.run_ppo("TurniLinear-v0", "shift", seed=0, steps=1024, Y=Y, X=X)
+    untrained = 2 / 3  # E||x||^2 for uniform commands: the error of a model that predicts ~0
+    assert row["heldout_mse"] < 0.3 * untrained and row["det"] > 0.3
+
+
+@pytest.mark.parametrize("steps", [2048, 20480, 1001])
+def test_checkpoints_cover_the_second_half(steps: int) -> None:
+    c = np.array(rl_compare.checkpoints(steps))
+    assert len(c) == rl_compare.N_CHECKPOINTS and c[-1] == steps and c[0] > steps // 2
+    gaps = np.diff(np.concatenate([[steps // 2], c]))
+    assert gaps.min() >= 1 and gaps.max() - gaps.min() <= 1  # evenly spaced
+
+
 @pytest.mark.slow
 def test_quick_comparison_writes_a_report(tmp_path) -> None:  # noqa: ANN001
     path = rl_compare.main(tmp_path, quick=True)
