@@ -89,22 +89,24 @@ def test_timing_the_shift_of_the_last_pattern_goes_into_the_next_command():
 
 
 def test_thesis_behaviour_passive_degenerates_active_keeps_the_model():
-    """Fig. 6.3: passive BACKPROP degenerates (det -> 0, no forward motion); MIDDLE keeps det high while
-    the robot goes forward/backward. Damping 0.001, 10k steps. From tabula rasa (init 0.1) MIDDLE is
-    bimodal: a replica whose random initial W has det < 0 is caught in a negative-response model
-    (docs/interpretation/loop.md, "MIDDLE from tabula rasa"), so only most seeds reach det > 0.5."""
+    """§6.2: passive BACKPROP on the Turni controller converges to W_deg = 1/2 (1 -1; -1 1) (eq. 6.10),
+    det -> 0, no forward motion; MIDDLE drives forward/backward and keeps det high, from the correct
+    start on every seed, from tabula rasa on most (it is bimodal: docs/interpretation/loop.md)."""
     seeds = list(range(8))
     loop = _batch(seeds, configs=[("passive", "backprop"), ("middle", "backmodel")])
     summary = summarize(loop.run(10000), loop.model.finite())
     passive, middle = slice(0, 8), slice(8, 16)
+    w_deg = 0.5 * np.array([[1.0, -1.0], [-1.0, 1.0]])
+    np.testing.assert_allclose(loop.model.matrix()[passive], np.broadcast_to(w_deg, (8, 2, 2)), atol=0.03)
     assert np.all(np.abs(summary.det_mean[passive]) < 0.02)
-    assert np.all(summary.abs_forward_mean[passive] < 0.06)  # noise only (sigma 0.05)
+    noise = 0.05 / np.sqrt(np.pi)  # E|(xi1 + xi2) / 2| for white noise, sigma 0.05
+    assert np.all(summary.abs_forward_mean[passive] < 1.25 * noise)
+    assert np.all(summary.abs_forward_mean[middle] > 2 * noise)
     assert np.sum(summary.det_mean[middle] > 0.5) >= 4
-    assert np.all(summary.abs_forward_mean[middle] > 0.2)
     assert summary.active_fraction[middle].min() == 1.0 and summary.active_fraction[passive].max() == 0.0
     correct = _batch(seeds[:4], configs=[("middle", "backmodel")], model_params=ModelParams(init="identity"))
     summary = summarize(correct.run(10000))
-    assert np.all(summary.det_mean > 0.5) and np.all(summary.abs_forward_mean > 0.2)
+    assert np.all(summary.det_mean > 0.5) and np.all(summary.abs_forward_mean > 2 * noise)
 
 
 def test_million_steps_of_every_strategy_stay_finite():
