@@ -64,39 +64,41 @@ def set_threads(threads: int) -> None:
 class TrainParams:
     """One SB3 training run (the flags of ``turni train``)."""
 
-    env: str = field(default="Turni-v0", metadata={"help": "registered Gymnasium env id"})
-    algo: str = field(default="ppo", metadata={"help": f"SB3 algorithm, one of {', '.join(ALGOS)}"})
-    steps: int = field(default=100_000, metadata={"help": "env steps to train", "range": "[1, inf)"})
-    seed: int = field(default=0, metadata={"help": "seed of the agent and the envs"})
-    n_envs: int = field(default=1, metadata={"help": "envs per process (SB3 VecEnv)", "range": "[1, 256]"})
-    vec: str = field(default="dummy", metadata={"help": "vectorisation: 'dummy' (one process) or 'subproc'"})
+    env: str = field(default="Turni-v0", metadata={"help": "registered Gymnasium env id."})
+    algo: str = field(default="ppo", metadata={"help": f"SB3 algorithm, one of {', '.join(ALGOS)}."})
+    steps: int = field(default=100_000, metadata={"help": "env steps to train.", "range": "[1, inf)"})
+    seed: int = field(default=0, metadata={"help": "seed of the agent and the envs."})
+    n_envs: int = field(default=1, metadata={"help": "envs per process (SB3 VecEnv).", "range": "[1, 256]"})
+    vec: str = field(default="dummy", metadata={"help": "vectorisation: 'dummy' (one process) or 'subproc'."})
     intrinsic: str = field(
-        default="none", metadata={"help": "intrinsic reward: 'shift' (||v||, §5.1), 'error' or 'none'"}
+        default="none", metadata={"help": "intrinsic reward: 'shift' (||v||, §5.1), 'error' or 'none'."}
     )
-    intrinsic_coef: float = field(default=1.0, metadata={"help": "scale of the intrinsic reward"})
-    intrinsic_clip: float = field(default=10.0, metadata={"help": "clip of the intrinsic reward; 0 = none"})
+    intrinsic_coef: float = field(default=1.0, metadata={"help": "scale of the intrinsic reward."})
+    intrinsic_clip: float = field(default=10.0, metadata={"help": "clip of the intrinsic reward; 0 = none."})
     task_reward: bool = field(
-        default=True, metadata={"help": "keep the env's task reward besides the intrinsic"}
+        default=True, metadata={"help": "keep the env's task reward besides the intrinsic."}
     )
     strategy: str = field(
         default="",
         metadata={
             "help": "if set, the policy is the restricted controller of this strategy "
-            "(passive, middle, far, farlimit, faradapt)"
+            "(passive, middle, far, farlimit, faradapt)."
         },
     )
     # SB3 hyperparameters; 0 = SB3's default for the algorithm (ent_coef's default is 0 anyway)
-    learning_rate: float = field(default=0.0, metadata={"help": "SB3 learning_rate; 0 = SB3's default"})
-    n_steps: int = field(default=0, metadata={"help": "PPO rollout length per env; 0 = SB3's default (2048)"})
-    batch_size: int = field(default=0, metadata={"help": "minibatch size; 0 = SB3's default"})
-    n_epochs: int = field(default=0, metadata={"help": "PPO epochs per rollout; 0 = SB3's default (10)"})
-    discount: float = field(default=0.0, metadata={"help": "SB3 gamma, the RL discount; 0 = SB3's default"})
-    ent_coef: float = field(default=0.0, metadata={"help": "PPO entropy coefficient", "range": "[0, inf)"})
-    net_arch: str = field(
-        default="", metadata={"help": "hidden sizes of the MLPs, e.g. '64,64' (default: SB3's)"}
+    learning_rate: float = field(default=0.0, metadata={"help": "SB3 learning_rate; 0 = SB3's default."})
+    n_steps: int = field(
+        default=0, metadata={"help": "PPO rollout length per env; 0 = SB3's default (2048)."}
     )
-    threads: int = field(default=1, metadata={"help": "torch threads (1 is fastest for small MLPs)"})
-    progress: bool = field(default=True, metadata={"help": "show a tqdm progress bar"})
+    batch_size: int = field(default=0, metadata={"help": "minibatch size; 0 = SB3's default."})
+    n_epochs: int = field(default=0, metadata={"help": "PPO epochs per rollout; 0 = SB3's default (10)."})
+    discount: float = field(default=0.0, metadata={"help": "SB3 gamma, the RL discount; 0 = SB3's default."})
+    ent_coef: float = field(default=0.0, metadata={"help": "PPO entropy coefficient.", "range": "[0, inf)"})
+    net_arch: str = field(
+        default="", metadata={"help": "hidden sizes of the MLPs, e.g. '64,64' (default: SB3's)."}
+    )
+    threads: int = field(default=1, metadata={"help": "torch threads (1 is fastest for small MLPs)."})
+    progress: bool = field(default=True, metadata={"help": "show a tqdm progress bar."})
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("algo", self.algo, ALGOS), ("vec", self.vec, VEC)):

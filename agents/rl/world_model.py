@@ -30,33 +30,38 @@ class WorldModelParams:
 
     rule: str = field(
         default="backmodel",
-        metadata={"help": "learning rule of the world model (worldmodels.RULES), e.g. backmodel, backprop"},
+        metadata={"help": "learning rule of the world model (worldmodels.RULES), e.g. backmodel, backprop."},
     )
     inputs: str = field(
         default="action",
-        metadata={"help": "model inputs: 'action' (eq. 6.3, y_t) or 'action+obs' (§6.1, y_t and x_t)"},
+        metadata={"help": "model inputs: 'action' (eq. 6.3, y_t) or 'action+obs' (§6.1, y_t and x_t)."},
     )
     hidden: int = field(
         default=0,
-        metadata={"help": "hidden tanh units; 0 = the linear model x = W y of eq. 6.3", "range": "[0, 1000]"},
+        metadata={
+            "help": "hidden tanh units; 0 = the linear model x = W y of eq. 6.3.",
+            "range": "[0, 1000]",
+        },
     )
     init: float = field(
-        default=0.1, metadata={"help": "scale of the initial random weights", "range": "(0, 10]"}
+        default=0.1, metadata={"help": "scale of the initial random weights.", "range": "(0, 10]"}
     )
-    eta: float = field(default=0.1, metadata={"help": "learning rate of the world model", "range": "(0, 10]"})
+    eta: float = field(
+        default=0.1, metadata={"help": "learning rate of the world model.", "range": "(0, 10]"}
+    )
     gamma: float = field(
         default=0.5,
-        metadata={"help": "partial shift ratio of backward modelling (eq. 4.7)", "range": "(0, 1]"},
+        metadata={"help": "partial shift ratio of backward modelling (eq. 4.7).", "range": "(0, 1]"},
     )
     damping: float = field(
         default=0.001,
         metadata={
-            "help": "weight damping of the world model per step (§6.2.1, Fig. 6.3: 0.001)",
+            "help": "weight damping of the world model per step (§6.2.1, Fig. 6.3: 0.001).",
             "range": "[0, 1)",
         },
     )
     max_iter: int = field(
-        default=100, metadata={"help": "maximal shift iterations per step", "range": ">= 1"}
+        default=100, metadata={"help": "maximal shift iterations per step.", "range": ">= 1"}
     )
 
     def __post_init__(self) -> None:

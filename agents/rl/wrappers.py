@@ -40,16 +40,16 @@ class CuriosityParams:
 
     intrinsic: str = field(
         default="shift",
-        metadata={"help": "intrinsic reward: 'shift' (coef*||v||, §5.1), 'error' (coef*E) or 'none'"},
+        metadata={"help": "intrinsic reward: 'shift' (coef*||v||, §5.1), 'error' (coef*E) or 'none'."},
     )
-    coef: float = field(default=1.0, metadata={"help": "scale of the intrinsic reward", "range": "[0, inf)"})
+    coef: float = field(default=1.0, metadata={"help": "scale of the intrinsic reward.", "range": "[0, inf)"})
     task_reward: bool = field(
-        default=True, metadata={"help": "add the intrinsic reward on top of the env's own (task) reward"}
+        default=True, metadata={"help": "add the intrinsic reward on top of the env's own (task) reward."}
     )
     clip: float = field(
         default=10.0,
         metadata={
-            "help": "clip the intrinsic reward to [0, clip] (shifts grow like 1/det(W)); 0 = no clip",
+            "help": "clip the intrinsic reward to [0, clip] (shifts grow like 1/det(W)); 0 = no clip.",
             "range": "[0, inf)",
         },
     )
