@@ -382,7 +382,7 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
     """S online steps of ``rule`` per active replica: X (S, R, n_in), T (S, R, n_out), active (R,).
     Writes V (S, R, n_in) input shifts, ITER (S, R) shift iterations, ERR (S, R) squared error E before
     each step at the real input, HIT (S, R) whether max_iter was hit; inactive replicas are untouched
-    (V = 0, ITER = 0, ERR = nan, HIT = False). Replica-major: replica r's S steps, then r + 1."""
+    (V = 0, ITER = 0, ERR = nan, HIT = False)."""
     S, R = X.shape[0], X.shape[1]
     L, P = tab.shape[0] - 1, W.shape[1]
     U = tab[L, T_UOFF] + tab[L, T_SIZE]
@@ -391,9 +391,9 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
     v, vnew, x0, tgt, v_in = np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(n0)
     xb, y = np.zeros(n0), np.zeros(nL)
     Wbak, W0 = np.empty(P), np.empty(P)
-    for r in range(R):
-        damp = 1.0 - prm[r, P_DAMPING]
-        for s in range(S):
+    for s in range(S):  # step-major: X, T are read in order; a replica's weights stay in cache
+        for r in range(R):
+            damp = 1.0 - prm[r, P_DAMPING]
             if not active[r]:
                 for i in range(n0):
                     V[s, r, i] = 0.0
