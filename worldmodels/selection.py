@@ -33,8 +33,9 @@ def propselection_probabilities(shift: np.ndarray, m: float) -> np.ndarray:
         raise ValueError(f"m must be in (0, 1], got {m}")
     shift = np.abs(np.asarray(shift, dtype=np.float64))
     top = shift.max(axis=-1, keepdims=True)
-    q = np.maximum(shift, m * top)
-    q = np.where(top > 0, q, 1.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = shift / top  # relative to the largest shift first: no underflow of m * top
+    q = np.where(top > 0, np.maximum(rel, m), 1.0)
     return q / q.sum(axis=-1, keepdims=True)
 
 
