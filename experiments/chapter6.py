@@ -493,9 +493,10 @@ def investigations(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]], see
         "alternating sign (a period-2 oscillation of that wheel at the motor limit) and keeps the model "
         "there. Started from the correct model (--init identity) MIDDLE gives det "
         f"{f('middle_identity', 'det_mean')} with |fwd| {f('middle_identity', 'abs_forward_mean')}; "
-        f"BACKMODELFULLBP (the variant §4.5.3 recommends) gives det {f('middle_fullbp', 'det_mean')}, so the "
-        "rule variant is not the cause. The thesis does not say how its weights were initialised; a "
-        "non-negative initialisation would avoid the bad branch. This is reported, not tuned away.",
+        f"BACKMODELFULLBP (the variant §4.5.3 recommends) gives det {f('middle_fullbp', 'det_mean')} "
+        f"(BACKMODEL: {f('middle', 'det_mean')}). The thesis does not say how its weights were "
+        "initialised; a non-negative initialisation would avoid the bad branch. This is reported, not "
+        "tuned away.",
         "",
         "The same split, for every active configuration: seeds whose initial W has det > 0 (positive "
         "start) against det < 0 (negative start). Mean over those seeds.",
@@ -505,11 +506,7 @@ def investigations(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]], see
         "|---|---|---|---|---|",
         *split_rows(t, rows, sign0),
         "",
-        "FARADAPT is the exception: its negative-start seeds end as well as its positive-start ones. A "
-        "likely reason is the one §6.2.1 gives for the adaptive threshold: the persistently large shifts of "
-        "a wrong-signed model raise rho_t (eq. 6.13) until active learning switches off, and the passive "
-        "steps in between let the error-driven part of learning correct the sign.",
-        "",
+        *faradapt_note(rows, t, sign0),
         "### Noise colour",
         "",
         "The thesis uses 'white or coloured noise' without saying which figure used which. With coloured "
@@ -537,16 +534,33 @@ def headline(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]]) -> list[s
         pos, neg = v[sign0[: v.size] > 0], v[sign0[: v.size] < 0]
         return f"{pos.mean() if pos.size else np.nan:.2f} / {neg.mean() if neg.size else np.nan:.2f}"
 
+    failing = [
+        claim.split(" (test:")[0] for c in claims(t, rows).values() for claim, _, v in c if v != "reproduces"
+    ]
     return [
-        "What does not reproduce, and why: the failing claims are MIDDLE's and FARLIMIT's, and they fail "
-        "because both are bimodal over seeds from a tabula-rasa start. Seeds whose random initial W has "
-        "det > 0 behave as the thesis says, seeds with det < 0 end in a wrong-signed model (positive / "
-        f"negative start: MIDDLE det {split('middle', 'det_mean')}, FARLIMIT det "
-        f"{split('farlimit', 'det_mean')}, FARLIMIT active fraction {split('farlimit', 'active_fraction')}, "
-        f"no-damping det MIDDLE {split('middle_d0', 'det_mean')}, "
-        f"FARLIMIT {split('farlimit_d0', 'det_mean')}). "
-        "FARADAPT does not have the bad branch. Noise colour and the BACKMODEL variant do not change "
-        "this (Investigations).",
+        "What does not (fully) reproduce: " + "; ".join(failing) + ". "
+        "The common factor is that MIDDLE and FARLIMIT are bimodal over seeds from a tabula-rasa start: "
+        "seeds whose random initial W has det < 0 end in a wrong-signed model. Positive / negative start: "
+        f"MIDDLE det {split('middle', 'det_mean')}, |fwd| {split('middle', 'abs_forward_mean')}, |turn| "
+        f"{split('middle', 'abs_turn_mean')}; FARLIMIT det {split('farlimit', 'det_mean')}, active fraction "
+        f"{split('farlimit', 'active_fraction')}; no damping: MIDDLE det {split('middle_d0', 'det_mean')}, "
+        f"FARLIMIT det {split('farlimit_d0', 'det_mean')}; FARADAPT det {split('faradapt', 'det_mean')}. "
+        "Details, noise colour and the BACKMODEL variant: Investigations.",
+        "",
+    ]
+
+
+def faradapt_note(rows: list[dict[str, Any]], t: dict[str, dict[str, Any]], sign0: np.ndarray) -> list[str]:
+    """A note on FARADAPT's two seed groups (an exception to the bimodality if they end alike)."""
+    v = per_seed(rows, t["faradapt"], "det_mean")
+    pos, neg = v[sign0[: v.size] > 0], v[sign0[: v.size] < 0]
+    if not (pos.size and neg.size) or abs(pos.mean() - neg.mean()) >= 0.1:
+        return []
+    return [
+        f"FARADAPT is the exception: its negative-start seeds end as its positive-start ones (det "
+        f"{neg.mean():.2f} vs {pos.mean():.2f}). A likely reason is the one §6.2.1 gives for the adaptive "
+        "threshold: the persistently large shifts of a wrong-signed model raise rho_t (eq. 6.13) until "
+        "active learning switches off, and the passive steps let the error-driven learning correct the sign.",
         "",
     ]
 
