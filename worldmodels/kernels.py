@@ -61,7 +61,7 @@ def _dg(a: float, act: int, flat: float) -> float:
     return 1.0  # choice: linear units (and inputs) are not lifted
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _forward(W, r, tab, bias_value, A, Z, l0, l1):
     """Activate unit layers l0+1 .. l1 from the activations of layer l0 (eq. 3.1)."""
     for l in range(l0 + 1, l1 + 1):
@@ -101,7 +101,7 @@ def _out_delta(A, D, tab, l, target, flat):
         D[uo + j] = _dg(A[uo + j], act, flat) * (target[j] - A[uo + j])
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def _backward(W, r, tab, A, D, l0, l1, flat):
     """Alg. 1 lines 8-10 (eq. 3.6, 4.25): deltas of layers l1-1 .. l0 from those of layer l1."""
     for l in range(l1, l0, -1):

@@ -97,15 +97,23 @@ class Learner:
     def learn(self, x: np.ndarray, target: np.ndarray, active: np.ndarray | None = None) -> LearnInfo:
         """One online step per replica: x (R, n_in), target (R, n_out). Returns LearnInfo (R, ...)."""
         R = self.net.R
-        x = np.asarray(x, dtype=np.float64)
-        target = np.asarray(target, dtype=np.float64)
+        x = np.ascontiguousarray(x, dtype=np.float64)
+        target = np.ascontiguousarray(target, dtype=np.float64)
         if x.shape != (R, self._n_in) or target.shape != (R, self._n_out):
             raise ValueError(
                 f"x and target must have shapes ({R}, {self._n_in}) and ({R}, {self._n_out}), "
                 f"got {x.shape} and {target.shape}"
             )
-        info = self.learn_sequence(x[None], target[None], active)
-        return LearnInfo(info.v[0], info.iterations[0], info.error[0], info.hit_max[0])
+        V = np.empty((1, R, self._n_in))
+        ITER = np.empty((1, R), dtype=np.int64)
+        ERR = np.empty((1, R))
+        HIT = np.empty((1, R), dtype=np.bool_)
+        net, act = self.net, self._active(active)
+        bv = net.spec.bias_value
+        learn_kernel(
+            self._code, net.W, self.M, net.table, bv, self._prm, x[None], target[None], act, V, ITER, ERR, HIT
+        )
+        return LearnInfo(V[0], ITER[0], ERR[0], HIT[0])
 
     # -- checkpoints: plain numpy arrays and scalars, no pickle ----------------------------------------
     def state_dict(self) -> dict[str, np.ndarray | str | float]:
