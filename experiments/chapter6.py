@@ -23,6 +23,7 @@ from experiments.plotting import hose, new_figure, save
 
 HIGH_DAMPING = 0.01  # "high damping" of Fig. 6.4 (the thesis gives no value): 10x the default 0.001
 RHOS = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0)  # Fig. 6.5 (its caption lists 0.001 three times)
+SIGMAS = (0.1, 0.2)  # noise levels of the investigation (the default is 0.05; the thesis gives none)
 BLOCK = 20  # chapter-6 traces are stored as 20-step block means
 
 
@@ -114,6 +115,9 @@ def plan(runs: Path, seeds: int, steps: int) -> dict[str, dict[str, Any]]:
         t[f"{name}_d0"] = _task(strategy, "backmodel", runs, seeds, steps, damping=0.0)
         t[f"{name}_dhigh"] = _task(strategy, "backmodel", runs, seeds, steps, damping=HIGH_DAMPING)
         t[f"{name}_coloured"] = _task(strategy, "backmodel", runs, seeds, steps, noise="coloured", tau=10.0)
+    for sigma in SIGMAS:
+        t[f"middle_s{sigma}"] = _task("middle", "backmodel", runs, seeds, steps, sigma=sigma)
+        t[f"farlimit_s{sigma}"] = _task("farlimit", "backmodel", runs, seeds, steps, sigma=sigma)
     for rho in RHOS:
         t[f"rho{rho}"] = (
             t["farlimit"] if rho == 0.1 else _task("farlimit", "backmodel", runs, seeds, steps, rho=rho)
@@ -521,6 +525,21 @@ def investigations(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]], see
                      f"{f(name, 'abs_forward_mean')} | {f(name + '_coloured', 'abs_forward_mean')} | "
                      f"{f(name, 'active_fraction')} | "
                      f"{f(name + '_coloured', 'active_fraction')} |")  # fmt: skip
+    lines += [
+        "",
+        "### Noise level",
+        "",
+        "The thesis gives no noise level (default here sigma = 0.05). Larger noise means larger modelling "
+        "errors, hence larger shifts (eq. 6.11):",
+        "",
+        "| configuration | det | \\|fwd\\| | \\|turn\\| | active |",
+        "|---|---|---|---|---|",
+    ]
+    for strategy in ("middle", "farlimit"):
+        for name, sigma in ((strategy, 0.05), *((f"{strategy}_s{x}", x) for x in SIGMAS)):
+            lines.append(f"| {strategy.upper()}, sigma {sigma} | {f(name, 'det_mean')} | "
+                         f"{f(name, 'abs_forward_mean')} | {f(name, 'abs_turn_mean')} | "
+                         f"{f(name, 'active_fraction')} |")  # fmt: skip
     lines.append("")
     return lines
 
@@ -545,7 +564,10 @@ def headline(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]]) -> list[s
         f"{split('middle', 'abs_turn_mean')}; FARLIMIT det {split('farlimit', 'det_mean')}, active fraction "
         f"{split('farlimit', 'active_fraction')}; no damping: MIDDLE det {split('middle_d0', 'det_mean')}, "
         f"FARLIMIT det {split('farlimit_d0', 'det_mean')}; FARADAPT det {split('faradapt', 'det_mean')}. "
-        "Details, noise colour and the BACKMODEL variant: Investigations.",
+        f"The noise level matters: with sigma {SIGMAS[-1]} instead of 0.05 (the thesis gives none) MIDDLE "
+        f"has det {fmt(rows, t[f'middle_s{SIGMAS[-1]}'], 'det_mean')} and FARLIMIT "
+        f"{fmt(rows, t[f'farlimit_s{SIGMAS[-1]}'], 'det_mean')} over all seeds. "
+        "Details, noise colour and level, the BACKMODEL variant: Investigations.",
         "",
     ]
 
