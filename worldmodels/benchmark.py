@@ -5,7 +5,10 @@ tanh network learning 4-parity from a small initialisation (§4.6.2: init 0.1, e
 ordered presentation, from the first epoch on) and on the 2x2 linear model of chapter 6 learning a noisy
 identity, single (R = 1) and batched (R = 1000); the mean shift iterations; the cost ratios against
 BACKPROP measured in the same run (the machine is shared, so ratios are the robust figures); and the
-cost of one ``learn`` call of the agents' case (2x2, R = 125).
+cost of one ``learn`` call of the agents' case (2x2, R = 125). Times are CPU time of this process
+(``time.process_time``, best of several runs), so other processes on a shared machine inflate them less.
+Every run starts from a fresh initialisation and presents the same S patterns, so R = 1 and R = 1000
+time the same workload (replica 0 of the batch is the single run).
 """
 
 from __future__ import annotations
@@ -48,9 +51,9 @@ def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, 
     for _ in range(reps):
         net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
         learner = make_learner(rule, net, params)
-        start = time.perf_counter()
+        start = time.process_time()
         info = learner.learn_sequence(Xs, Ys)
-        best = min(best, time.perf_counter() - start)
+        best = min(best, time.process_time() - start)
         iters = float(info.iterations.mean())
     return best, iters
 
@@ -61,24 +64,24 @@ def _time_learn_calls(rule: str, calls: int, R: int = 125) -> float:
     net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
     learner = make_learner(rule, net, LearnParams(eta=0.1))
     learner.learn(Xs[0], Ys[0])
-    start = time.perf_counter()
+    start = time.process_time()
     for s in range(calls):
         learner.learn(Xs[s], Ys[s])
-    return (time.perf_counter() - start) / calls * 1e6
+    return (time.process_time() - start) / calls * 1e6
 
 
 def run(quick: bool = False) -> dict[str, float]:
     """Flat, named figures; ``quick`` takes seconds (noisier)."""
-    sizes = {1: 400 if quick else 8000, 1000: 16 if quick else 320}  # R -> presentations per replica
-    reps = 1 if quick else 3
+    S = 32 if quick else 320  # presentations per replica (20 epochs of 4-parity)
+    reps = {1: 5 if quick else 30, 1000: 1 if quick else 3}
     for rule in RULES_TIMED:  # compile (or load the cache) outside the timings
         for task in TASKS:
             _time_rule(rule, task, 2, 2, 1)
     out: dict[str, float] = {}
     for task in TASKS:
-        for R, S in sizes.items():
+        for R in (1, 1000):
             for rule in RULES_TIMED:
-                seconds, iters = _time_rule(rule, task, S, R, reps)
+                seconds, iters = _time_rule(rule, task, S, R, reps[R])
                 key = f"worldmodels/{rule}/{task}/R{R}"
                 out[f"{key}/us_per_presentation"] = seconds / (S * R) * 1e6
                 if rule != "backprop":
