@@ -16,6 +16,7 @@ path stays for policies, Turni-v0 and the MLP model.
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numba
@@ -37,7 +38,8 @@ CHUNK = 4096  # steps per kernel call (noise pulled from the env per chunk)
 def eligible(loop: Any) -> bool:
     """Whether the fast path applies: TurniLinear-v0, a sine controller, the linear model."""
     return (
-        isinstance(loop.world, LinearWorld)
+        learn_kernel is not None
+        and isinstance(loop.world, LinearWorld)
         and isinstance(loop.controller, SineController)
         and loop.model.linear
     )
@@ -129,46 +131,48 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
             y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = y0, y1, np.float64(o0), np.float64(o1)
 
 
-_checked = False
+_status: bool | None = None  # None: not checked yet in this process
 
 
-def self_check() -> None:
-    """Compare the fast path with the reference loop once per process (all rules and strategies,
-    30 steps). numba's on-disk cache is keyed by this file only, so a changed ``worldmodels`` kernel
-    would otherwise run stale here: on a mismatch the kernel is recompiled, and if it still differs
-    a RuntimeError is raised."""
-    global _checked
-    if _checked:
-        return
-    _checked = True
+def usable() -> bool:
+    """Whether the compiled loop equals the reference loop, checked once per process (all rules and
+    strategies, 30 steps). numba's on-disk cache is keyed by this file only, so a changed
+    ``worldmodels`` kernel would otherwise run stale here: on a mismatch the kernel is recompiled and
+    checked again; if it still differs, or does not compile, the reference loop is used (a warning)."""
+    global _status
+    if _status is None:
+        _status = False  # while checking, any loop the check builds runs the reference path
+        try:
+            ok = _matches()
+            if not ok:
+                _chunk_kernel.recompile()
+                ok = _matches()
+            reason = "its traces differ from the reference loop's"
+        except Exception as err:  # e.g. a changed worldmodels kernel signature
+            ok, reason = False, f"{type(err).__name__}: {err}"
+        if not ok:
+            warnings.warn(f"agents.fast is disabled, the reference loop runs instead: {reason}", stacklevel=2)
+        _status = ok
+    return _status
+
+
+def _matches() -> bool:
     from agents.controllers import turni
     from agents.loop import build_loop
     from agents.strategies import STRATEGIES
     from worldmodels import RULES
 
     strategies = [STRATEGIES[i % len(STRATEGIES)] for i in range(len(RULES))]
-
-    def traces() -> tuple[Trace, Trace]:
-        out = []
-        for use_fast in (True, False):
-            loop = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), list(range(len(RULES))))
-            out.append(loop.run(30, fast=use_fast))
-        return out[0], out[1]
-
-    def same(a: Trace, b: Trace) -> bool:
-        return all(np.array_equal(v, b.arrays()[k], equal_nan=True) for k, v in a.arrays().items())
-
-    if not same(*traces()):
-        _chunk_kernel.recompile()
-        if not same(*traces()):
-            raise RuntimeError(
-                "agents.fast: the compiled loop differs from the reference loop; run with fast=False"
-            )
+    seeds = list(range(len(RULES)))
+    fast_loop = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), seeds)
+    fast = Trace.empty(30, len(RULES))
+    run_fast(fast_loop, 30, fast, 0)
+    ref = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), seeds).run(30, fast=False)
+    return all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in fast.arrays().items())
 
 
 def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = None) -> None:
     """Run ``steps`` steps of an eligible ``loop`` into ``trace`` rows ``offset..``; the loop advances."""
-    self_check()
     world, model, strategy = loop.world, loop.model, loop.strategy
     env = world.env
     R = loop.R

@@ -89,9 +89,11 @@ class SensorimotorLoop:
         from agents import fast as fast_path
 
         if fast is None:
-            fast = fast_path.eligible(self)
+            fast = fast_path.eligible(self) and fast_path.usable()
         elif fast and not fast_path.eligible(self):
             raise ValueError("the fast path needs TurniLinear-v0, a sine controller and the linear model")
+        elif fast and not fast_path.usable():
+            raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
         if fast:
             fast_path.run_fast(self, steps, trace, offset, progress)
             return trace

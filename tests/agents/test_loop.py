@@ -151,3 +151,18 @@ def test_fast_path_equals_reference_with_per_replica_parameters():
 
     a, b = make(), make()
     _equal(a.run(800, fast=True), b.run(800, fast=False))
+
+
+def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
+    from agents import fast
+
+    def broken():
+        raise TypeError("learn_kernel() takes 12 arguments")  # e.g. a changed worldmodels kernel
+
+    monkeypatch.setattr(fast, "_status", None)
+    monkeypatch.setattr(fast, "_matches", broken)
+    with pytest.warns(UserWarning, match="agents.fast is disabled"):
+        got = _batch([0]).run(100)
+    _equal(got, _batch([0]).run(100, fast=False))
+    with pytest.raises(RuntimeError, match="fast path is disabled"):
+        _batch([0]).run(10, fast=True)
