@@ -46,6 +46,9 @@ class Learner:
         self.net = net
         self.params = params
         self._code = RULES.index(rule)
+        if rule == "backmodel-fullbp" and len(net.spec.sizes) == 2:
+            # one sub-network: Alg. 4 + BACKPROP is Alg. 3 step for step (tested), so use its shorter path
+            self._code = RULES.index("backmodelgiant")
         self._prm = params.pack(net.R)
         self.M = np.zeros_like(net.W)  # momentum state: the last weight change (eq. 3.7)
         self._all = np.ones(net.R, dtype=np.bool_)

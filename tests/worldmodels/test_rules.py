@@ -97,12 +97,16 @@ def test_backmodel_family_with_gamma_one_does_not_shift():
 
 
 def test_fullbp_equals_giant_without_hidden_layers():
-    """With one layer of connections Alg. 4 has one sub-network: BACKMODELFULLBP is BACKMODELGIANT."""
+    """With one layer of connections Alg. 4 has one sub-network: BACKMODELFULLBP is BACKMODELGIANT
+    (which is why the learner then runs the BACKMODELGIANT path; here the layer-wise path is forced)."""
     X, T = _stream(LINEAR, 50, 5)
     a, b = _net(LINEAR), _net(LINEAR)
-    make_learner("backmodel-fullbp", a, LearnParams()).learn_sequence(X, T)
-    make_learner("backmodelgiant", b, LearnParams()).learn_sequence(X, T)
+    layerwise = make_learner("backmodel-fullbp", a, LearnParams())
+    layerwise._code = RULES.index("backmodel-fullbp")
+    info_a = layerwise.learn_sequence(X, T)
+    info_b = make_learner("backmodelgiant", b, LearnParams()).learn_sequence(X, T)
     assert np.array_equal(a.W, b.W)
+    _assert_same(info_a, info_b)
 
 
 def test_momentum_follows_eq_3_7():
