@@ -40,6 +40,7 @@ LINEAR, TANH, SIGMOID = 0, 1, 2  # activation codes (index in network.ACTIVATION
 T_SIZE, T_UOFF, T_ACT, T_BIAS, T_WOFF = 0, 1, 2, 3, 4  # columns of the layout table
 R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # index in params.RULES
 PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
+ACCEPT_TOL = 1e-9  # a shift step must lower F by more than this fraction to count as a decrease
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -187,17 +188,29 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
         if penalty:
             for i in range(n0):
                 obj_new += lam * vnew[i] * vnew[i]
-        if obj_new < obj:  # accepted: F (or F_lambda) decreased
+        # choice: a step is accepted only if it lowers the objective by more than ACCEPT_TOL (relative);
+        # rounding-level "decreases" would let eps gain^2 = 2 oscillate between mirror points forever
+        decrease = obj - obj_new
+        if penalty and abs(decrease) <= PENALTY_TOL * obj:  # at the minimum of F_lambda (eq. 4.6)
+            if decrease > ACCEPT_TOL * obj:
+                for i in range(n0):
+                    v[i] = vnew[i]
+                F, obj = F_new, obj_new
+                _out_delta(A, D, tab, l1, target, flat)
+                _backward(W, r, tab, A, D, l0, l1, flat)
+            else:
+                for i in range(n0):
+                    A[u0 + i] = x0[i] + v[i]
+                _forward(W, r, tab, bias_value, A, Z, l0, l1)
+            break
+        if decrease > ACCEPT_TOL * obj:  # accepted: F (or F_lambda) decreased
             k = obj_new / obj
             eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
-            converged = penalty and obj - obj_new <= PENALTY_TOL * obj
             for i in range(n0):
                 v[i] = vnew[i]
             F, obj = F_new, obj_new
             _out_delta(A, D, tab, l1, target, flat)
             _backward(W, r, tab, A, D, l0, l1, flat)
-            if converged:
-                break
         else:
             # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
             # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
@@ -357,7 +370,7 @@ def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
             A[i] = xb[i] + vnew[i]
         _forward(W, r, tab, bv, A, Z, 0, L)
         F_new = _error(A, tab, L, y)
-        if F_new < F:
+        if F - F_new > ACCEPT_TOL * F:
             eps = _clip(eps * math.exp(tau * (F_new / F - mu)), eps_min, eps_max)  # eq. 4.27
             for i in range(n0):
                 v[i] = vnew[i]

@@ -170,3 +170,10 @@ def test_shift_does_not_change_the_weights_and_is_per_replica():
     assert np.array_equal(net.W, W)
     alone = shift(net.replica(2), x[2:3], y[2:3], LearnParams())
     assert np.array_equal(alone.v[0], res.v[2]) and alone.iterations[0] == res.iterations[2]
+
+
+def test_mirror_oscillation_is_broken():
+    """eps gain^2 = 2 exactly maps v to the mirror point (F unchanged up to rounding): such a step is not
+    a decrease, so it is rejected and the next, smaller step meets eq. 4.7 (found by hypothesis)."""
+    res = shift(_line(1.0, 0.3), np.array([[0.0]]), np.array([[1.3]]), LearnParams(eps0=2.0, max_iter=1000))
+    assert res.ratio[0] <= 0.5 and res.iterations[0] <= 3 and not res.hit_max[0]
