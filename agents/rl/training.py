@@ -321,13 +321,13 @@ def plot_curve(curve: dict[str, Any], path: Path) -> Path:
 
 def load_run(model_path: str | Path) -> tuple[Any, dict[str, Any]]:
     """(SB3 model, run.json dict) of a model written by :func:`train`."""
-    sb3 = require_sb3()
     model_path = Path(model_path)
     run_path = model_path.parent / "run.json"
     if not model_path.exists():
         raise ValueError(f"model file {str(model_path)!r} does not exist")
     if not run_path.exists():
         raise ValueError(f"run.json next to the model ({str(run_path)!r}) does not exist")
+    sb3 = require_sb3()
     run = json.loads(run_path.read_text())
     cls = {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[run["train"]["algo"]]
     return cls.load(model_path, device="cpu"), run
