@@ -16,7 +16,7 @@ the model: it learns online across episodes, as the thesis's robot does.
 from __future__ import annotations
 
 import difflib
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, SupportsFloat
 
 import gymnasium as gym
@@ -26,12 +26,12 @@ from gymnasium.utils import RecordConstructorArgs
 from agents.rl.world_model import OnlineWorldModel, Transition, WorldModelParams
 
 INTRINSIC = ("shift", "error", "none")
-# info keys (also the Rerun entity paths of turni enjoy)
+# info keys, named like the Rerun entity paths (turni enjoy logs them through agents.rerun_log)
 INFO_DET, INFO_SHIFT, INFO_ERROR = "model/det", "model/shift", "model/error"
 INFO_VIRTUAL = "model/virtual_action"
 INFO_INTRINSIC, INFO_TASK = "reward/intrinsic", "reward/task"
 INFO_ACTIVE, INFO_Y_K, INFO_Y = "strategy/active", "strategy/y_K", "strategy/y"
-INFO_THRESHOLD = "strategy/threshold"  # the threshold ||v|| was compared with (NaN for passive, middle)
+INFO_THRESHOLD = "strategy/threshold"  # the threshold ||v|| was compared with (absent for passive, middle)
 
 
 @dataclass
@@ -247,8 +247,3 @@ class StrategyActionWrapper(gym.Wrapper, RecordConstructorArgs):
         if np.isfinite(threshold):  # only switching strategies have one (NaN != NaN would fail the checker)
             info[INFO_THRESHOLD] = threshold
         return obs, reward, terminated, truncated, info
-
-
-def params_dict(params: Any) -> dict[str, Any]:
-    """A params dataclass as a JSON-able dict (for run metadata)."""
-    return asdict(params)
