@@ -205,12 +205,17 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             break
         if decrease > ACCEPT_TOL * obj:  # accepted: F (or F_lambda) decreased
             k = obj_new / obj
-            eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
-            for i in range(n0):
-                v[i] = vnew[i]
-            F, obj = F_new, obj_new
             _out_delta(A, D, tab, l1, target, flat)
             _backward(W, r, tab, A, D, l0, l1, flat)
+            slope = 0.0  # descent direction at the new point along the step (< 0: past the line minimum)
+            for i in range(n0):
+                slope += ((D[u0 + i] - lam * vnew[i]) if penalty else D[u0 + i]) * (vnew[i] - v[i])
+                v[i] = vnew[i]
+            if slope < 0.0:
+                # choice: oscillation ("k negative", §4.5.1): the signed error ratio -sqrt(k) in eq. 4.27
+                k = -math.sqrt(k)
+            eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
+            F, obj = F_new, obj_new
         else:
             # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
             # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
@@ -371,12 +376,16 @@ def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
         _forward(W, r, tab, bv, A, Z, 0, L)
         F_new = _error(A, tab, L, y)
         if F - F_new > ACCEPT_TOL * F:
-            eps = _clip(eps * math.exp(tau * (F_new / F - mu)), eps_min, eps_max)  # eq. 4.27
-            for i in range(n0):
-                v[i] = vnew[i]
-            F = F_new
+            k = F_new / F
             _out_delta(A, D, tab, L, y, flat)
             _backward(W, r, tab, A, D, 0, L, flat)
+            slope = 0.0
+            for i in range(n0):
+                slope += D[i] * (vnew[i] - v[i])
+                v[i] = vnew[i]
+            k = -math.sqrt(k) if slope < 0.0 else k  # oscillation, as in the shift loop
+            eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
+            F = F_new
         else:  # choice: as in the shift loop, reject the step (weights and shift) and shrink eps
             for q in range(P):
                 W[r, q] = Wbak[q]

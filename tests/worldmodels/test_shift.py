@@ -75,10 +75,11 @@ def test_small_steps_converge_to_eq_4_12():
     assert abs(res.v[0, 0] - v_star) < 0.01 * abs(v_star)
 
 
-@pytest.mark.parametrize("alpha", [0.02, 0.3, 1.0, 5.0])
+@pytest.mark.parametrize("alpha", [0.02, 0.3, 1.0, 2.0, 5.0])
 def test_stepwidth_follows_eq_4_27_within_its_clip(alpha):
     """Recover eps_n = dv_n / delta_n from the iterates of a 1-1 linear model (delta = alpha (y - psi)):
-    accepted steps follow eq. 4.27 and every eps stays in [eps_min, eps_max]."""
+    accepted steps follow eq. 4.27 (with k = -sqrt(F_new/F_old) after an overshoot, alpha = 2) and every
+    eps stays in [eps_min, eps_max]."""
     x, y, beta = 0.05, 1.0, 0.0
     params = LearnParams(gamma=1e-6, eps0=0.3, max_iter=12)
     vs = _iterates(_line(alpha, beta), x, y, params, 12)
@@ -100,6 +101,9 @@ def test_stepwidth_follows_eq_4_27_within_its_clip(alpha):
         assert eps_seen[0] == pytest.approx(params.eps0 / (1 + abs(1 - c)), rel=1e-9)
     if F[1] < F[0] and F[2] < F[1]:  # two accepted steps in a row: eq. 4.27 between them
         k = F[1] / F[0]
+        res0, res1 = y - alpha * (x + vs[0]) - beta, y - alpha * (x + vs[1]) - beta
+        if res1 * res0 < 0:  # the step overshot the full shift: oscillation, signed k = -sqrt(k)
+            k = -math.sqrt(k)
         want = min(max(0.3 * math.exp(2.0 * (k - 0.9)), 0.005), 2.0)
         assert eps_seen[1] == pytest.approx(want, rel=1e-9)
 
