@@ -146,6 +146,15 @@ def figures(out: Path, rows: list[dict[str, Any]], quick: bool) -> list[tuple[st
     return made
 
 
+def _se(rows: list[dict[str, Any]], value: str, m_a: float, m_b: float) -> float:
+    """Standard error of the difference of the means of ``value`` between m = m_a and m = m_b."""
+    a = [float(r[value]) for r in select(rows, m=m_a)]
+    b = [float(r[value]) for r in select(rows, m=m_b)]
+    if len(a) < 2 or len(b) < 2:
+        return float("nan")
+    return float(np.sqrt(np.var(a, ddof=1) / len(a) + np.var(b, ddof=1) / len(b)))
+
+
 def claims(rows: list[dict[str, Any]], g: dict[str, Any]) -> list[Claim]:
     prop = select(rows, task="square", order="propselection", cap=g["cap"])
     gl, thr = select(prop, stop="gl"), select(prop, stop="threshold")
@@ -168,8 +177,13 @@ def claims(rows: list[dict[str, Any]], g: dict[str, Any]) -> list[Claim]:
         Claim(
             "5.3.1, Figs 5.2/5.3",
             "... but increases the mean test set error if m is chosen too small",
-            f"mean test error over eta: m=1: {te[1.0]:.3f}, m={small}: {te[small]:.3f}",
-            te[small] > te[1.0],
+            f"mean test error over eta: m=1: {te[1.0]:.3f}, m={small}: {te[small]:.3f} (difference "
+            f"{te[small] - te[1.0]:+.3f}, standard error {_se(gl, 'test_error', small, 1.0):.3f})",
+            te[small] - te[1.0] > 2 * _se(gl, "test_error", small, 1.0),
+            "rule: larger by more than 2 standard errors (runs of all learning rates pooled). GL_0.05^10 "
+            "stops most runs within the first ~50-100 epochs, in the plateau before the network bends "
+            "(the validation error jumps by > 5% from epoch to epoch with 10-presentation epochs), so the "
+            "test errors are those of nearly straight lines",
         )
     )
     ept = {(m, e): mean_of(thr, "epochs", m=m, eta=e) for m in ms for e in etas}
@@ -187,8 +201,9 @@ def claims(rows: list[dict[str, Any]], g: dict[str, Any]) -> list[Claim]:
         Claim(
             "5.3.1, Fig 5.4",
             "if m is chosen too small the training time can even increase",
-            f"m={small}: {avg[small]:.0f} epochs vs best {avg[best_t]:.0f} (m=1: {avg[1.0]:.0f})",
-            avg[small] > avg[best_t],
+            f"m={small}: {avg[small]:.0f} epochs vs m=1: {avg[1.0]:.0f} (best m: {avg[best_t]:.0f})",
+            avg[small] > avg[1.0],
+            "rule: the smallest m needs more epochs than passive learning (m = 1)",
         )
     )
     gain = {e: ept[1.0, e] / max(min(ept[m, e] for m in ms if m < 1), 1.0) for e in etas}
