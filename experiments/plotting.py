@@ -96,7 +96,8 @@ def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, y
         for j in range(x.size):
             if np.isfinite(z[i, j]):
                 bright = (z[i, j] - lo) <= 0.5 * (hi - lo)  # viridis_r: low values are bright
-                ax.text(j, i, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6,
+                text = f"{z[i, j]:.0f}" if abs(z[i, j]) >= 100 else f"{z[i, j]:.3g}"
+                ax.text(j, i, text, ha="center", va="center", fontsize=6,
                         color="black" if bright else "white")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
