@@ -146,14 +146,17 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
 
     # Fig 4.16: independence of the initialisation
     mid = [e for e in etas if e >= 0.1]
+
+    def by_init(rule: str, order: str) -> list[float]:
+        return [
+            np.mean([mean_of(par, learner=rule, order=order, init=i, eta=e, cap=cap, gamma=0.5) for e in mid])
+            for i in inits
+        ]
+
+    bp_by = {o: by_init(BP, o) for o in ("ordered", "sampled")}
     for r in (GIANT, BM, FULL):
         for order in ("ordered", "sampled"):
-            means = [
-                np.mean(
-                    [mean_of(par, learner=r, order=order, init=i, eta=e, cap=cap, gamma=0.5) for e in mid]
-                )
-                for i in inits
-            ]
+            means = by_init(r, order)
             ratio = max(means) / max(min(means), 1.0)
             expect = not (r == GIANT and order == "ordered")  # the thesis notes GIANT's ordered difficulty
             out.append(
@@ -161,7 +164,8 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
                     "4.6.2, Fig 4.16",
                     f"{r.upper()} ({order}) is nearly independent of the "
                     "initialisation" + ("" if expect else " (thesis: difficulties with very low init)"),
-                    f"mean iterations over init {inits}: {', '.join(_f(m) for m in means)} (x{ratio:.2f})",
+                    f"mean iterations over init {inits}: {', '.join(_f(m) for m in means)} (x{ratio:.2f}); "
+                    f"BACKPROP: {', '.join(_f(m) for m in bp_by[order])}",
                     (ratio < 2.0) if expect else (means[0] > min(means)),
                     "rule: max/min < 2" if expect else "rule: the lowest init is not the best",
                 )
