@@ -198,6 +198,20 @@ def compare(env_id: str, seeds: list[int], steps: int) -> dict[str, list[dict]]:
     return rows
 
 
+def _commit() -> str:
+    """The checkout's git commit (results depend on the learning rules' version), or 'unknown'."""
+    import subprocess
+
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
+            text=True, timeout=10, check=True,
+        )  # fmt: skip
+        return out.stdout.strip() or "unknown"
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+
+
 def _fmt(values: list[float]) -> str:
     a = np.asarray(values, dtype=float)
     return f"{a.mean():.3f} ± {a.std():.3f}" if len(a) > 1 else f"{a.mean():.3f}"
@@ -215,7 +229,7 @@ def report(results: dict[str, dict[str, list[dict]]], steps: int, seeds: list[in
         "and at the end. (a) Turni controller through the "
         "strategy (agents loop); (b) PPO on ||v|| only; (c) PPO on E only; (d) uniform random actions; "
         "(e) random-gauss: clip(N(0, 1)) actions, the action distribution of PPO's untrained policy. "
-        "Mean ± std over seeds; rows sorted by mean held-out MSE (best first).",
+        f"Mean ± std over seeds; rows sorted by mean held-out MSE (best first). Commit {_commit()}.",
         "",
     ]
     for env_id, rows in results.items():
