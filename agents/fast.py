@@ -176,17 +176,14 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
     world, model, strategy = loop.world, loop.model, loop.strategy
     env = world.env
     R = loop.R
-    A = np.asarray(env._A, dtype=np.float64)
-    identity = bool(env._identity)
-    h = float(env._high)
+    A = np.asarray(env.params.A, dtype=np.float64)
+    identity = bool(env.params.A == (1.0, 0.0, 0.0, 1.0))
+    h = float(env.params.obs_high)
     done = 0
     while done < steps:
         C = min(CHUNK, steps - done)
         yk = np.ascontiguousarray(loop.controller.sequence(loop.t, C))
-        eta = np.empty((C, R, 2))
-        for s in range(C):  # the env's noise stream, step by step (its values, its order)
-            eta[s] = env._noise.next()
-        env._t += C
+        eta = env.draw_noise(C)  # the env's noise stream (its values, its order); its clock advances
         obs = np.empty((C, R, 2), np.float32)
         rows = slice(offset + done, offset + done + C)
         for (_, idx, net, learner), sel in zip(model.groups, model._contiguous, strict=True):

@@ -103,6 +103,28 @@ class TurniLinearVectorEnv(VectorEnv):
         np.minimum(x, h, out=x)
         return x.astype(np.float32)
 
+    def draw_noise(self, steps: int) -> np.ndarray:
+        """The noise xi of the next ``steps`` steps, ``(steps, N, 2)``, in the order ``step`` would use it.
+
+        For callers that evaluate eq. 6.1 themselves (the compiled loop in ``agents.fast``, which uses
+        ``params.A`` and ``params.obs_high``): the env's clock advances by ``steps`` as if ``step`` had
+        been called, so a later ``step`` continues the same noise stream.
+        """
+        if not self._started:
+            raise RuntimeError("call reset() before draw_noise()")
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 0:
+            raise ValueError(f"steps must be an integer >= 0, got {steps!r}")
+        if self.max_episode_steps is not None and self._t + steps > self.max_episode_steps:
+            raise ValueError(
+                f"steps={steps} would run past max_episode_steps={self.max_episode_steps} "
+                f"(at step {self._t}); draw_noise does not truncate episodes"
+            )
+        eta = np.empty((int(steps), self.num_envs, 2))
+        for s in range(int(steps)):
+            eta[s] = self._noise.next()
+        self._t += int(steps)
+        return eta
+
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

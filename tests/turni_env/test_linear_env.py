@@ -212,3 +212,24 @@ def test_bad_actions_raise_clear_errors() -> None:
     ):
         venv.reset(seed=[1, 2])
     assert TurniLinearParams(A="1,0;0,1").A == (1.0, 0.0, 0.0, 1.0)
+
+
+def test_draw_noise_continues_the_stream_that_step_would_use() -> None:
+    """Eq. 6.1 evaluated with ``draw_noise`` equals stepping the env (the fast loop's contract)."""
+    kwargs = {"noise": "uniform", "tau": 5.0, "sigma": 0.1}  # coloured (tau > 1) uniform noise
+    stepped = TurniLinearVectorEnv(num_envs=3, **kwargs)
+    drawn = TurniLinearVectorEnv(num_envs=3, **kwargs)
+    stepped.reset(seed=7)
+    drawn.reset(seed=7)
+    y = np.full((3, 2), 0.25)
+    want = np.stack([stepped.step(y)[0] for _ in range(5)])
+    eta = drawn.draw_noise(4)
+    got = np.clip(
+        y @ np.reshape(drawn.params.A, (2, 2)).T + eta, -drawn.params.obs_high, drawn.params.obs_high
+    )
+    np.testing.assert_array_equal(got.astype(np.float32), want[:4])
+    np.testing.assert_array_equal(drawn.step(y)[0], want[4])  # the clock and the stream moved on by 4
+    limited = TurniLinearVectorEnv(num_envs=1, max_episode_steps=3)
+    limited.reset(seed=0)
+    with pytest.raises(ValueError, match=r"steps=4 would run past max_episode_steps=3"):
+        limited.draw_noise(4)
