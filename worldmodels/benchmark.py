@@ -3,7 +3,8 @@
 Microseconds per presentation per replica for BACKPROP, BACKMODELGIANT and BACKMODELFULLBP on a 4-6-1
 tanh network learning 4-parity from a small initialisation (§4.6.2: init 0.1, eta 0.2, flat-spot 0.05,
 ordered presentation, from the first epoch on) and on the 2x2 linear model of chapter 6 learning a noisy
-identity, single (R = 1) and batched (R = 1000); the mean shift iterations; the cost ratios against
+identity, single (R = 1) and batched (R = 1000); the mean shift iterations and the fraction of
+presentations whose shift ran to max_iter (those dominate the cost); the cost ratios against
 BACKPROP measured in the same run (the machine is shared, so ratios are the robust figures); and the
 cost of one ``learn`` call of the agents' case (2x2, R = 125). Times are CPU time of this process
 (``time.process_time``, best of several runs), so other processes on a shared machine inflate them less.
@@ -34,28 +35,30 @@ def _parity_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, f
 
 
 def _linear_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, float]:
-    rng = np.random.default_rng(0)
-    Xs = rng.uniform(-1, 1, (S, R, 2))
-    Ys = Xs + rng.normal(0, 0.05, (S, R, 2))  # the world of eq. 6.1 with A = identity, plus noise
+    # replica-major draws from two streams, so replica 0's patterns do not depend on R
+    Xs = np.random.default_rng(0).uniform(-1, 1, (R, S, 2)).transpose(1, 0, 2).copy()
+    noise = np.random.default_rng(1).normal(0, 0.05, (R, S, 2)).transpose(1, 0, 2)
+    Ys = Xs + noise  # the world of eq. 6.1 with A = identity, plus noise
     return NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,)), Xs, Ys, 0.1
 
 
 TASKS = {"4-6-1": _parity_task, "2x2": _linear_task}
 
 
-def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, float]:
-    """(best seconds for S steps of R replicas from a fresh init, mean shift iterations)."""
+def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, float, float]:
+    """(best seconds for S steps of R replicas from a fresh init, mean shift iterations, fraction of
+    presentations whose shift hit max_iter)."""
     spec, Xs, Ys, init = TASKS[task](S, R)
     params = LearnParams(eta=0.2 if task == "4-6-1" else 0.1, flat_spot=0.05 if task == "4-6-1" else 0.0)
-    best, iters = np.inf, 0.0
+    best, iters, hits = np.inf, 0.0, 0.0
     for _ in range(reps):
         net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
         learner = make_learner(rule, net, params)
         start = time.process_time()
         info = learner.learn_sequence(Xs, Ys)
         best = min(best, time.process_time() - start)
-        iters = float(info.iterations.mean())
-    return best, iters
+        iters, hits = float(info.iterations.mean()), float(info.hit_max.mean())
+    return best, iters, hits
 
 
 def _time_learn_calls(rule: str, calls: int, R: int = 125) -> float:
@@ -81,11 +84,12 @@ def run(quick: bool = False) -> dict[str, float]:
     for task in TASKS:
         for R in (1, 1000):
             for rule in RULES_TIMED:
-                seconds, iters = _time_rule(rule, task, S, R, reps[R])
+                seconds, iters, hits = _time_rule(rule, task, S, R, reps[R])
                 key = f"worldmodels/{rule}/{task}/R{R}"
                 out[f"{key}/us_per_presentation"] = seconds / (S * R) * 1e6
                 if rule != "backprop":
                     out[f"{key}/mean_iterations"] = iters
+                    out[f"{key}/hit_max_fraction"] = hits
             bp = out[f"worldmodels/backprop/{task}/R{R}/us_per_presentation"]
             for rule in RULES_TIMED[1:]:
                 ratio = out[f"worldmodels/{rule}/{task}/R{R}/us_per_presentation"] / bp

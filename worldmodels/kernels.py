@@ -156,6 +156,8 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
     (Alg. 3 line 16), also when layer l0 is a hidden layer of BACKMODEL; its step is eq. 4.25,
     dv_i = eps g'(y_i) sum_j delta_j w_ij, with g' at the unit's current (virtual) activation.
     On return v is the shift, A and D are at the virtual input. Returns (iterations, F(v), F(0)).
+    After a rejected step only the sub-network's inputs are put back; the layers above are
+    recomputed once, when the loop ends there (the next step's feed-forward overwrites them anyway).
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
     gamma, lam = prm[r, P_GAMMA], prm[r, P_LAMBDA]
@@ -169,6 +171,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
     F = e0  # F(v), eq. 4.4
     obj = e0  # the objective descended: F, or F_lambda (eq. 4.6)
     it = 0
+    stale = False  # layers above l0 not at the accepted point (after a rejected step)
     while it < max_iter:
         # choice: eq. 4.7 is tested before each step (a while loop), so gamma = 1 gives v = 0
         if obj <= 0.0 or (not penalty and gamma * e0 >= F):
@@ -183,6 +186,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             break
         it += 1
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
+        stale = False
         F_new = _error(A, tab, l1, target)
         obj_new = F_new
         if penalty:
@@ -201,7 +205,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             else:
                 for i in range(n0):
                     A[u0 + i] = x0[i] + v[i]
-                _forward(W, r, tab, bias_value, A, Z, l0, l1)
+                stale = True
             break
         if decrease > ACCEPT_TOL * obj:  # accepted: F (or F_lambda) decreased
             k = obj_new / obj
@@ -220,13 +224,15 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
             # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
             # model is the largest stepwidth that does not overshoot.
-            for i in range(n0):  # back to the last accepted point (recomputed: same operations, same bits)
+            for i in range(n0):  # back to the last accepted point
                 A[u0 + i] = x0[i] + v[i]
-            _forward(W, r, tab, bias_value, A, Z, l0, l1)
+            stale = True
             if math.isfinite(obj_new):
                 eps = _clip(eps / (1.0 + math.sqrt(obj_new / obj)), eps_min, eps_max)
             else:
                 eps = eps_min
+    if stale:  # the activations at the last accepted point (recomputed: same operations, same bits)
+        _forward(W, r, tab, bias_value, A, Z, l0, l1)
     return it, F, e0
 
 
@@ -275,6 +281,27 @@ def jacobian_kernel(W, tab, bias_value, X, J):
             _backward(W, r, tab, A, D, 0, L, 0.0)
             for i in range(n0):
                 J[r, j, i] = D[i]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def gradient_kernel(W, tab, bias_value, X, T, flat, G):
+    """G[r] = dE/dW[r] of E = |T[r] - psi_r(X[r])|^2 (eq. 3.4) in the flat layout of W: X (R, n_in),
+    T (R, n_out), G (R, P). With flat > 0 the flat-spot-lifted g' is used (then not the exact gradient)."""
+    L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
+    A, Z, D = np.empty(U), np.empty(U), np.empty(U)
+    n0 = tab[0, T_SIZE]
+    for r in range(W.shape[0]):
+        _set_input(A, Z, X[r], n0)
+        _forward(W, r, tab, bias_value, A, Z, 0, L)
+        _out_delta(A, D, tab, L, T[r], flat)
+        _backward(W, r, tab, A, D, 1, L, flat)
+        for l in range(1, L + 1):  # dE/dw_ij = -2 a_i delta_j (eq. 3.5 with the factor 2 kept)
+            n_in, ui = tab[l - 1, T_SIZE], tab[l - 1, T_UOFF]
+            n, uo, wo = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_WOFF]
+            for i in range(n_in + tab[l, T_BIAS]):
+                a = A[ui + i] if i < n_in else bias_value
+                for j in range(n):
+                    G[r, wo + i * n + j] = -2.0 * a * D[uo + j]
 
 
 @numba.njit(cache=True, error_model="numpy")

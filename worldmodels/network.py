@@ -169,9 +169,16 @@ class Network:
 
     def weights(self) -> list[np.ndarray]:
         """Views (R, n_in + bias, n_out) of W, one per layer of connections; writing them writes W."""
+        return self.layer_views(self.W)
+
+    def layer_views(self, flat: np.ndarray) -> list[np.ndarray]:
+        """Any (R, P) array in W's layout (W itself, a gradient, the momentum state) as views
+        (R, n_in + bias, n_out), one per layer of connections, bias row last."""
+        if flat.shape != self.W.shape:
+            raise ValueError(f"flat must have the shape of W, {self.W.shape}, got {flat.shape}")
         out, off = [], 0
         for a, b in self.spec.layer_shapes():
-            out.append(self.W[:, off : off + a * b].reshape(self.R, a, b))
+            out.append(flat[:, off : off + a * b].reshape(flat.shape[0], a, b))
             off += a * b
         return out
 
@@ -188,6 +195,22 @@ class Network:
         y = np.empty((self.R, self.spec.n_out))
         kernels.forward_kernel(self.W, self.table, self.spec.bias_value, x, y)
         return y
+
+    def gradient(self, x: np.ndarray, target: np.ndarray, flat_spot: float = 0.0) -> np.ndarray:
+        """dE/dW of E = |target - psi(x)|^2 (eq. 3.4): (R, P), the shape and layout of W
+        (``layer_views`` splits it per layer). A BACKPROP step is ``W -= eta / 2 * gradient`` (eq. 3.5,
+        the factor 2 moved into eta). ``flat_spot`` > 0 lifts g' as the learners do (§3.3.4)."""
+        x = self._inputs(x)
+        target = np.ascontiguousarray(target, dtype=np.float64)
+        if target.shape != (self.R, self.spec.n_out):
+            raise ValueError(
+                f"target must have shape (R, n_out) = ({self.R}, {self.spec.n_out}), got {target.shape}"
+            )
+        if not (np.isfinite(flat_spot) and flat_spot >= 0):
+            raise ValueError(f"flat_spot must be finite and >= 0, got {flat_spot}")
+        G = np.empty_like(self.W)
+        kernels.gradient_kernel(self.W, self.table, self.spec.bias_value, x, target, float(flat_spot), G)
+        return G
 
     def jacobian(self, x: np.ndarray) -> np.ndarray:
         """d psi / d x at x: (R, n_out, n_in) (without flat-spot lift); for the 2x2 model det(J)."""

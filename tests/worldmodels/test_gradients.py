@@ -57,6 +57,20 @@ def _learn(rule: str, spec, w, x, y, params=ONE_STEP):
 
 
 @pytest.mark.parametrize("name", list(SPECS))
+def test_network_gradient_is_the_finite_difference_gradient(name):
+    """Network.gradient: dE/dW with the shape and layout of W; per-layer views have the weights' shapes."""
+    spec, w, x, y = _case(name)
+    net = ref.single(spec, w)
+    G = net.gradient(x[None], y[None])
+    assert G.shape == net.W.shape
+    np.testing.assert_allclose(G[0], ref.fd_grad(lambda q: _sq_error(spec, q, x, y), w), rtol=RTOL, atol=ATOL)
+    assert [g.shape for g in net.layer_views(G)] == [v.shape for v in net.weights()]
+    lifted = net.gradient(x[None], y[None], flat_spot=0.05)  # the learners' g' + 0.05 (§3.3.4)
+    got, _ = _learn("backprop", spec, w, x, y, LearnParams(eta=ETA, flat_spot=0.05))
+    np.testing.assert_allclose(got, w - ETA / 2 * lifted[0], rtol=1e-12, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", list(SPECS))
 def test_backprop_is_gradient_descent_on_sq_error(name):
     spec, w, x, y = _case(name)
     got, info = _learn("backprop", spec, w, x, y)

@@ -93,3 +93,13 @@ def test_learn_checks_shapes():
         learner.learn(np.zeros((3, 3)), np.zeros((3, 1)))
     with pytest.raises(ValueError, match=re.escape("active must be a (3,) bool array")):
         learner.learn(np.zeros((3, 4)), np.zeros((3, 1)), active=np.ones(3))
+
+
+def test_gradient_checks_its_arguments():
+    net = Network.init(NetworkSpec(), [np.random.default_rng(s) for s in range(3)], init=0.1)
+    with pytest.raises(ValueError, match=re.escape("target must have shape (R, n_out) = (3, 1), got (3, 2)")):
+        net.gradient(np.zeros((3, 4)), np.zeros((3, 2)))
+    with pytest.raises(ValueError, match=re.escape("flat_spot must be finite and >= 0, got -0.1")):
+        net.gradient(np.zeros((3, 4)), np.zeros((3, 1)), flat_spot=-0.1)
+    with pytest.raises(ValueError, match=re.escape("flat must have the shape of W, (3, 37), got (3, 36)")):
+        net.layer_views(np.zeros((3, 36)))
