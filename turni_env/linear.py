@@ -21,6 +21,23 @@ from turni_env.noise import NoiseParams, NoiseStream
 MOTOR_LIMIT = 1.0  # motor commands saturate at +-1 (normalised units)
 
 
+def motor_commands(action: Any) -> tuple[float, float]:
+    """The saturated motor values ``(y1, y2)`` of a 2-vector action; ValueError for a wrong shape or NaN/inf.
+
+    Saturation: commands beyond the motor limit act like the limit, as a real motor's would. Shared by
+    both single envs (the vector env does the same with numpy over its sub-envs).
+    """
+    if type(action) is not np.ndarray:
+        action = np.asarray(action, dtype=np.float64)
+    if action.shape != (2,):
+        raise ValueError(f"action must have shape (2,) (left, right motor values), got shape {action.shape}")
+    y1 = float(action[0])
+    y2 = float(action[1])
+    if not (math.isfinite(y1) and math.isfinite(y2)):
+        raise ValueError(f"action must be finite, got {action.tolist()}")
+    return min(max(y1, -MOTOR_LIMIT), MOTOR_LIMIT), min(max(y2, -MOTOR_LIMIT), MOTOR_LIMIT)
+
+
 def _parse_matrix(A: Any) -> tuple[float, float, float, float]:
     """A as 4 floats, row-major: accepts a 2x2 nested sequence, 4 numbers, or the string "a,b,c,d"."""
     raw = A
@@ -181,17 +198,5 @@ class TurniLinearEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._observe(0.0, 0.0, eta), {}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
-        if type(action) is not np.ndarray:
-            action = np.asarray(action, dtype=np.float64)
-        if action.shape != (2,):
-            raise ValueError(
-                f"action must have shape (2,) (left, right motor values), got shape {action.shape}"
-            )
-        y1 = float(action[0])
-        y2 = float(action[1])
-        if not (math.isfinite(y1) and math.isfinite(y2)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
-        # saturation: commands beyond the motor limit act like the limit
-        y1 = min(max(y1, -MOTOR_LIMIT), MOTOR_LIMIT)
-        y2 = min(max(y2, -MOTOR_LIMIT), MOTOR_LIMIT)
+        y1, y2 = motor_commands(action)
         return self._observe(y1, y2, self._noise.next()), 0.0, False, False, {}

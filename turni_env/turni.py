@@ -21,7 +21,7 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
-from turni_env.linear import MOTOR_LIMIT, make_params
+from turni_env.linear import MOTOR_LIMIT, make_params, motor_commands
 from turni_env.noise import NoiseParams, NoiseStream
 from turni_env.render import ArenaPainter
 
@@ -321,19 +321,10 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         if self._world is None:
             raise RuntimeError("call reset() before step()")
-        if type(action) is not np.ndarray:
-            action = np.asarray(action, dtype=np.float64)
-        if action.shape != (2,):
-            raise ValueError(
-                f"action must have shape (2,) (left, right motor values), got shape {action.shape}"
-            )
-        y1 = float(action[0])
-        y2 = float(action[1])
-        if not (math.isfinite(y1) and math.isfinite(y2)):
-            raise ValueError(f"action must be finite, got {action.tolist()}")
+        y1, y2 = motor_commands(action)  # validated and saturated
         vmax = self._vmax
-        vl = min(max(y1, -MOTOR_LIMIT), MOTOR_LIMIT) * vmax  # saturation, then m/s
-        vr = min(max(y2, -MOTOR_LIMIT), MOTOR_LIMIT) * vmax
+        vl = y1 * vmax  # m/s
+        vr = y2 * vmax
         world = self._world
         robot, control = world.robot, world.control
         v = 0.5 * (vl + vr)  # commanded forward speed, m/s
