@@ -20,6 +20,11 @@ class ShiftResult(NamedTuple):
     ratio: np.ndarray
     hit_max: np.ndarray
 
+    @property
+    def shift_norm(self) -> np.ndarray:
+        """|v| per replica: (R,)."""
+        return np.sqrt(np.sum(self.v * self.v, axis=-1))
+
 
 def shift(net: Network, x: np.ndarray, target: np.ndarray, params: LearnParams | None = None) -> ShiftResult:
     """Gradient descent on F(v) = |target - psi(x + v)|^2 (eq. 4.4-4.5) with the stepwidth adaptation

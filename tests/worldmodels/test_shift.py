@@ -174,6 +174,7 @@ def test_shift_does_not_change_the_weights_and_is_per_replica():
     assert np.array_equal(net.W, W)
     alone = shift(net.replica(2), x[2:3], y[2:3], LearnParams())
     assert np.array_equal(alone.v[0], res.v[2]) and alone.iterations[0] == res.iterations[2]
+    assert np.array_equal(res.shift_norm, np.linalg.norm(res.v, axis=-1)) and (res.shift_norm > 0).all()
 
 
 def test_mirror_oscillation_is_broken():
