@@ -455,6 +455,7 @@ def main(
     finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
     from experiments.chapter4_claims import claims
     from experiments.report import write_report
+    from experiments.sweeps import code_note
 
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
@@ -470,6 +471,7 @@ def main(
         "unsolved runs are counted at the cap. Rows: `runs/results.jsonl`, aggregates: "
         "`runs/summary.json`. Choices: docs/interpretation/experiments.md."
     )
+    intro += code_note(rows)
     return write_report(
         out / "report.md",
         "Chapter 4 (§4.6): backward modelling on n-Parity, Encoder, Square",

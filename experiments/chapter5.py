@@ -298,7 +298,7 @@ def main(
     from experiments.report import write_report
     from experiments.runner import read_results, run_tasks, task_key
     from experiments.summary import write_summary
-    from experiments.sweeps import run_config
+    from experiments.sweeps import code_note, run_config
 
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
@@ -324,6 +324,7 @@ def main(
         "on [-2, 2], BACKMODELFULLBP, gamma 0.5, init 0.1; an epoch is 10 presentations; the threshold "
         "is on the validation mean squared error. Choices: docs/interpretation/experiments.md."
     )
+    intro += code_note(rows)
     return write_report(
         out / "report.md",
         "Chapter 5 (§5.3): active learning with backward modelling",

@@ -10,13 +10,23 @@ weights come from ``SeedSequence([seed, 0])``, its presentation order and noise 
 
 For speed, a task may hold a list of learning rates under ``eta``: then R = len(eta) * seeds replicas
 run in one learner (per-replica eta) and every row names its own ``eta``.
+
+Every row carries ``code``, a fingerprint of the sources that decide its numbers (``CODE_FILES``) as
+this process imported them: rows of one sweep computed by different versions of the code (an edit
+between two resumed runs, or during a run: spawned pool workers import the files as they are on disk
+when they start) are detected by :func:`code_versions` instead of silently mixed.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import itertools
+import sys
+from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -41,20 +51,80 @@ from worldmodels.training import TrainParams, TrainResult, train
 
 TASK_PARAMS: dict[str, type] = {"parity": ParityParams, "encoder": EncoderParams, "square": SquareParams}
 
+# The sources whose content decides a row's numbers (worldmodels modules, and this file).
+CODE_FILES: tuple[str, ...] = (
+    "worldmodels/kernels.py",
+    "worldmodels/network.py",
+    "worldmodels/params.py",
+    "worldmodels/rules.py",
+    "worldmodels/selection.py",
+    "worldmodels/shift.py",
+    "worldmodels/tasks.py",
+    "worldmodels/training.py",
+    "experiments/sweeps.py",
+)
+
+
+def _fingerprint() -> str:
+    """The first 12 hex digits of SHA-1 over CODE_FILES (name and bytes), read now."""
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha1()
+    for name in CODE_FILES:
+        path = root / name
+        digest.update(name.encode())
+        digest.update(path.read_bytes() if path.exists() else b"<missing>")
+    return digest.hexdigest()[:12]
+
+
+CODE = _fingerprint()  # at import, right after the worldmodels modules were imported
+
+
+def code_versions(rows: Iterable[dict[str, Any]]) -> Counter:
+    """How many rows each code fingerprint produced (``None``: rows written before rows had one)."""
+    return Counter(row.get("code") for row in rows)
+
+
+def code_warning(rows: list[dict[str, Any]]) -> str | None:
+    """A warning if not every row was computed by the code as it is now (``CODE``), else None."""
+    versions = code_versions(rows)
+    other = {k: n for k, n in versions.items() if k != CODE}
+    if not other:
+        return None
+    text = ", ".join(f"{n} rows by {k or 'an unrecorded version'}" for k, n in other.items())
+    return (
+        f"{text} (current code {CODE}): the worldmodels sources changed since (or while) those rows "
+        "were computed; use a new output folder to redo them with the current code"
+    )
+
+
+def code_note(rows: list[dict[str, Any]]) -> str:
+    """A report's sentence on the code that computed ``rows`` (the warning also goes to stderr)."""
+    warning = code_warning(rows)
+    if warning is None:
+        return f" All rows were computed by code {CODE} (fingerprint of the worldmodels sources)."
+    print(f"warning: {warning}", file=sys.stderr)
+    return f" **Warning**: {warning}."
+
 
 @dataclass(frozen=True)
 class RunParams:
     """Which rule, weight initialisation and seeds a configuration runs."""
 
     learner: str = field(default="backprop", metadata={"help": f"learning rule: {', '.join(RULES)}"})
-    init: float = field(default=0.1, metadata={
-        "help": "weights uniform in [-init, init] (lifted to |w| >= 1e-4)", "range": "(0, inf)"})
-    seeds: int = field(default=25, metadata={"help": "independent runs per configuration (thesis: 25)",
-                                             "range": "[1, inf)"})
-    seed0: int = field(default=0, metadata={"help": "first seed; runs use seed0 .. seed0 + seeds - 1",
-                                            "range": "[0, inf)"})
-    data_seed: int = field(default=0, metadata={
-        "help": "seed of a random dataset (Square), shared by all runs", "range": "[0, inf)"})
+    init: float = field(
+        default=0.1,
+        metadata={"help": "weights uniform in [-init, init] (lifted to |w| >= 1e-4)", "range": "(0, inf)"},
+    )
+    seeds: int = field(
+        default=25, metadata={"help": "independent runs per configuration (thesis: 25)", "range": "[1, inf)"}
+    )
+    seed0: int = field(
+        default=0, metadata={"help": "first seed; runs use seed0 .. seed0 + seeds - 1", "range": "[0, inf)"}
+    )
+    data_seed: int = field(
+        default=0,
+        metadata={"help": "seed of a random dataset (Square), shared by all runs", "range": "[0, inf)"},
+    )
 
     def __post_init__(self) -> None:
         if self.learner not in RULES:
@@ -95,7 +165,13 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
         for f in dataclasses.fields(cls):
             if f.init:
                 config[f.name] = f.default
-    if any(n in values for n in _names(QueryParams)):  # virtual inputs as queries (§5.2), only if asked
+    asked = [n for n in _names(QueryParams) if n in values]
+    if asked and values.get("strategy") is None:
+        raise ValueError(
+            f"query parameters ({', '.join(asked)}) need a query strategy: strategy must be "
+            f"one of unequal, far, farlimit, middle, got {values.get('strategy')!r}"
+        )
+    if asked:  # virtual inputs as queries (§5.2), only if asked
         config.update({f.name: f.default for f in dataclasses.fields(QueryParams)})
     config.update(COMMON_DEFAULTS)
     config.update(TASK_DEFAULTS[task])
@@ -114,21 +190,28 @@ def resolve(task: str, values: dict[str, Any]) -> dict[str, Any]:
 
 def build(config: dict[str, Any]) -> tuple[Any, LearnParams, TrainParams, RunParams]:
     """The parameter dataclasses of a configuration (eta may be a list: one value per replica group)."""
+
     def pick(cls: type) -> dict[str, Any]:
         return {n: config[n] for n in _names(cls) if n in config}
 
     learn = pick(LearnParams)
     if isinstance(learn.get("eta"), list):
         learn["eta"] = np.repeat(np.asarray(learn["eta"], dtype=float), int(config.get("seeds", 25)))
-    return (TASK_PARAMS[config["task"]](**pick(TASK_PARAMS[config["task"]])), LearnParams(**learn),
-            TrainParams(**pick(TrainParams)), RunParams(**pick(RunParams)))
+    return (
+        TASK_PARAMS[config["task"]](**pick(TASK_PARAMS[config["task"]])),
+        LearnParams(**learn),
+        TrainParams(**pick(TrainParams)),
+        RunParams(**pick(RunParams)),
+    )
 
 
 def grid(task: str, lists: dict[str, list[Any]]) -> list[dict[str, Any]]:
     """The full grid (cartesian product, in the order of ``lists``) of resolved configurations."""
     names = list(lists)
-    return [resolve(task, dict(zip(names, combo, strict=True)))
-            for combo in itertools.product(*(lists[n] for n in names))]
+    return [
+        resolve(task, dict(zip(names, combo, strict=True)))
+        for combo in itertools.product(*(lists[n] for n in names))
+    ]
 
 
 def dataset_and_spec(task_params: Any, data_seed: int):  # noqa: ANN201 - (Dataset, NetworkSpec)
@@ -173,7 +256,7 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
     etas = np.repeat(task["eta"], task["seeds"]) if isinstance(task.get("eta"), list) else None
     rows = []
     for r, seed in enumerate(seeds):
-        row = {"seed": seed}
+        row = {"seed": seed, "code": CODE}
         if etas is not None:
             row["eta"] = float(etas[r])
         for name in TrainResult._fields:

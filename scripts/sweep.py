@@ -21,8 +21,9 @@ _TASKS = ("parity", "encoder", "square")
 
 def _groups():  # noqa: ANN202 - the parameter dataclasses, imported lazily (numba) only when run
     from experiments.sweeps import GROUPS, TASK_PARAMS
+    from worldmodels.selection import QueryParams
 
-    return TASK_PARAMS, GROUPS
+    return TASK_PARAMS, (*GROUPS, QueryParams)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -48,6 +49,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
     parser.add_argument("--dry-run", action="store_true", help="print the grid size and exit")
+    from experiments.sweeps import COMMON_DEFAULTS, TASK_DEFAULTS
+
+    def show(values: dict) -> str:
+        return ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in values.items())
+
+    parser.epilog = (
+        "Defaults of the sweeps that differ from those listed above (thesis §4.6): "
+        + show(COMMON_DEFAULTS)
+        + "; "
+        + "; ".join(f"{task}: {show(values)}" for task, values in TASK_DEFAULTS.items())
+        + ". The QueryParams flags (virtual inputs as queries, §5.2) are used only with --strategy."
+    )
 
 
 def _lists(args: argparse.Namespace) -> dict[str, list]:
@@ -122,5 +135,10 @@ def main(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     path = write_summary(args.out, tasks, rows)
+    from experiments.sweeps import code_warning
+
+    warning = code_warning(rows)
+    if warning:
+        print(f"turni sweep: warning: {warning}", file=sys.stderr)
     print(f"wrote {len(rows)} rows to {args.out / 'results.jsonl'} and {path}", file=sys.stderr)
     return 0

@@ -111,13 +111,17 @@ def test_summary_counts_unsolved_at_cap(tmp_path):
 
 
 def test_sweep_rows_same_inline_pool_and_eta_batched(tmp_path):
-    from experiments.sweeps import grid, run_config
+    from experiments.sweeps import CODE, grid, run_config
 
     tasks = grid(
         "parity", {"n": [2], "learner": ["backmodel"], "eta": [0.2, 0.4], "seeds": [3], "cap": [800]}
     )
     inline = run_tasks(run_config, tasks, tmp_path / "a", backend="inline", progress=False)
     pool = run_tasks(run_config, tasks, tmp_path / "b", backend="process", workers=2, progress=False)
+    # spawned workers import the sources as they are on disk when they start: an edit of worldmodels
+    # between the two runs (another engineer in the same checkout) gives other numbers, and says so here
+    codes = {r["code"] for r in inline} | {r["code"] for r in pool}
+    assert codes == {CODE}, f"worldmodels sources changed during the test: rows by code {codes}, now {CODE}"
     assert json.dumps(pool) == json.dumps(inline)  # (NaN errors of sets that parity does not have)
     batched = run_config(
         grid("parity", {"n": [2], "learner": ["backmodel"], "eta": [[0.2, 0.4]], "seeds": [3], "cap": [800]})[
@@ -135,3 +139,11 @@ def test_ctrl_c_keeps_finished_tasks_and_says_where(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "2 of 4 tasks are finished" in err and str(tmp_path / RESULTS) in err and "resume" in err
     assert set(read_results(tmp_path)) == {task_key(t) for t in TASKS[:2]}
+
+
+def test_code_warning_names_rows_of_other_code():
+    from experiments.sweeps import CODE, code_warning
+
+    assert code_warning([{"code": CODE}, {"code": CODE}]) is None
+    text = code_warning([{"code": CODE}, {"code": "0123456789ab"}, {}])
+    assert "1 rows by 0123456789ab" in text and "1 rows by an unrecorded version" in text and CODE in text

@@ -60,6 +60,8 @@ def test_sweep_runs_grid_and_resumes(tmp_path):
         (["--hidden-layers", "2"], "--hidden-layers is not a parameter of parity"),
         (["--eta", "abc"], "eta must be a number, got 'abc'"),
         (["--backend", "rey"], "--backend must be one of process, ray, inline, got 'rey'"),
+        (["--rho", "0.5"], "query parameters (rho) need a query strategy"),
+        (["--strategy", "farr"], "did you mean 'far'"),
     ],
 )
 def test_sweep_bad_values_exit_2(tmp_path, flags, message):

@@ -1,0 +1,36 @@
+"""Sweep grids (experiments.sweeps): query parameters, refused combinations, the code fingerprint."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from experiments.sweeps import CODE, grid, resolve, run_config
+
+
+def test_query_grid_runs_with_every_nearest_rule():
+    tasks = grid(
+        "parity",
+        {
+            "n": [2],
+            "learner": ["backmodel-fullbp"],  # BACKPROP has no shift: its query is the pattern itself
+            "strategy": ["unequal"],
+            "rule": ["nearest", "nearest-other", "boltzmann"],
+            "seeds": [2],
+            "cap": [200],
+        },
+    )
+    assert [t["rule"] for t in tasks] == ["nearest", "nearest-other", "boltzmann"]
+    assert all(t["theta"] == 1.0 and t["continuous"] is False for t in tasks)  # QueryParams defaults
+    for task in tasks:
+        rows = run_config(task)
+        assert len(rows) == 2 and all(0 < r["queried"] <= 1 and r["code"] == CODE for r in rows)
+
+
+def test_passive_configs_have_no_query_fields_and_strategy_is_required():
+    assert "strategy" not in resolve("parity", {"n": 2})
+    with pytest.raises(ValueError, match=re.escape("query parameters (rho, limit) need a query strategy")):
+        resolve("parity", {"rho": 0.5, "limit": 2})
+    with pytest.raises(ValueError, match="only for a fixed dataset"):
+        resolve("square", {"strategy": "unequal", "continuous": True})
