@@ -113,8 +113,9 @@ def encoder_spec(p: EncoderParams) -> NetworkSpec:
 # --- Square (§4.6.4, §5.3.1) ---------------------------------------------------------------------------
 @dataclass(frozen=True)
 class SquareParams:
-    """y = x^2 + xi (eq. 4.31) with a 1-h-1 network; sets as in §4.6.4 (setting 'extrapolation' or
-    'noise') or §5.3.1 (setting 'active')."""
+    """Square y = x^2 + xi (eq. 4.31) with a 1-h-1 network.
+
+    Datasets as in §4.6.4 (setting 'extrapolation' or 'noise') or §5.3.1 (setting 'active')."""
 
     setting: str = field(default="extrapolation",
                          metadata={"help": "extrapolation (§4.6.4), noise (§4.6.4) or active (§5.3.1)"})
