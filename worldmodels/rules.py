@@ -43,6 +43,11 @@ class Learner:
                 f"backmodelsim takes plain weight steps: momentum and weight_decay must be 0, "
                 f"got momentum={params.momentum}, weight_decay={params.weight_decay}"
             )
+        if rule == "backmodelsim" and params.penalty_lambda is not None:
+            raise ValueError(
+                "backmodelsim stops by eq. 4.7 (gamma); penalty_lambda must be None, "
+                f"got {params.penalty_lambda}"
+            )
         self.net = net
         self.params = params
         self._code = RULES.index(rule)

@@ -82,6 +82,8 @@ def test_backmodelsim_refuses_momentum():
     net = Network.init(NetworkSpec(), [np.random.default_rng(0)], init=0.1)
     with pytest.raises(ValueError, match=re.escape("backmodelsim takes plain weight steps")):
         make_learner("backmodelsim", net, LearnParams(momentum=0.5))
+    with pytest.raises(ValueError, match=re.escape("penalty_lambda must be None, got 0.5")):
+        make_learner("backmodelsim", net, LearnParams(penalty_lambda=0.5))
 
 
 def test_learn_checks_shapes():
