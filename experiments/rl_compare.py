@@ -26,7 +26,7 @@ rasa model of that seed (``agents.loop.replica_rngs``). The sign of the initial 
 into two groups (chapter 6's bimodality: a model that starts with det < 0 can stay in a det < 0 regime
 even under random actions), so the report counts the runs that end the second half with mean det < 0
 and names the seeds that start with det < 0. On Turni-v0 it also reports the fraction of steps the robot
-touches a wall (pose within 2 mm of the wall contact distance): a wall stops the wheels, the linear
+touches a wall (from the pose: the body overlaps the wall's face): a wall stops the wheels, the linear
 model cannot predict that, so shift and error are large there — what a curiosity reward can exploit.
 
 ``main(out_dir, quick, seeds, steps, envs) -> Path`` writes ``rl_compare.md`` (a report section) and
@@ -126,11 +126,11 @@ def initial_det(seed: int) -> float:
 
 
 def at_wall(x: np.ndarray, y: np.ndarray, arena_size: float = 1.0) -> np.ndarray:
-    """Whether the Turni-v0 robot at (x, y) touches a wall: centre within 2 mm of the contact distance."""
+    """Whether the Turni-v0 robot at (x, y) touches a wall: its body overlaps the wall's inner face
+    (pymunk reports a contact exactly then; tested against the env's ``wall_contact``)."""
     from turni_env.turni import BODY_RADIUS
 
-    reach = arena_size / 2 - BODY_RADIUS - 2e-3
-    return np.maximum(np.abs(x), np.abs(y)) >= reach
+    return np.maximum(np.abs(x), np.abs(y)) > arena_size / 2 - BODY_RADIUS
 
 
 def _rows(seeds: list[int], evals: list[dict[str, np.ndarray]], **extra: np.ndarray) -> list[dict]:

@@ -38,6 +38,42 @@ def test_ppo_row_assesses_the_model_ppo_trained() -> None:
     assert row["heldout_mse"] < 0.3 * untrained and row["det"] > 0.3
 
 
+def test_every_method_starts_a_seed_from_the_loops_initial_model() -> None:
+    """Paired starts: the RL wrappers' model gets the agents loop's tabula rasa W of the same seed."""
+    from agents.controllers import make_controller
+    from agents.loop import build_loop
+    from agents.rl.world_model import OnlineWorldModel
+
+    seeds = [0, 3, 4]
+    loop = build_loop("TurniLinear-v0", make_controller("turni"), ["passive"] * 3, ["backmodel"] * 3, seeds)
+    loop_W = loop.model.groups[0][2].W  # (R, 4), before any step
+    wm = OnlineWorldModel(rl_compare._model_params(), 2, 2, np.random.default_rng(99))
+    for r, seed in enumerate(seeds):
+        wm.load_state_dict(rl_compare.initial_state(seed))
+        assert np.array_equal(wm.net.W[0], loop_W[r])
+    from experiments.chapter6 import initial_det_signs
+
+    signs = initial_det_signs(5)
+    assert [np.sign(rl_compare.initial_det(s)) for s in range(5)] == list(signs)
+
+
+def test_wall_contact_from_the_pose_agrees_with_the_env() -> None:
+    import gymnasium as gym
+
+    import turni_env  # noqa: F401
+
+    contact, ours = [], []
+    for seed, action in ((0, [1.0, 1.0]), (1, [1.0, 0.5]), (2, [-1.0, -0.8])):  # into a wall, along it
+        env = gym.make("Turni-v0")
+        env.reset(seed=seed)
+        for _ in range(250):
+            _, _, _, _, info = env.step(np.array(action, np.float32))
+            contact.append(info["wall_contact"])
+            ours.append(bool(rl_compare.at_wall(info["x"], info["y"])))
+    assert 0.1 < np.mean(contact) < 0.9
+    assert ours == contact
+
+
 @pytest.mark.parametrize("steps", [2048, 20480, 1001])
 def test_checkpoints_cover_the_second_half(steps: int) -> None:
     c = np.array(rl_compare.checkpoints(steps))
@@ -52,4 +88,19 @@ def test_quick_comparison_writes_a_report(tmp_path) -> None:  # noqa: ANN001
     text = path.read_text()
     for method in rl_compare.METHODS:
         assert f"| {method} |" in text
+    assert "| det < 0 | wall |" in text  # Turni-v0's table has the wall column
+    assert text.count("Best mean held-out error on") == 2
     assert (tmp_path / "rl_compare.json").exists()
+    assert len(list((tmp_path / "parts").glob("*.json"))) == 2 * len(rl_compare.METHODS)
+    again = []  # a second invocation reuses every finished part
+    rl_compare.main(tmp_path, quick=True, log=again.append)
+    assert len(again) == 2 * len(rl_compare.METHODS) and all("reused" in line for line in again)
+
+
+def test_bad_sizes_are_named(tmp_path) -> None:  # noqa: ANN001
+    with pytest.raises(ValueError, match="seeds must be an integer >= 1, got 0"):
+        rl_compare.main(tmp_path, seeds=0)
+    with pytest.raises(ValueError, match="steps must be an integer >= 20, got 5"):
+        rl_compare.main(tmp_path, steps=5)
+    with pytest.raises(ValueError, match="envs must be among"):
+        rl_compare.main(tmp_path, envs=("CartPole-v1",))

@@ -48,6 +48,7 @@ WRAPPED = {
         e, model=WorldModelParams(inputs="action+obs", hidden=3, rule="backmodel-fullbp")
     ),
     "strategy-middle": lambda e: StrategyActionWrapper(e, "middle"),
+    "strategy-far": lambda e: StrategyActionWrapper(e, "far"),
     "strategy-farlimit": lambda e: StrategyActionWrapper(e, "farlimit"),
     "strategy-faradapt-on-curiosity": lambda e: StrategyActionWrapper(
         BackwardModellingCuriosity(e), "faradapt"
@@ -99,10 +100,34 @@ def test_intrinsic_reward_is_the_shift_norm_of_an_independent_copy(rule: str) ->
         x = twin.model_input(y, None)
         v = shift(twin.net, x, twin.target(obs), lp).v[0]
         assert reward == pytest.approx(coef * np.linalg.norm(v), rel=1e-9, abs=1e-12)
+        assert reward == coef * env.world_model.last.shift_norm  # what the model reports, exactly
         assert info[INFO_SHIFT] == pytest.approx(np.linalg.norm(v), rel=1e-9, abs=1e-12)
         assert np.allclose(info[INFO_VIRTUAL], y + v, rtol=1e-9, atol=1e-12)
         nonzero += np.linalg.norm(v) > 1e-6
     assert nonzero > 30  # the shift is really computed, not always 0
+
+
+@pytest.mark.parametrize("rule", __import__("worldmodels").RULES)
+def test_every_worldmodels_learner_drives_the_curiosity(rule: str) -> None:
+    """Any learner of worldmodels.RULES: the reward is coef * the shift norm its learn() reports."""
+    env = BackwardModellingCuriosity(
+        gym.make("TurniLinear-v0"),
+        CuriosityParams("shift", coef=0.5, task_reward=False, clip=0.0),
+        WorldModelParams(rule=rule),
+    )
+    env.reset(seed=0)
+    env.action_space.seed(0)
+    W0 = env.world_model.net.W.copy()
+    shifts = []
+    for _ in range(20):
+        _, reward, _, _, info = env.step(env.action_space.sample())
+        assert reward == 0.5 * info[INFO_SHIFT] == 0.5 * env.world_model.last.shift_norm
+        shifts.append(info[INFO_SHIFT])
+    assert not np.array_equal(env.world_model.net.W, W0)  # the model learnt
+    if rule == "backprop":  # plain backprop has no shift (LearnInfo.v = 0): the reward is 0
+        assert max(shifts) == 0.0
+    else:
+        assert min(shifts) > 0.0
 
 
 def test_error_reward_is_the_squared_prediction_error_before_learning() -> None:

@@ -88,6 +88,27 @@ def test_bad_input_exits_2_with_a_message(args: list[str], message: str, tmp_pat
     assert not (tmp_path / "never").exists()  # nothing ran
 
 
+def test_enjoy_spawn_without_a_display_saves_the_recording_and_says_so(
+    trained: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
+) -> None:
+    from scripts import enjoy
+
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.chdir(tmp_path)
+    parser = argparse.ArgumentParser()
+    enjoy.add_arguments(parser)
+    args = parser.parse_args(["--model", str(trained / "model.zip"), "--steps", "30", "--rerun", "spawn"])
+    assert enjoy.main(args) == 0
+    out = capsys.readouterr()
+    assert "no display" in out.err and "saving the recording to turni-run.rrd" in out.err
+    assert "wrote turni-run.rrd" in out.out
+    from agents.rerun_log import read_scalars
+
+    steps, det = read_scalars(tmp_path / "turni-run.rrd")["model/det"]
+    assert list(steps) == list(range(30)) and np.all(np.isfinite(det))
+
+
 def test_enjoy_bad_model_path_exits_2(tmp_path: Path) -> None:
     res = _run(["enjoy", "--model", str(tmp_path / "missing.zip")])
     assert res.returncode == 2 and "does not exist" in res.stderr
