@@ -4,8 +4,11 @@
     turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --task-reward false --out runs/cur
     turni train --env Turni-v0 --n-envs 4 --env-kwargs noise:0.05 --hyperparams clip_range:0.1 --out runs/x
     turni train --config my.toml --out runs/y  # TOML keys: flag names; tables [env_kwargs], [hyperparams]
+    turni train --env TurniLinear-v0 --intrinsic shift --rerun spawn --out runs/z  # watch env 0 learn
 
-Writes DIR/model.zip, DIR/run.json, DIR/curve.json (episode returns over env steps) and DIR/curve.png.
+Writes DIR/model.zip, DIR/run.json, DIR/curve.json (episode returns over env steps) and DIR/curve.png;
+with ``--rerun spawn`` (live; without a display it saves instead, and says so) or ``--rerun-save FILE``
+env 0's steps (world-model det, shift, speeds, strategy activity, pose) go to Rerun.
 Flags override the TOML file, which overrides the defaults. ``--env-kwargs`` and ``--hyperparams`` take
 rl-zoo3 style ``key:value`` pairs (values are Python literals, else strings).
 """
@@ -54,6 +57,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="further SB3 constructor kwargs (e.g. clip_range:0.1), applied after the flags",
     )
+    parser.add_argument(
+        "--rerun", choices=("spawn", "none"), default="none", help="spawn: watch env 0 live in Rerun"
+    )
+    parser.add_argument(
+        "--rerun-save", metavar="FILE", default=None, help="save env 0's steps as a Rerun recording (.rrd)"
+    )
     add_dataclass_arguments(parser.add_argument_group("training"), TrainParams)
     add_dataclass_arguments(
         parser.add_argument_group("world model (for --intrinsic and --strategy; --gamma is the shift ratio)"),
@@ -93,10 +102,24 @@ def main(args: argparse.Namespace) -> int:
         return 2
     from agents.rl.training import train
 
-    result = train(params, args.out, env_kwargs, hyperparams, model, strategy)
+    log = None
+    if args.rerun == "spawn" or args.rerun_save:
+        from agents.rerun_log import RerunLog
+
+        mode = "spawn" if args.rerun == "spawn" else "save"
+        world = params.env.startswith("Turni-")
+        arena = float(env_kwargs.get("arena_size", 1.0))
+        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-train")
+    try:
+        result = train(params, args.out, env_kwargs, hyperparams, model, strategy, rerun=log)
+    finally:
+        if log is not None:
+            log.close()
     print(
         f"trained {params.algo.upper()} on {params.env} for {params.steps} steps in {result.seconds:.1f} s "
         f"({result.steps_per_s:.0f} steps/s)"
     )
     print(f"wrote {result.model_path}, {result.curve_path}, {result.png_path}")
+    if log is not None and log.path is not None:
+        print(f"wrote {log.path}")
     return 0

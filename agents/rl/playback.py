@@ -110,6 +110,68 @@ def rollout(
         env.close()
 
 
+class Recorder:
+    """Collects one env's steps (observation, action, reward, ``info``) into a :class:`Rollout`, and
+    optionally hands each step to ``on_step`` (the live Rerun view). Used by :func:`drive` and by
+    ``turni train --rerun`` (env 0 of the training VecEnv)."""
+
+    def __init__(self, on_step: StepCallback | None = None) -> None:
+        self.on_step = on_step
+        self.rows: dict[str, list[Any]] = {k: [] for k in _FIELDS}
+        self.episode_returns: list[float] = []
+        self._episode = 0.0
+
+    def add(
+        self, obs: np.ndarray, action: np.ndarray, reward: float, info: dict[str, Any], done: bool
+    ) -> None:
+        """One step: ``obs`` the observation it produced, ``action`` the policy's action."""
+        t = len(self.rows["obs"])
+        obs = np.asarray(obs, dtype=np.float64).reshape(-1)
+        action = np.asarray(action, dtype=np.float64).reshape(-1)
+        pose = (info["x"], info["y"], info.get("theta", np.nan)) if "x" in info else (np.nan,) * 3
+        row = {
+            "obs": obs, "action": action, "sent": np.asarray(info.get(INFO_Y, action), dtype=np.float64),
+            "reward": float(reward), "task_reward": float(info.get(INFO_TASK, reward)),
+            "det": info.get(INFO_DET, np.nan), "shift": info.get(INFO_SHIFT, np.nan),
+            "error": info.get(INFO_ERROR, np.nan), "threshold": info.get(INFO_THRESHOLD, np.nan),
+            "active": bool(info.get(INFO_ACTIVE, False)), "pose": np.asarray(pose, dtype=np.float64),
+        }  # fmt: skip
+        for k, v in row.items():
+            self.rows[k].append(v)
+        if self.on_step is not None:
+            values = {
+                "det": row["det"], "shift_norm": row["shift"], "error": row["error"],
+                "active": float(row["active"]), "threshold": row["threshold"],
+                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[0] - obs[1]),
+            }  # fmt: skip
+            self.on_step(t, values, pose if "x" in info else None)
+        self._episode += float(reward)
+        if done:
+            self.episode_returns.append(self._episode)
+            self._episode = 0.0
+
+    def rollout(self) -> Rollout:
+        if not self.rows["obs"]:
+            raise ValueError("the recorder has no steps")
+        arrays = {k: np.asarray(v, dtype=bool if k == "active" else np.float64) for k, v in self.rows.items()}
+        return Rollout(**arrays, episode_returns=list(self.episode_returns))
+
+
+_FIELDS = (
+    "obs",
+    "action",
+    "sent",
+    "reward",
+    "task_reward",
+    "det",
+    "shift",
+    "error",
+    "threshold",
+    "active",
+    "pose",
+)
+
+
 def drive(
     env: Any,
     policy: Any,
@@ -127,37 +189,11 @@ def drive(
     obs, _ = env.reset(seed=seed)
     if world_model_state is not None:
         env.get_wrapper_attr("world_model").load_state_dict(world_model_state)
-    n_obs, n_act = env.observation_space.shape[0], env.action_space.shape[0]
-    out = Rollout(
-        obs=np.empty((steps, n_obs)), action=np.empty((steps, n_act)), sent=np.empty((steps, n_act)),
-        reward=np.empty(steps), task_reward=np.empty(steps), det=np.full(steps, np.nan),
-        shift=np.full(steps, np.nan), error=np.full(steps, np.nan), threshold=np.full(steps, np.nan),
-        active=np.zeros(steps, bool), pose=np.full((steps, 3), np.nan), episode_returns=[],
-    )  # fmt: skip
-    episode = 0.0
-    for t in range(steps):
+    recorder = Recorder(on_step)
+    for _ in range(steps):
         action = np.asarray(act(obs), dtype=env.action_space.dtype)
         obs, reward, terminated, truncated, info = env.step(action)
-        out.obs[t], out.action[t], out.reward[t] = obs, action, float(reward)
-        out.sent[t] = info.get(INFO_Y, action)
-        out.threshold[t] = info.get(INFO_THRESHOLD, np.nan)
-        out.task_reward[t] = float(info.get(INFO_TASK, reward))
-        out.det[t] = info.get(INFO_DET, np.nan)
-        out.shift[t] = info.get(INFO_SHIFT, np.nan)
-        out.error[t] = info.get(INFO_ERROR, np.nan)
-        out.active[t] = bool(info.get(INFO_ACTIVE, False))
-        if "x" in info:
-            out.pose[t] = info["x"], info["y"], info.get("theta", np.nan)
-        if on_step is not None:
-            values = {
-                "det": out.det[t], "shift_norm": out.shift[t], "error": out.error[t],
-                "active": float(out.active[t]), "threshold": out.threshold[t],
-                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[0] - obs[1]),
-            }  # fmt: skip
-            on_step(t, values, tuple(out.pose[t]) if "x" in info else None)
-        episode += float(reward)
+        recorder.add(obs, action, float(reward), info, terminated or truncated)
         if terminated or truncated:
-            out.episode_returns.append(episode)
-            episode = 0.0
             obs, _ = env.reset()
-    return out
+    return recorder.rollout()

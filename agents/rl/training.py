@@ -191,9 +191,13 @@ def algo_kwargs(params: TrainParams, hyperparams: dict[str, Any] | None = None) 
 
 
 class _CurveCallback:
-    """SB3 callback recording finished episodes (step, return, task return) and driving a tqdm bar."""
+    """SB3 callback recording finished episodes (step, return, task return) and driving a tqdm bar.
 
-    def __new__(cls, total: int, progress: bool) -> Any:
+    recorder: an :class:`agents.rl.playback.Recorder` that gets every step of env 0 (``turni train
+    --rerun``: the world model's det, shift, error while the agent trains).
+    """
+
+    def __new__(cls, total: int, progress: bool, recorder: Any = None) -> Any:
         from stable_baselines3.common.callbacks import BaseCallback
 
         class CurveCallback(BaseCallback):
@@ -207,6 +211,8 @@ class _CurveCallback:
 
             def _on_training_start(self) -> None:
                 self._task = np.zeros(self.training_env.num_envs)
+                space = self.training_env.action_space
+                self._low, self._high = space.low, space.high
                 if progress:
                     from tqdm.auto import tqdm
 
@@ -214,6 +220,13 @@ class _CurveCallback:
 
             def _on_step(self) -> bool:
                 infos, rewards = self.locals["infos"], self.locals["rewards"]
+                if recorder is not None:
+                    info0, done0 = infos[0], bool(self.locals["dones"][0])
+                    obs0 = self.locals["new_obs"][0]
+                    if done0 and "terminal_observation" in info0:  # the VecEnv has reset already
+                        obs0 = info0["terminal_observation"]
+                    action0 = np.clip(self.locals["actions"][0], self._low, self._high)
+                    recorder.add(obs0, action0, float(rewards[0]), info0, done0)
                 for i, info in enumerate(infos):
                     self._task[i] += float(info.get(INFO_TASK, rewards[i]))
                     if "episode" in info:  # Monitor: the episode just ended
@@ -252,8 +265,13 @@ def train(
     hyperparams: dict[str, Any] | None = None,
     model: WorldModelParams | None = None,
     strategy_params: Any = None,
+    rerun: Any = None,
 ) -> TrainResult:
-    """Train ``params.algo`` on ``params.env``; write model.zip, run.json, curve.json, curve.png."""
+    """Train ``params.algo`` on ``params.env``; write model.zip, run.json, curve.json, curve.png.
+
+    rerun: an :class:`agents.rerun_log.RerunLog`; env 0's steps go to it (live per step in spawn /
+    connect mode, in bulk at the end when saving). The caller closes it.
+    """
     sb3 = require_sb3()
     set_threads(params.threads)
     out = Path(out_dir)
@@ -264,10 +282,17 @@ def train(
     agent = cls(
         "MlpPolicy", vec, seed=params.seed, verbose=0, device="cpu", **algo_kwargs(params, hyperparams)
     )
-    callback = _CurveCallback(params.steps, params.progress)
+    recorder = None
+    if rerun is not None:
+        from agents.rl.playback import Recorder
+
+        recorder = Recorder(rerun.log_step if rerun.mode != "save" else None)
+    callback = _CurveCallback(params.steps, params.progress, recorder)
     start = time.perf_counter()
     agent.learn(total_timesteps=params.steps, callback=callback)
     seconds = time.perf_counter() - start
+    if recorder is not None and rerun.mode == "save":
+        rerun.log_trace(recorder.rollout().trace())
     world_model = vec.get_attr("world_model", indices=[0])[0] if vec.has_attr("world_model") else None
     if world_model is not None:
         np.savez(out / "world_model.npz", **world_model.state_dict())

@@ -31,7 +31,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
     res = _run([
         "train", "--env", "Turni-v0", "--config", str(config), "--seed", "3", "--intrinsic-coef", "0.5",
         "--strategy", "faradapt", "--beta", "0.1", "--hyperparams", "clip_range:0.1",
-        "--out", str(out / "run"),
+        "--rerun-save", str(out / "train.rrd"), "--out", str(out / "run"),
     ])  # fmt: skip
     assert res.returncode == 0, res.stderr
     return out / "run"
@@ -45,6 +45,18 @@ def test_train_writes_outputs_and_records_flags_over_toml(trained: Path) -> None
     assert run["train"]["seed"] == 3 and run["train"]["intrinsic_coef"] == 0.5  # flags
     assert run["env_kwargs"] == {"task": "forward"} and run["hyperparams"] == {"clip_range": 0.1}
     assert run["train"]["strategy"] == "faradapt" and run["strategy_params"]["beta"] == 0.1
+
+
+def test_train_records_env_0_for_rerun(trained: Path) -> None:
+    """--rerun-save: every training step of env 0 with the world model's det and the strategy's activity."""
+    from agents.rerun_log import read_scalars
+
+    scalars = read_scalars(trained.parent / "train.rrd")
+    steps, det = scalars["model/det"]
+    assert list(steps) == list(range(512)) and np.all(np.isfinite(det))
+    active = scalars["strategy/active"][1]
+    assert set(np.unique(active)) <= {0.0, 1.0} and active.any()  # FARADAPT queried sometimes
+    assert np.all(np.isfinite(scalars["shift/threshold"][1]))
 
 
 def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Path) -> None:
