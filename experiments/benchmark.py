@@ -7,8 +7,9 @@ The grid: BACKPROP, BACKMODELGIANT, BACKMODEL, BACKMODELFULLBP x eta {0.05, 0.1,
 - ``pool``: one task per configuration (25 replicas batched) on the local process pool (2 workers);
 - ``pool_eta_batched``: one task per (rule, init, order) with the 4 learning rates as per-replica eta
   (R = 100 replicas in one learner, 16 tasks) on the same pool;
-- ``inline``: the per-configuration tasks in this process, one after the other (only in quick mode and
-  on a sub-grid: the full grid inline would take minutes) -> ``pool_speedup`` on that sub-grid.
+- ``inline``: the per-configuration tasks of a sub-grid (BACKPROP and BACKMODELFULLBP only: the full
+  grid inline would take minutes) in this process, one after the other, and the same sub-grid on the
+  pool -> ``pool2_speedup`` on that sub-grid.
 
 Where the time goes: presentations that still run after their replicas are solved do not exist
 (inactive replicas are skipped), so the cost is the unsolved replicas running to the cap —
