@@ -208,6 +208,8 @@ def run_ppo(env_id: str, intrinsic: str, seed: int, steps: int, Y: np.ndarray, X
     agent = PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=seed, device="cpu", verbose=0)
     agent.learn(total_timesteps=steps, callback=Assess())
     vec.close()
+    if len(evals) != len(at):  # pragma: no cover - every checkpoint is one env step of the single env
+        raise RuntimeError(f"assessed the model at {len(evals)} of {len(at)} checkpoints")
     extra = {"wall_fraction": np.array([wall[0] / steps])} if env_id == "Turni-v0" else {}
     return _rows([seed], evals, **extra)[0]
 
