@@ -43,6 +43,7 @@ SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace
     "shift/norm": ("shift_norm", (30, 150, 60)),
     "shift/threshold": ("threshold", (0, 190, 190)),
     "strategy/active": ("active", (230, 130, 0)),
+    "model/error": ("error", (150, 60, 170)),
 }
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode

@@ -592,6 +592,16 @@ def _cell(text: str) -> str:
     return " ".join(text.replace("|", "\\|").split())
 
 
+def sb3_section(out: Path) -> list[str]:
+    """The SB3 comparison (issue 6, experiments.rl_compare) if it was run into ``out/sb3``, else how to."""
+    rl = out / "sb3" / "rl_compare.md"
+    if rl.exists():
+        return ["", rl.read_text()]
+    how = f"`turni figures --chapter 6 --sb3 --out {out}`"
+    return ["", "## The strategies against PPO curiosity and random actions", "",
+            f"Not run for this report: {how} adds it here (~6 min per env).", ""]  # fmt: skip
+
+
 def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, Any]],
                  figures: dict[str, Path], seeds: int, steps: int, quick: bool,
                  wall: float) -> Path:  # fmt: skip
@@ -634,14 +644,19 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
         lines += [f"| {_cell(claim)} | {_cell(measured)} | {verdict} |" for claim, measured, verdict in items]
         lines.append("")
     lines += ["## Investigations", ""] + investigations(t, rows, seeds)
+    lines += sb3_section(out)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
 def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process",
-         workers: int | None = None) -> Path:  # fmt: skip
-    """Run every chapter-6 configuration, draw Figs 6.3-6.7 and write ``out_dir/report.md`` (returned)."""
+         workers: int | None = None, sb3: bool = False) -> Path:  # fmt: skip
+    """Run every chapter-6 configuration, draw Figs 6.3-6.7 and write ``out_dir/report.md`` (returned).
+
+    sb3: also run the comparison with PPO curiosity and random actions (experiments.rl_compare, the rl
+    extra) into ``out_dir/sb3``; its report becomes the last section (a finished one is reused).
+    """
     import time
 
     from agents.compare import run_pair
@@ -662,6 +677,10 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     figs = out / "figures"
     figures = {"6.3": fig_6_3(t, figs), "6.4": fig_6_4(t, figs), "6.5": fig_6_5(t, rows, figs),
                "6.6": fig_6_6(t, figs), "6.7": fig_6_7(t, figs)}  # fmt: skip
+    if sb3:
+        from experiments import rl_compare
+
+        rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
     return write_report(out, t, rows, figures, seeds, steps, quick, wall)
 
 

@@ -51,7 +51,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     name, rest = argv[0], argv[1:]
     module_name, help_text = COMMANDS[name]
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(prog=f"turni {name}", description=getattr(module, "__doc__", help_text))
+    parser = argparse.ArgumentParser(
+        prog=f"turni {name}",
+        description=getattr(module, "__doc__", help_text),
+        formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps the docstring's example lines
+    )
     module.add_arguments(parser)
     args = parser.parse_args(rest)
     return int(module.main(args) or 0)

@@ -41,6 +41,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "Default: inline (a pair takes ~1 s; measured faster than a pool here).")  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="parallel pairs. Default: the CPU count.")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    parser.add_argument("--sb3", action="store_true",
+                        help="also compare the world model reached after the same steps by PPO on the "
+                        "||v|| and on the E reward and by random actions (experiments.rl_compare; rl extra; "
+                        "~20-40 s per PPO run). Writes DIR/sb3/rl_compare.md and .json.")  # fmt: skip
+    parser.add_argument("--sb3-seeds", type=int, default=None,
+                        help="seeds of the --sb3 comparison. Default: 5.")  # fmt: skip
 
 
 def _finite_or_none(obj: Any) -> Any:
@@ -59,7 +65,7 @@ def main(args: argparse.Namespace) -> int:
     from agents.world import check_env_id
 
     try:
-        allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "out": 0, "backend": 0, "workers": 0}
+        allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "out": 0, "backend": 0, "workers": 0, "sb3_seeds": 0}
         config = read_config(args, allowed)
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
@@ -75,6 +81,12 @@ def main(args: argparse.Namespace) -> int:
         workers = option(args, config, "workers", None)
         if workers is not None:
             positive_int("workers", workers)
+        sb3_seeds = positive_int("sb3-seeds", option(args, config, "sb3_seeds", 5))
+        if args.sb3:
+            import importlib.util
+
+            if importlib.util.find_spec("stable_baselines3") is None:
+                raise ValueError("--sb3 needs the rl extra: pip install -e '.[rl]' torch==2.13.0")
     except ValueError as err:
         print(f"turni compare: error: {err}", file=sys.stderr)
         return 2
@@ -114,4 +126,10 @@ def main(args: argparse.Namespace) -> int:
 
         paths = plot_pairs(entries, out / "figures", title=f"{env}, controller {controller}")
         print(f"figures: {', '.join(str(p) for p in paths)}")
+    if args.sb3:
+        from experiments import rl_compare
+
+        report = rl_compare.main(out / "sb3", seeds=sb3_seeds, steps=steps, envs=(env,))
+        print(report.read_text())
+        print(f"wrote {report}")
     return 0

@@ -18,3 +18,4 @@ def test_quick_chapter6_writes_figures_and_report(tmp_path):
     verdicts = text.count("| reproduces |") + text.count("does not reproduce") + text.count("marginal (")
     assert verdicts >= 19  # every claim has a verdict (the headline mentions 'does not reproduce' too)
     assert "claims reproduce" in text and "Investigations" in text
+    assert "## The strategies against PPO curiosity" in text and "--sb3" in text  # says how to add it

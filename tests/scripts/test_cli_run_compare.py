@@ -127,3 +127,21 @@ def test_compare_ctrl_c_keeps_finished_pairs_and_says_where(tmp_path):
     assert len(rows) == 60 and {r["strategy"] for r in rows} == {"passive"}
     assert (out / "traces" / "passive_backprop.npz").exists()
     assert not (out / "traces" / "middle_backmodel.npz").exists()
+
+
+@pytest.mark.rl
+def test_compare_sb3_writes_the_rl_comparison_and_chapter6_reports_it(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    from experiments.chapter6 import sb3_section
+
+    out = tmp_path / "cmp"
+    res = turni("compare", "--runs", "passive/backmodel", "--seeds", "2", "--steps", "600", "--sb3",
+                "--sb3-seeds", "1", "--out", str(out), "--no-progress", "--no-figures")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    report = (out / "sb3" / "rl_compare.md").read_text()
+    results = json.loads((out / "sb3" / "rl_compare.json").read_text())
+    assert results["steps"] == 600 and results["seeds"] == [0]
+    methods = set(results["results"]["TurniLinear-v0"])
+    assert {"ppo-shift", "ppo-error", "random", "passive"} <= methods, methods
+    assert report in res.stdout
+    assert sb3_section(out) == ["", report]  # the chapter-6 report's last section
