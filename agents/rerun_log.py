@@ -63,6 +63,7 @@ def blueprint(world: bool = False) -> Any:
         rrb.TimeSeriesView(origin="/speed", name="forward and turning speed"),
         rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
         rrb.TimeSeriesView(origin="/strategy", name="active learning"),
+        rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
     )
     if not world:
         return rrb.Blueprint(plots, collapse_panels=True)

@@ -25,7 +25,8 @@ def test_saved_recording_holds_det_and_speeds(tmp_path, run):
     log.close()
     data = read_scalars(path)
     for entity, field in (("model/det", "det"), ("speed/forward", "forward"), ("speed/turn", "turn"),
-                          ("shift/norm", "shift_norm"), ("shift/threshold", "threshold")):  # fmt: skip
+                          ("shift/norm", "shift_norm"), ("shift/threshold", "threshold"),
+                          ("model/error", "error")):  # fmt: skip
         steps, values = data[entity]
         np.testing.assert_array_equal(steps, np.arange(3000))
         np.testing.assert_array_equal(values.astype(np.float32), getattr(run, field)[:, 0], err_msg=entity)
