@@ -128,6 +128,19 @@ def plan(quick: bool, seeds: int) -> list[dict[str, Any]]:
                 "seeds": s,
             },
         )
+    tasks += grid(  # one hidden layer at every learning rate: "the improvement ... is just marginal"
+        "encoder",
+        {
+            "n": [10],
+            "hidden": [5],
+            "hidden_layers": [1],
+            "learner": [BP, BM, FULL],
+            "eta": g["enc_eta"],
+            "init": [0.1, 1.0],
+            "cap": [g["depth_cap"]],
+            "seeds": s,
+        },
+    )
     tasks += grid(
         "square",
         {

@@ -13,6 +13,7 @@ import numpy as np
 from experiments.report import Claim, mean_of, select, success
 
 GIANT, BM, FULL, BP = "backmodelgiant", "backmodel", "backmodel-fullbp", "backprop"
+TRAINED = 0.05  # Fig 4.20: a run has learned the training interval if its test MSE on |x| <= 1.5 is below
 
 
 def _f(x: float, digits: int = 0) -> str:
@@ -247,33 +248,62 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
         )
     )
     one = [mean_of(deep, learner=r, eta=e, hidden_layers=1) for r, e in ((BP, 0.03), (BM, 0.1), (FULL, 0.03))]
+    # each rule at its own best learning rate for one hidden layer (init 0.1 and 1.0 pooled)
+    best_one = {}
+    for r in (BP, BM, FULL):
+        by_eta = {e: mean_of(deep, learner=r, eta=e, hidden_layers=1) for e in e_etas}
+        by_eta = {e: m for e, m in by_eta.items() if np.isfinite(m)}
+        best_one[r] = (
+            min(by_eta.items(), key=lambda item: item[1]) if by_eta else (float("nan"), float("nan"))
+        )
     out.append(
         Claim(
             "4.6.3",
             "for one hidden layer the improvement through backward modelling is marginal",
-            f"1 hidden layer mean iterations: BP {_f(one[0])}, BM {_f(one[1])}, FULLBP {_f(one[2])}",
-            min(one[1:]) >= 0.5 * one[0],
-            "rule: the best BACKMODEL is not 2x faster than BP",
+            f"1 hidden layer mean iterations at Fig 4.19's learning rates: BP {_f(one[0])}, BM {_f(one[1])}, "
+            f"FULLBP {_f(one[2])}; at each rule's best eta: "
+            + ", ".join(f"{r} {_f(m)} (eta {e})" for r, (e, m) in best_one.items()),
+            min(best_one[BM][1], best_one[FULL][1]) >= 0.5 * best_one[BP][1],
+            "rule: at each rule's best learning rate (init 0.1 and 1.0 pooled) the best BACKMODEL variant is "
+            "not 2x faster than BACKPROP",
         )
     )
 
-    # Square, Figs 4.20 and 4.21
-    ins = {r: np.mean([np.mean(v[0]) for v in square_errors[r].values()]) for r in square_errors}
-    outs = {r: np.median([np.median(v[1]) for v in square_errors[r].values()]) for r in square_errors}
+    # Square, Figs 4.20 and 4.21. "BACKPROP, even if trained successfully, differs very much from the target
+    # outside the trained area": compared over the runs that learned the training interval (inside MSE <
+    # TRAINED; a straight line has ~0.45), all inits pooled, so BACKPROP's failures at low init (straight
+    # lines, which extrapolate worst) do not decide the comparison
+    trained = {}
+    for r in square_errors:
+        ins = np.concatenate([v[0] for v in square_errors[r].values()])
+        outs = np.concatenate([v[1] for v in square_errors[r].values()])
+        ok = ins < TRAINED
+        trained[r] = (ins[ok], outs[ok], int(ok.sum()), ins.size)
+
+    def med(a: np.ndarray) -> float:
+        return float(np.median(a)) if a.size else float("nan")
+
+    n_text = ", ".join(f"{r} {trained[r][2]}/{trained[r][3]}" for r in trained)
+    all_out = {r: med(np.concatenate([v[1] for v in square_errors[r].values()])) for r in square_errors}
     out.append(
         Claim(
             "4.6.4, Fig 4.20",
             "BACKMODELFULLBP extrapolates much better than BACKPROP outside the training interval",
-            f"median test MSE on 1.5 < |x| <= 3: BP {outs[BP]:.2f}, FULLBP {outs[FULL]:.2f}",
-            outs[FULL] < outs[BP],
+            f"median test MSE on 1.5 < |x| <= 3 over trained runs (inside MSE < {TRAINED}; {n_text}): "
+            f"BP {med(trained[BP][1]):.2f}, FULLBP {med(trained[FULL][1]):.2f}; over all runs: "
+            f"BP {all_out[BP]:.2f}, FULLBP {all_out[FULL]:.2f}",
+            med(trained[FULL][1]) < med(trained[BP][1]),
+            "rule: median over the trained runs lower; over all runs BACKPROP's untrained low-init runs "
+            "(straight lines) dominate",
         )
     )
     out.append(
         Claim(
             "4.6.4, Fig 4.20",
             "... but tends to be a bit less accurate inside the trained interval",
-            f"mean test MSE on |x| <= 1.5: BP {ins[BP]:.3f}, FULLBP {ins[FULL]:.3f}",
-            ins[FULL] > ins[BP],
+            f"median test MSE on |x| <= 1.5 over trained runs: BP {med(trained[BP][0]):.4f}, "
+            f"FULLBP {med(trained[FULL][0]):.4f}",
+            med(trained[FULL][0]) > med(trained[BP][0]),
         )
     )
     sq = select(rows, task="square", setting="noise")
