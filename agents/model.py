@@ -44,12 +44,36 @@ def check_rule(name: str) -> str:
     return key
 
 
-def network_spec(params: ModelParams):  # noqa: ANN201 (worldmodels.NetworkSpec)
-    """The NetworkSpec: linear 2x2 without bias (eq. 6.3), or 2-n-2 with a tanh hidden layer."""
+def network_spec(params: ModelParams, n_in: int = 2, n_out: int = 2):  # noqa: ANN201 (worldmodels.NetworkSpec)
+    """The NetworkSpec: linear n_in x n_out without bias (eq. 6.3: 2x2), or n_in-n-n_out with a tanh
+    hidden layer (with bias) and linear outputs."""
     NetworkSpec = _wm().NetworkSpec
     if params.hidden == 0:
-        return NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,))
-    return NetworkSpec(sizes=(2, params.hidden, 2), activations=("tanh", "linear"), bias=(True, True))
+        return NetworkSpec(sizes=(n_in, n_out), activations=("linear",), bias=(False,))
+    return NetworkSpec(sizes=(n_in, params.hidden, n_out), activations=("tanh", "linear"), bias=(True, True))
+
+
+def learn_params(params: ModelParams):  # noqa: ANN201 (worldmodels.LearnParams)
+    """The learning rule's parameters (worldmodels.LearnParams) of the model parameters."""
+    return _wm().LearnParams(
+        eta=params.eta, gamma=params.gamma, damping=params.damping, max_iter=params.max_iter
+    )
+
+
+def initial_network(params: ModelParams, spec, rngs: Sequence[np.random.Generator]):  # noqa: ANN001, ANN201
+    """R = len(rngs) networks: uniform in [-init, init] from each replica's Generator (tabula rasa), or
+    W = I for ``init = 'identity'`` (the correct model of the identity world; linear square models only)."""
+    Network = _wm().Network
+    scale = init_scale(params.init)
+    if scale is not None:
+        return Network.init(spec, list(rngs), init=scale)
+    n_in, n_out = spec.sizes[0], spec.sizes[-1]
+    if params.hidden != 0 or n_in != n_out:
+        raise ValueError(
+            f"init 'identity' is only defined for the linear square model (hidden = 0), "
+            f"got hidden = {params.hidden}, {n_in} inputs, {n_out} outputs"
+        )
+    return Network.from_weights(spec, [np.tile(np.eye(n_in), (len(rngs), 1, 1))])
 
 
 class WorldModel:
@@ -58,8 +82,7 @@ class WorldModel:
     def __init__(
         self, rules: Sequence[str], params: ModelParams, rngs: Sequence[np.random.Generator]
     ) -> None:
-        wm = _wm()
-        LearnParams, Network, make_learner = wm.LearnParams, wm.Network, wm.make_learner
+        make_learner = _wm().make_learner
         if len(rules) != len(rngs):
             raise ValueError(
                 f"need one rule per replica and one rng per replica, got {len(rules)} and {len(rngs)}"
@@ -69,21 +92,13 @@ class WorldModel:
         self.R = len(self.rules)
         self.spec = network_spec(params)
         self.linear = params.hidden == 0
-        learn = LearnParams(
-            eta=params.eta, gamma=params.gamma, damping=params.damping, max_iter=params.max_iter
-        )
+        learn = learn_params(params)
         self.groups: list[
             tuple[str, np.ndarray, object, object]
         ] = []  # (rule, replica indices, net, learner)
         for rule in dict.fromkeys(self.rules):
             idx = np.flatnonzero(np.array(self.rules) == rule)
-            scale = init_scale(params.init)
-            if scale is None:
-                if not self.linear:
-                    raise ValueError("init 'identity' is only defined for the linear model (hidden = 0)")
-                net = Network.from_weights(self.spec, [np.tile(np.eye(2), (len(idx), 1, 1))])
-            else:
-                net = Network.init(self.spec, [rngs[i] for i in idx], init=scale)
+            net = initial_network(params, self.spec, [rngs[i] for i in idx])
             self.groups.append((rule, idx, net, make_learner(rule, net, learn)))
         self._contiguous = [
             slice(int(idx[0]), int(idx[-1]) + 1)

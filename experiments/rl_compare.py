@@ -59,15 +59,10 @@ def _env_kwargs() -> dict[str, Any]:
 
 
 def _model_params() -> Any:
-    """The RL wrappers' world model with the loop's defaults (agents.params.ModelParams)."""
-    from agents.params import ModelParams
+    """The RL wrappers' world model with the loop's defaults (it extends agents.params.ModelParams)."""
     from agents.rl.world_model import WorldModelParams
 
-    m = ModelParams()
-    return WorldModelParams(
-        rule="backmodel", inputs="action", hidden=m.hidden, init=float(m.init), eta=m.eta,
-        gamma=m.gamma, damping=m.damping, max_iter=m.max_iter,
-    )  # fmt: skip
+    return WorldModelParams(rule="backmodel", inputs="action")
 
 
 def held_out(env_id: str, seed: int = 12345, n: int = N_HELDOUT) -> tuple[np.ndarray, np.ndarray]:

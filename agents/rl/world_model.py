@@ -21,12 +21,16 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from agents.model import initial_network, learn_params, network_spec
+from agents.params import ModelParams, init_scale
+
 INPUTS = ("action", "action+obs")
 
 
-@dataclass
-class WorldModelParams:
-    """The world model of the RL wrappers (a ``worldmodels`` network and learning rule)."""
+@dataclass(frozen=True)
+class WorldModelParams(ModelParams):
+    """The world model of the RL wrappers: the loop's model parameters (agents.params.ModelParams:
+    init, hidden, eta, gamma, damping, max_iter, with the loop's defaults) plus the rule and the inputs."""
 
     rule: str = field(
         default="backmodel",
@@ -36,51 +40,18 @@ class WorldModelParams:
         default="action",
         metadata={"help": "model inputs: 'action' (eq. 6.3, y_t) or 'action+obs' (§6.1, y_t and x_t)."},
     )
-    hidden: int = field(
-        default=0,
-        metadata={
-            "help": "hidden tanh units; 0 = the linear model x = W y of eq. 6.3.",
-            "range": "[0, 1000]",
-        },
-    )
-    init: float = field(
-        default=0.1, metadata={"help": "scale of the initial random weights.", "range": "(0, 10]"}
-    )
-    eta: float = field(
-        default=0.1, metadata={"help": "learning rate of the world model.", "range": "(0, 10]"}
-    )
-    gamma: float = field(
-        default=0.5,
-        metadata={"help": "partial shift ratio of backward modelling (eq. 4.7).", "range": "(0, 1]"},
-    )
-    damping: float = field(
-        default=0.001,
-        metadata={
-            "help": "weight damping of the world model per step (§6.2.1, Fig. 6.3: 0.001).",
-            "range": "[0, 1)",
-        },
-    )
-    max_iter: int = field(
-        default=100, metadata={"help": "maximal shift iterations per step.", "range": ">= 1"}
-    )
 
     def __post_init__(self) -> None:
+        super().__post_init__()
         if self.inputs not in INPUTS:
             close = difflib.get_close_matches(str(self.inputs), INPUTS, n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(f"inputs must be one of {INPUTS}, got {self.inputs!r}{hint}")
-        if not (isinstance(self.hidden, int) and 0 <= self.hidden <= 1000):
-            raise ValueError(f"hidden must be an integer in [0, 1000], got {self.hidden}")
-        if not 0 < self.init <= 10:
-            raise ValueError(f"init must be in (0, 10], got {self.init}")
-        if not 0 < self.eta <= 10:
-            raise ValueError(f"eta must be in (0, 10], got {self.eta}")
-        if not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
-        if not 0 <= self.damping < 1:
-            raise ValueError(f"damping must be in [0, 1), got {self.damping}")
-        if not (isinstance(self.max_iter, int) and self.max_iter >= 1):
-            raise ValueError(f"max_iter must be an integer >= 1, got {self.max_iter}")
+        if init_scale(self.init) is None and (self.hidden != 0 or self.inputs != "action"):
+            raise ValueError(
+                "init 'identity' (W = I) needs the linear model of the action, hidden = 0 and inputs = "
+                f"'action', got hidden = {self.hidden}, inputs = {self.inputs!r}"
+            )
 
 
 class Transition(NamedTuple):
@@ -101,22 +72,6 @@ class Transition(NamedTuple):
     det: float
 
 
-def _learn_params(params: WorldModelParams) -> Any:
-    """worldmodels.LearnParams from our fields, passing only those LearnParams knows."""
-    import dataclasses
-
-    from worldmodels import LearnParams
-
-    known = {f.name for f in dataclasses.fields(LearnParams)}
-    values = {
-        "eta": params.eta,
-        "gamma": params.gamma,
-        "damping": params.damping,
-        "max_iter": params.max_iter,
-    }
-    return LearnParams(**{k: v for k, v in values.items() if k in known})
-
-
 class OnlineWorldModel:
     """``x_{t+1} ~ M(y_t [, x_t])`` learnt online, one transition per :meth:`learn` (R = 1 replica).
 
@@ -132,7 +87,7 @@ class OnlineWorldModel:
         rng: np.random.Generator,
         target_index: tuple[int, ...] | None = None,
     ) -> None:
-        from worldmodels import RULES, Network, NetworkSpec, make_learner
+        from worldmodels import RULES, make_learner
 
         if params.rule not in RULES:
             close = difflib.get_close_matches(params.rule, list(RULES), n=1)
@@ -146,16 +101,9 @@ class OnlineWorldModel:
             raise ValueError(f"target_index must name components in [0, {n_obs}), got {target_index}")
         self.n_in = self.n_action + (self.n_obs if params.inputs == "action+obs" else 0)
         self.n_out = int(self.target_index.size)
-        if params.hidden == 0:  # eq. 6.3: the linear model x = W y, no bias
-            spec = NetworkSpec(sizes=(self.n_in, self.n_out), activations=("linear",), bias=(False,))
-        else:
-            spec = NetworkSpec(
-                sizes=(self.n_in, params.hidden, self.n_out),
-                activations=("tanh", "linear"),
-                bias=(True, True),
-            )
-        self.net = Network.init(spec, [rng], init=params.init)
-        self.learner = make_learner(params.rule, self.net, _learn_params(params))
+        spec = network_spec(params, self.n_in, self.n_out)  # hidden 0: eq. 6.3, x = W y without bias
+        self.net = initial_network(params, spec, [rng])
+        self.learner = make_learner(params.rule, self.net, learn_params(params))
         self.last: Transition | None = None  # what the latest learn() reported
 
     # -- inputs and targets ------------------------------------------------------------------------

@@ -267,6 +267,10 @@ def test_bad_parameters_are_named() -> None:
         CuriosityParams("shfit")
     with pytest.raises(ValueError, match="did you mean 'action\\+obs'"):
         WorldModelParams(inputs="action+ob")
+    with pytest.raises(ValueError, match=re.escape("init 'identity' (W = I) needs the linear model")):
+        WorldModelParams(init="identity", inputs="action+obs")
+    with pytest.raises(ValueError, match=re.escape("init must be a number in (0, 10] or 'identity'")):
+        WorldModelParams(init="x")
     with pytest.raises(ValueError, match=re.escape("coef must be a finite number >= 0, got -1.0")):
         CuriosityParams(coef=-1.0)
     with pytest.raises(ValueError, match="rule must be one of .* got 'backmodl'.*did you mean 'backmodel'"):
@@ -275,3 +279,10 @@ def test_bad_parameters_are_named() -> None:
         StrategyActionWrapper(gym.make("TurniLinear-v0"), "midle")
     with pytest.raises(ValueError, match="the action space must be a 1-D gymnasium.spaces.Box"):
         BackwardModellingCuriosity(gym.make("CartPole-v1"))
+
+
+def test_world_model_identity_init_is_the_correct_model() -> None:
+    """init 'identity' (the loop's option, shared through agents.params.ModelParams) starts at W = A = I."""
+    model = OnlineWorldModel(WorldModelParams(init="identity", damping=0.0), 2, 2, np.random.default_rng(0))
+    np.testing.assert_array_equal(model.predict(np.array([0.3, -0.5])), [0.3, -0.5])
+    assert model.det(np.zeros(2)) == 1.0
