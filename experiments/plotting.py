@@ -74,8 +74,16 @@ def hose(
     return line
 
 
-def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, ylabel: str,
-            zlabel: str, log_x: bool = False) -> Any:
+def surface(
+    ax: Any,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    xlabel: str,
+    ylabel: str,
+    zlabel: str,
+    log_x: bool = False,
+) -> Any:
     """A 'left diagram' of the thesis (parameter - parameter - measure) as a filled contour map.
 
     x: (nx,), y: (ny,), z: (ny, nx) mean measure. The thesis draws 3-D surfaces; a heat map with the
@@ -86,8 +94,9 @@ def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, y
     z = np.asarray(z, dtype=float)
     if z.shape != (y.size, x.size):
         raise ValueError(f"z must have shape ({y.size}, {x.size}), got {z.shape}")
-    image = ax.imshow(z, origin="lower", aspect="auto", cmap="viridis_r",
-                      extent=(-0.5, x.size - 0.5, -0.5, y.size - 0.5))
+    image = ax.imshow(
+        z, origin="lower", aspect="auto", cmap="viridis_r", extent=(-0.5, x.size - 0.5, -0.5, y.size - 0.5)
+    )
     ax.set_xticks(range(x.size), [f"{v:g}" for v in x])
     ax.set_yticks(range(y.size), [f"{v:g}" for v in y])
     finite = z[np.isfinite(z)]
@@ -97,8 +106,9 @@ def surface(ax: Any, x: np.ndarray, y: np.ndarray, z: np.ndarray, xlabel: str, y
             if np.isfinite(z[i, j]):
                 bright = (z[i, j] - lo) <= 0.5 * (hi - lo)  # viridis_r: low values are bright
                 text = f"{z[i, j]:.0f}" if abs(z[i, j]) >= 100 else f"{z[i, j]:.3g}"
-                ax.text(j, i, text, ha="center", va="center", fontsize=6,
-                        color="black" if bright else "white")
+                ax.text(
+                    j, i, text, ha="center", va="center", fontsize=6, color="black" if bright else "white"
+                )
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     ax.figure.colorbar(image, ax=ax, label=zlabel)

@@ -159,8 +159,14 @@ def run_tasks(
     from tqdm.auto import tqdm
 
     n_unique = len(set(keys))
-    bar = tqdm(total=n_unique, initial=n_unique - len(todo), desc=desc or "tasks", unit="task",
-               disable=not progress, dynamic_ncols=True)
+    bar = tqdm(
+        total=n_unique,
+        initial=n_unique - len(todo),
+        desc=desc or "tasks",
+        unit="task",
+        disable=not progress,
+        dynamic_ncols=True,
+    )
     failures: list[tuple[str, BaseException]] = []
 
     def finish(key: str, rows: list[dict[str, Any]]) -> None:
@@ -181,14 +187,19 @@ def run_tasks(
                 _run_ray(fn, todo, workers, address, finish, failures)
     except KeyboardInterrupt:
         bar.close()
-        print(f"\ninterrupted: {len(done)} of {n_unique} tasks are finished and kept in {path}; "
-              "run the same command again to resume.", file=sys.stderr)
+        print(
+            f"\ninterrupted: {len(done)} of {n_unique} tasks are finished and kept in {path}; "
+            "run the same command again to resume.",
+            file=sys.stderr,
+        )
         raise
     bar.close()
     if failures:
         key, err = failures[0]
-        raise RuntimeError(f"{len(failures)} of {len(todo)} tasks failed (finished ones are kept in {path}); "
-                           f"first failure, task {todo[key]}: {type(err).__name__}: {err}") from err
+        raise RuntimeError(
+            f"{len(failures)} of {len(todo)} tasks failed (finished ones are kept in {path}); "
+            f"first failure, task {todo[key]}: {type(err).__name__}: {err}"
+        ) from err
     return [row for key in dict.fromkeys(keys) for row in done[key]]
 
 
@@ -209,7 +220,8 @@ def _run_pool(fn, todo, workers, finish, failures) -> None:  # noqa: ANN001 - pr
                     "the process pool broke (a worker died or could not start). A script that calls "
                     "run_tasks with the process backend must guard its top level with "
                     "`if __name__ == '__main__':` (workers are spawned and re-import the main module); "
-                    "a worker killed for lack of memory gives the same error") from err
+                    "a worker killed for lack of memory gives the same error"
+                ) from err
             else:
                 failures.append((key, err))
     except BaseException:

@@ -67,22 +67,27 @@ def summarize(
         for name in {k for row in group for k in row}:
             if name in task or name in _BOOKKEEPING or name in (value, success):
                 continue
-            nums = [float(r[name]) for r in group if isinstance(r.get(name), (int, float))
-                    and not isinstance(r.get(name), bool)]
+            nums = [
+                float(r[name])
+                for r in group
+                if isinstance(r.get(name), (int, float)) and not isinstance(r.get(name), bool)
+            ]
             if nums:
                 means[name] = sum(nums) / len(nums)
         n_solved = sum(bool(r.get(success, True)) for r in group)
-        configs.append({
-            **task,
-            "task_key": key,
-            "seeds": len(group),
-            "success_rate": n_solved / len(group) if group else math.nan,
-            f"median_{value}": median,
-            f"mean_{value}": mean,
-            f"std_{value}": std,
-            f"mean_{value}_solved_only": _stats(solved_values)[1],
-            "means": dict(sorted(means.items())),
-        })
+        configs.append(
+            {
+                **task,
+                "task_key": key,
+                "seeds": len(group),
+                "success_rate": n_solved / len(group) if group else math.nan,
+                f"median_{value}": median,
+                f"mean_{value}": mean,
+                f"std_{value}": std,
+                f"mean_{value}_solved_only": _stats(solved_values)[1],
+                "means": dict(sorted(means.items())),
+            }
+        )
     return configs
 
 
@@ -99,7 +104,7 @@ def write_summary(
     doc = {
         "value": value,
         "counting": f"unsolved runs ({success} false) are counted at the cap ('{cap}') in median/mean/std "
-                    f"of {value}; mean_{value}_solved_only excludes them",
+        f"of {value}; mean_{value}_solved_only excludes them",
         "configs": configs,
     }
     path = Path(out_dir) / "summary.json"

@@ -11,14 +11,16 @@ weights come from ``SeedSequence([seed, 0])``, its presentation order and noise 
 For speed, a task may hold a list of learning rates under ``eta``: then R = len(eta) * seeds replicas
 run in one learner (per-replica eta) and every row names its own ``eta``.
 
-Every row carries ``code``, a fingerprint of the sources that decide its numbers (``CODE_FILES``) as
-this process imported them: rows of one sweep computed by different versions of the code (an edit
+Every row carries ``code``, a fingerprint of the sources that decide its numbers (``CODE_FILES``; their
+syntax trees without docstrings, so reformatting and comments do not count) as this process imported
+them: rows of one sweep computed by different versions of the code (an edit
 between two resumed runs, or during a run: spawned pool workers import the files as they are on disk
 when they start) are detected by :func:`code_versions` instead of silently mixed.
 """
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import hashlib
 import itertools
@@ -65,14 +67,30 @@ CODE_FILES: tuple[str, ...] = (
 )
 
 
+def _normalised(source: bytes) -> bytes:
+    """The syntax tree of a source without docstrings: layout, comments and docs do not count."""
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        body = getattr(node, "body", None)
+        if (
+            isinstance(body, list)
+            and body
+            and isinstance(body[0], ast.Expr)
+            and isinstance(body[0].value, ast.Constant)
+            and isinstance(body[0].value.value, str)
+        ):
+            node.body = body[1:] or [ast.Pass()]
+    return ast.dump(tree).encode()
+
+
 def _fingerprint() -> str:
-    """The first 12 hex digits of SHA-1 over CODE_FILES (name and bytes), read now."""
+    """The first 12 hex digits of SHA-1 over CODE_FILES (name and syntax tree), read now."""
     root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha1()
     for name in CODE_FILES:
         path = root / name
         digest.update(name.encode())
-        digest.update(path.read_bytes() if path.exists() else b"<missing>")
+        digest.update(_normalised(path.read_bytes()) if path.exists() else b"<missing>")
     return digest.hexdigest()[:12]
 
 

@@ -88,19 +88,32 @@ class QueryParams:
     """Virtual inputs as queries (§5.2): how a query is answered and when it is used."""
 
     strategy: str = field(default="unequal", metadata={"help": "unequal, far, farlimit or middle (§5.2.2)"})
-    rule: str = field(default="nearest", metadata={
-        "help": "nearest-pattern rule for a fixed dataset: nearest, nearest-other, boltzmann (§5.2.1)"})
-    theta: float = field(default=1.0, metadata={"help": "Boltzmann temperature Theta (eq. 5.1)",
-                                                "range": "[0, inf)"})
-    rho: float = field(default=0.1, metadata={"help": "FAR/FARLIMIT distance threshold rho",
-                                              "range": "[0, inf)"})
-    limit: int = field(default=3, metadata={"help": "FARLIMIT: at most k queried patterns in a row",
-                                            "range": "[1, inf)"})
-    alpha: float = field(default=0.5, metadata={
-        "help": "MIDDLE: weight of the queried input in alpha*x_query + (1-alpha)*x_regular",
-        "range": "[0, 1]"})
-    continuous: bool = field(default=False, metadata={
-        "help": "the teacher answers any input (Square) instead of the nearest dataset pattern"})
+    rule: str = field(
+        default="nearest",
+        metadata={
+            "help": "nearest-pattern rule for a fixed dataset: nearest, nearest-other, boltzmann (§5.2.1)"
+        },
+    )
+    theta: float = field(
+        default=1.0, metadata={"help": "Boltzmann temperature Theta (eq. 5.1)", "range": "[0, inf)"}
+    )
+    rho: float = field(
+        default=0.1, metadata={"help": "FAR/FARLIMIT distance threshold rho", "range": "[0, inf)"}
+    )
+    limit: int = field(
+        default=3, metadata={"help": "FARLIMIT: at most k queried patterns in a row", "range": "[1, inf)"}
+    )
+    alpha: float = field(
+        default=0.5,
+        metadata={
+            "help": "MIDDLE: weight of the queried input in alpha*x_query + (1-alpha)*x_regular",
+            "range": "[0, 1]",
+        },
+    )
+    continuous: bool = field(
+        default=False,
+        metadata={"help": "the teacher answers any input (Square) instead of the nearest dataset pattern"},
+    )
 
     def __post_init__(self) -> None:
         if self.strategy not in STRATEGIES:
@@ -143,8 +156,14 @@ class QueryStrategy:
         idx = nearest_pattern(query, self.patterns, self.p.rule, self.rngs, current, self.p.theta)
         return self.patterns[idx], idx
 
-    def choose(self, query: np.ndarray, x_now: np.ndarray, idx_now: np.ndarray,
-               x_regular: np.ndarray, idx_regular: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def choose(
+        self,
+        query: np.ndarray,
+        x_now: np.ndarray,
+        idx_now: np.ndarray,
+        x_regular: np.ndarray,
+        idx_regular: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """query: (R, n_in) x_now + v of the step just learned; x_now/idx_now: that step's input and index;
         x_regular/idx_regular: the pattern the passive schedule would present next."""
         x_q, idx_q = self.answer(query, idx_now)

@@ -51,8 +51,9 @@ class ParityParams:
     """n-Parity with an n-h-1 'recoding' network."""
 
     n: int = field(default=4, metadata={"help": "number of inputs n (2 = XOR)", "range": "[1, 16]"})
-    hidden: int = field(default=0, metadata={"help": "hidden units h (0: h = ceil(1.5 n))",
-                                             "range": "[0, inf)"})
+    hidden: int = field(
+        default=0, metadata={"help": "hidden units h (0: h = ceil(1.5 n))", "range": "[0, inf)"}
+    )
 
     def __post_init__(self) -> None:
         if not 1 <= self.n <= 16:
@@ -117,14 +118,21 @@ class SquareParams:
 
     Datasets as in §4.6.4 (setting 'extrapolation' or 'noise') or §5.3.1 (setting 'active')."""
 
-    setting: str = field(default="extrapolation",
-                         metadata={"help": "extrapolation (§4.6.4), noise (§4.6.4) or active (§5.3.1)"})
+    setting: str = field(
+        default="extrapolation",
+        metadata={"help": "extrapolation (§4.6.4), noise (§4.6.4) or active (§5.3.1)"},
+    )
     hidden: int = field(default=4, metadata={"help": "hidden tanh units h", "range": "[1, inf)"})
-    n_train: int = field(default=0, metadata={"help": "training samples (0: 40, or 10 for 'active')",
-                                              "range": "[0, inf)"})
-    noise: float = field(default=-1.0, metadata={
-        "help": "half-width of the uniform training noise xi (<0: 0.15, the thesis's 'active' value)",
-        "range": "[0, inf) or <0"})
+    n_train: int = field(
+        default=0, metadata={"help": "training samples (0: 40, or 10 for 'active')", "range": "[0, inf)"}
+    )
+    noise: float = field(
+        default=-1.0,
+        metadata={
+            "help": "half-width of the uniform training noise xi (<0: 0.15, the thesis's 'active' value)",
+            "range": "[0, inf) or <0",
+        },
+    )
 
     def __post_init__(self) -> None:
         if self.setting not in SQUARE_SETTINGS:
@@ -159,8 +167,17 @@ def square(p: SquareParams, rng: np.random.Generator) -> Dataset:
         n = p.n_train or 40
         x = np.linspace(-1.5, 1.5, n)[:, None]
         x_val = rng.uniform(-1.5, 1.5, (40, 1))
-        return Dataset("square-noise", x, _square_f(x), x_val, _square_f(x_val), x_val, _square_f(x_val),
-                       noise=noise, f=_square_f)
+        return Dataset(
+            "square-noise",
+            x,
+            _square_f(x),
+            x_val,
+            _square_f(x_val),
+            x_val,
+            _square_f(x_val),
+            noise=noise,
+            f=_square_f,
+        )
     n = p.n_train or (10 if p.setting == "active" else 40)
     # 'active': 10 evenly spaced samples (random ones may miss the ends of the interval, and the
     # validation set on [-2, 2] then measures mostly extrapolation); 'extrapolation': 40 uniform samples
@@ -171,8 +188,9 @@ def square(p: SquareParams, rng: np.random.Generator) -> Dataset:
         x_test = np.linspace(-2.0, 2.0, 150)[:, None]
     else:
         x_val = x_test = np.linspace(-3.0, 3.0, 150)[:, None]
-    return Dataset(f"square-{p.setting}", x, y, x_val, _square_f(x_val), x_test, _square_f(x_test),
-                   f=_square_f)
+    return Dataset(
+        f"square-{p.setting}", x, y, x_val, _square_f(x_val), x_test, _square_f(x_test), f=_square_f
+    )
 
 
 def square_spec(p: SquareParams) -> NetworkSpec:

@@ -38,25 +38,52 @@ class TrainParams:
     order: str = field(default="sampled", metadata={"help": "ordered, shuffled, sampled or propselection"})
     cap: int = field(default=32000, metadata={"help": "maximal pattern presentations", "range": "[1, inf)"})
     stop: str = field(default="tolerance", metadata={"help": "tolerance, threshold, gl or cap"})
-    tolerance: float = field(default=TOLERANCE, metadata={
-        "help": "solved when every output is within this of its target (§4.6.2)", "range": "(0, inf)"})
-    threshold: float = field(default=0.15, metadata={
-        "help": "stop when the validation error is below this (stop=threshold)", "range": "(0, inf)"})
-    gl_alpha: float = field(default=0.05, metadata={
-        "help": "generalisation-loss level alpha of GL_alpha^k (eq. 4.30)", "range": "[0, inf)"})
-    gl_k: int = field(default=10, metadata={
-        "help": "memory k of GL_alpha^k: stop after k epochs in a row with GL > alpha", "range": "[1, inf)"})
-    m: float = field(default=1.0, metadata={
-        "help": "PROPSELECTION m: minimal probability as a fraction of the largest (§5.1)",
-        "range": "(0, 1]"})
-    epoch_size: int = field(default=0, metadata={
-        "help": "presentations per epoch (0: the dataset size N)", "range": "[0, inf)"})
-    val_measure: str = field(default="mse", metadata={
-        "help": "validation error: mse (mean squared) or sse (summed squared over the set)"})
+    tolerance: float = field(
+        default=TOLERANCE,
+        metadata={
+            "help": "solved when every output is within this of its target (§4.6.2)",
+            "range": "(0, inf)",
+        },
+    )
+    threshold: float = field(
+        default=0.15,
+        metadata={
+            "help": "stop when the validation error is below this (stop=threshold)",
+            "range": "(0, inf)",
+        },
+    )
+    gl_alpha: float = field(
+        default=0.05,
+        metadata={"help": "generalisation-loss level alpha of GL_alpha^k (eq. 4.30)", "range": "[0, inf)"},
+    )
+    gl_k: int = field(
+        default=10,
+        metadata={
+            "help": "memory k of GL_alpha^k: stop after k epochs in a row with GL > alpha",
+            "range": "[1, inf)",
+        },
+    )
+    m: float = field(
+        default=1.0,
+        metadata={
+            "help": "PROPSELECTION m: minimal probability as a fraction of the largest (§5.1)",
+            "range": "(0, 1]",
+        },
+    )
+    epoch_size: int = field(
+        default=0, metadata={"help": "presentations per epoch (0: the dataset size N)", "range": "[0, inf)"}
+    )
+    val_measure: str = field(
+        default="mse",
+        metadata={"help": "validation error: mse (mean squared) or sse (summed squared over the set)"},
+    )
 
     def __post_init__(self) -> None:
-        for name, value, known in (("order", self.order, ORDERS), ("stop", self.stop, STOPS),
-                                   ("val_measure", self.val_measure, VAL_MEASURES)):
+        for name, value, known in (
+            ("order", self.order, ORDERS),
+            ("stop", self.stop, STOPS),
+            ("val_measure", self.val_measure, VAL_MEASURES),
+        ):
             if value not in known:
                 raise did_you_mean(name, value, known)
         if self.cap < 1:
@@ -210,8 +237,9 @@ class _Queries:
             if (i < 0).any():  # the teacher answers a continuous query (Square): target f(x)
                 target = np.where((i < 0)[:, None], data.f(x), target)
             if data.noise > 0:
-                target = target + np.stack([rng.uniform(-data.noise, data.noise, target.shape[1])
-                                            for rng in self.rngs])
+                target = target + np.stack(
+                    [rng.uniform(-data.noise, data.noise, target.shape[1]) for rng in self.rngs]
+                )
             info = learner.learn(x, target, active)
             v = np.asarray(info.v)
             # an inactive replica keeps its last query: its schedule stays as it was
@@ -226,8 +254,13 @@ class _Queries:
         return np.stack(vs), np.stack(its), np.stack(used)
 
 
-def train(learner, data: Dataset, params: TrainParams, rngs: list[np.random.Generator],
-          query: QueryParams | None = None) -> TrainResult:
+def train(
+    learner,
+    data: Dataset,
+    params: TrainParams,
+    rngs: list[np.random.Generator],
+    query: QueryParams | None = None,
+) -> TrainResult:
     """Train the R replicas of ``learner`` (from ``make_learner``) on ``data`` until each one stops.
 
     rngs: one Generator per replica for presentation order and epoch noise (not the ones that drew the
@@ -313,5 +346,16 @@ def train(learner, data: Dataset, params: TrainParams, rngs: list[np.random.Gene
     test = _mse(forward_all(spec, weights, data.x_test), data.y_test) if data.x_test is not None else nan
     wrong = np.mean(np.any(np.abs(out - data.y[None]) >= params.tolerance, axis=2), axis=1)
     denom = np.maximum(presentations, 1)
-    return TrainResult(presentations, epochs, solved, _mse(out, data.y), val, test, wrong,
-                       shift_sum / denom, iter_sum / denom, queried_sum / denom, np.stack(curve, axis=1))
+    return TrainResult(
+        presentations,
+        epochs,
+        solved,
+        _mse(out, data.y),
+        val,
+        test,
+        wrong,
+        shift_sum / denom,
+        iter_sum / denom,
+        queried_sum / denom,
+        np.stack(curve, axis=1),
+    )

@@ -34,3 +34,12 @@ def test_passive_configs_have_no_query_fields_and_strategy_is_required():
         resolve("parity", {"rho": 0.5, "limit": 2})
     with pytest.raises(ValueError, match="only for a fixed dataset"):
         resolve("square", {"strategy": "unequal", "continuous": True})
+
+
+def test_code_fingerprint_ignores_layout_comments_and_docstrings():
+    from experiments.sweeps import _normalised
+
+    plain = _normalised(b"def f(x):\n    return x\n")
+    assert _normalised(b'def f(x):  # identity\n    """Doc."""\n\n    return (x)\n') == plain
+    assert _normalised(b"def f(x):\n    return x + 1\n") != plain
+    assert _normalised(b'"""Module doc."""\nA = 1\n') == _normalised(b"A = 1\n")
