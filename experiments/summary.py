@@ -5,7 +5,8 @@ summary holds every parameter of the task, ``seeds`` (rows), ``success_rate``, a
 std of the measure (``presentations`` by default). **Unsolved runs are counted at the cap**: their
 measure is replaced by the task's cap before the statistics (the file says so under ``"counting"``),
 which is also how the thesis's plots are "warped" by the abort limit (§4.6.3). The mean over solved runs
-only is given beside it, and the mean of every other numeric row field under ``"means"``.
+only is given beside it, and the mean of every other numeric row field under ``"means"``. The file is
+strict JSON: a statistic without a value (NaN, e.g. the solved-only mean when no run solved) is null.
 """
 
 from __future__ import annotations
@@ -108,5 +109,16 @@ def write_summary(
         "configs": configs,
     }
     path = Path(out_dir) / "summary.json"
-    path.write_text(json.dumps(doc, indent=1, allow_nan=True) + "\n")
+    path.write_text(json.dumps(_finite_or_none(doc), indent=1, allow_nan=False) + "\n")
     return path
+
+
+def _finite_or_none(value: Any) -> Any:
+    """NaN and infinities as null (strict JSON: e.g. the mean over solved runs when none solved)."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _finite_or_none(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite_or_none(v) for v in value]
+    return value

@@ -110,6 +110,20 @@ def test_summary_counts_unsolved_at_cap(tmp_path):
     assert "cap" in doc["counting"]
 
 
+def test_summary_is_strict_json_null_without_a_value(tmp_path):
+    tasks = [{"cap": 50, "seeds": 2}]
+    key = task_key(tasks[0])
+    rows = [{"task_key": key, "seed": s, "presentations": 50, "solved": False} for s in range(2)]
+    text = write_summary(tmp_path, tasks, rows).read_text()
+
+    def refuse(name):
+        raise ValueError(f"not strict JSON: {name}")
+
+    (config,) = json.loads(text, parse_constant=refuse)["configs"]
+    assert config["success_rate"] == 0.0 and config["median_presentations"] == 50.0
+    assert config["mean_presentations_solved_only"] is None
+
+
 def test_sweep_rows_same_inline_pool_and_eta_batched(tmp_path):
     from experiments.sweeps import CODE, grid, run_config
 
