@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -22,9 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--out", type=Path, required=True, help="output folder (PNGs, report.md, runs/)")
     parser.add_argument("--quick", action="store_true", help="tiny grids, caps and seeds: a smoke run")
     parser.add_argument("--seeds", type=int, default=25, help="runs per configuration. Default: 25 (thesis).")
-    parser.add_argument(
-        "--backend", default="process", help="process (default), ray or inline (chapters 4, 5)"
-    )
+    parser.add_argument("--backend", default="process", help="process (default), ray or inline")
     parser.add_argument(
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
@@ -32,6 +31,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--finished-only",
         action="store_true",
         help="run nothing: figures and report from the configurations already finished in OUT/runs (4, 5)",
+    )
+    parser.add_argument(
+        "--sb3",
+        action="store_true",
+        help="chapter 6: also compare the strategies with PPO curiosity and random actions "
+        "(experiments.rl_compare, the rl extra; ~6 min per env) into OUT/sb3, the report's last section",
     )
 
 
@@ -51,6 +56,17 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"turni figures: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
+    if args.sb3 and args.chapter != 6:
+        print(f"turni figures: error: --sb3 is for chapter 6, got --chapter {args.chapter}", file=sys.stderr)
+        return 2
+    if args.finished_only and args.chapter == 6:
+        print("turni figures: error: --finished-only is for chapters 4 and 5 (chapter 6 reuses finished "
+              "configurations anyway)", file=sys.stderr)  # fmt: skip
+        return 2
+    if args.sb3 and importlib.util.find_spec("stable_baselines3") is None:
+        print("turni figures: error: --sb3 needs the rl extra: pip install -e '.[rl]' torch==2.13.0",
+              file=sys.stderr)  # fmt: skip
+        return 2
     name = CHAPTERS[args.chapter]
     try:
         module = importlib.import_module(name)
@@ -63,9 +79,11 @@ def main(args: argparse.Namespace) -> int:
         )
         return 2
     start = time.perf_counter()
-    kwargs = {"quick": args.quick, "seeds": args.seeds}
+    kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
-        kwargs.update(backend=args.backend, workers=args.workers, finished_only=args.finished_only)
+        kwargs.update(finished_only=args.finished_only)
+    else:
+        kwargs.update(sb3=args.sb3)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:

@@ -90,3 +90,24 @@ def test_figures_quick(tmp_path, chapter):
 def test_figures_bad_chapter(tmp_path):
     res = turni("figures", "--chapter", "9", "--out", str(tmp_path))
     assert res.returncode == 2 and "--chapter must be one of 4, 5, 6, got 9" in res.stderr
+
+
+@pytest.mark.parametrize(
+    ("flags", "message"),
+    [
+        (["--chapter", "4", "--sb3"], "--sb3 is for chapter 6, got --chapter 4"),
+        (["--chapter", "6", "--finished-only"], "--finished-only is for chapters 4 and 5"),
+    ],
+)
+def test_figures_chapter_specific_flags_exit_2(tmp_path, flags, message):
+    res = turni("figures", *flags, "--out", str(tmp_path / "x"))
+    assert res.returncode == 2 and message in res.stderr
+    assert not (tmp_path / "x").exists()  # nothing ran
+
+
+def test_figures_chapter6_runs_on_the_chosen_backend(tmp_path):
+    res = turni("figures", "--chapter", "6", "--out", str(tmp_path), "--quick", "--seeds", "2",
+                "--backend", "inline")  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    report = (tmp_path / "report.md").read_text()
+    assert "2 seeds x 4000 steps" in report and "turni figures --chapter 6 --sb3" in report
