@@ -227,10 +227,16 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             for i in range(n0):  # back to the last accepted point
                 A[u0 + i] = x0[i] + v[i]
             stale = True
+            eps_rejected = eps
             if math.isfinite(obj_new):
                 eps = _clip(eps / (1.0 + math.sqrt(obj_new / obj)), eps_min, eps_max)
             else:
                 eps = eps_min
+            if eps == eps_rejected:
+                # the stepwidth is stuck at eps_min: every later step would repeat this one (same v, deltas
+                # and eps) and be rejected until max_iter. Count them as the loop would, without doing
+                # them (same v, same iterations and hit flag, bit for bit).
+                it = max_iter
     if stale:  # the activations at the last accepted point (recomputed: same operations, same bits)
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
     return it, F, e0
