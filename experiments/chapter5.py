@@ -46,8 +46,11 @@ QUERIES = [  # (label, query fields) of the §5.2 strategies on a fixed dataset
     ("UNEQUAL, nearest", {"strategy": "unequal", "rule": "nearest"}),
     ("UNEQUAL, nearest-other", {"strategy": "unequal", "rule": "nearest-other"}),
     ("UNEQUAL, Boltzmann 1", {"strategy": "unequal", "rule": "boltzmann", "theta": 1.0}),
-    ("FAR rho=1", {"strategy": "far", "rule": "nearest-other", "rho": 1.0}),
-    ("FARLIMIT rho=1 k=3", {"strategy": "farlimit", "rule": "nearest-other", "rho": 1.0, "limit": 3}),
+    # FAR's rho on the distance between the answered and the current pattern (§5.2.2): +-1 patterns are
+    # 2 apart at the least (one bit), so rho = 2.5 uses only answers that differ in two or more bits
+    # (rho < 2 would filter nothing: FAR would equal UNEQUAL with nearest-other)
+    ("FAR rho=2.5", {"strategy": "far", "rule": "nearest-other", "rho": 2.5}),
+    ("FARLIMIT rho=2.5 k=3", {"strategy": "farlimit", "rule": "nearest-other", "rho": 2.5, "limit": 3}),
 ]
 SQUARE_QUERIES = [
     ("FAR rho=0.1", {"strategy": "far", "rho": 0.1, "continuous": True}),
