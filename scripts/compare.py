@@ -83,10 +83,10 @@ def main(args: argparse.Namespace) -> int:
             positive_int("workers", workers)
         sb3_seeds = positive_int("sb3-seeds", option(args, config, "sb3_seeds", 5))
         if args.sb3:
-            import importlib.util
+            from agents.rl import missing_extra
 
-            if importlib.util.find_spec("stable_baselines3") is None:
-                raise ValueError("--sb3 needs the rl extra: pip install -e '.[rl]' torch==2.13.0")
+            if missing := missing_extra():
+                raise ValueError(f"--sb3: {missing}")
     except ValueError as err:
         print(f"turni compare: error: {err}", file=sys.stderr)
         return 2

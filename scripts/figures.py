@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import importlib.util
 import sys
 import time
 from pathlib import Path
@@ -63,10 +62,12 @@ def main(args: argparse.Namespace) -> int:
         print("turni figures: error: --finished-only is for chapters 4 and 5 (chapter 6 reuses finished "
               "configurations anyway)", file=sys.stderr)  # fmt: skip
         return 2
-    if args.sb3 and importlib.util.find_spec("stable_baselines3") is None:
-        print("turni figures: error: --sb3 needs the rl extra: pip install -e '.[rl]' torch==2.13.0",
-              file=sys.stderr)  # fmt: skip
-        return 2
+    if args.sb3:
+        from agents.rl import missing_extra
+
+        if missing := missing_extra():
+            print(f"turni figures: error: --sb3: {missing}", file=sys.stderr)
+            return 2
     name = CHAPTERS[args.chapter]
     try:
         module = importlib.import_module(name)

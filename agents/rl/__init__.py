@@ -7,5 +7,17 @@
   (``turni enjoy``).
 
 Only numpy and gymnasium are imported here; torch and SB3 load when training starts
-(``pip install 'turni-loop[rl]'`` if they are missing).
+(:data:`INSTALL` if they are missing).
 """
+
+import importlib.util
+
+INSTALL = "pip install -e '.[rl]' torch==2.13.0"  # torch pinned: unpinned it pulls a CUDA build
+
+
+def missing_extra() -> str | None:
+    """None if stable-baselines3 can be imported, else the message naming the install that fixes it
+    (a cheap check: nothing is imported)."""
+    if importlib.util.find_spec("stable_baselines3") is None:
+        return f"stable-baselines3 and torch are needed (the rl extra): {INSTALL}"
+    return None

@@ -30,6 +30,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.rl import INSTALL
 from agents.rl.world_model import WorldModelParams
 from agents.rl.wrappers import (
     INFO_TASK,
@@ -47,9 +48,7 @@ def require_sb3() -> Any:
     try:
         import stable_baselines3
     except ImportError as err:  # pragma: no cover - the rl extra is installed in CI
-        raise ImportError(
-            "stable-baselines3 and torch are needed for RL: pip install 'turni-loop[rl]'"
-        ) from err
+        raise ImportError(f"stable-baselines3 and torch are needed for RL: {INSTALL}") from err
     return stable_baselines3
 
 

@@ -142,3 +142,14 @@ def test_ppo_on_the_task_reward_beats_random_actions(tmp_path) -> None:  # noqa:
             "Turni-v0", lambda env, obs, a=agent: a.predict(obs, deterministic=True)[0], eval_seeds, kwargs
         )
         assert ppo_return > random_return + 50, (seed, ppo_return, random_return)
+
+
+def test_missing_extra_names_the_pinned_install(monkeypatch):
+    import importlib.util
+
+    import agents.rl
+
+    assert agents.rl.missing_extra() is None  # the rl extra is installed here
+    monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
+    message = agents.rl.missing_extra()
+    assert message is not None and "pip install -e '.[rl]' torch==2.13.0" in message
