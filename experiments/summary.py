@@ -109,16 +109,16 @@ def write_summary(
         "configs": configs,
     }
     path = Path(out_dir) / "summary.json"
-    path.write_text(json.dumps(_finite_or_none(doc), indent=1, allow_nan=False) + "\n")
+    path.write_text(json.dumps(finite_or_none(doc), indent=1, allow_nan=False) + "\n")
     return path
 
 
-def _finite_or_none(value: Any) -> Any:
+def finite_or_none(value: Any) -> Any:
     """NaN and infinities as null (strict JSON: e.g. the mean over solved runs when none solved)."""
     if isinstance(value, float) and not math.isfinite(value):
         return None
     if isinstance(value, dict):
-        return {k: _finite_or_none(v) for k, v in value.items()}
+        return {k: finite_or_none(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_finite_or_none(v) for v in value]
+        return [finite_or_none(v) for v in value]
     return value

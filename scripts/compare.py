@@ -17,11 +17,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
-from typing import Any
 
 from scripts.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
 
@@ -47,16 +45,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "~20-40 s per PPO run). Writes DIR/sb3/rl_compare.md and .json.")  # fmt: skip
     parser.add_argument("--sb3-seeds", type=int, default=None,
                         help="seeds of the --sb3 comparison. Default: 5.")  # fmt: skip
-
-
-def _finite_or_none(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite_or_none(v) for k, v in obj.items()}
-    if isinstance(obj, list):
-        return [_finite_or_none(v) for v in obj]
-    return obj
 
 
 def main(args: argparse.Namespace) -> int:
@@ -93,6 +81,7 @@ def main(args: argparse.Namespace) -> int:
 
     from agents.compare import run_pair, summarize_pairs, table
     from experiments.runner import RESULTS, run_tasks
+    from experiments.summary import finite_or_none
 
     tasks = [
         make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
@@ -116,7 +105,7 @@ def main(args: argparse.Namespace) -> int:
         "runs": entries,
     }  # fmt: skip
     out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(_finite_or_none(summary), indent=1) + "\n")
+    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=1) + "\n")
     print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
           f"(second-half averages, mean over seeds):\n")  # fmt: skip
     print(table(entries))
