@@ -2,7 +2,7 @@
 
 One task is one ``strategy/learner`` pair over ``seeds`` seeds (replicas of one batched loop); it
 writes its per-step traces to ``<traces>/<strategy>_<learner>.npz`` and returns one result row per seed
-(:func:`agents.summary.rows`), so the sweep runner (``experiments.runner.run_tasks``) keeps every
+(:func:`agents.summary.rows`), so the sweep runner (``turni_lab.experiments.runner.run_tasks``) keeps every
 finished pair when a comparison is interrupted.
 """
 
@@ -131,7 +131,7 @@ def load_traces(path: str | Path) -> dict[str, np.ndarray]:
 
 def summarize_pairs(tasks: list[dict[str, Any]], result_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One entry per task: its parameters and the aggregate over its seeds (``"runs"`` of summary.json)."""
-    from experiments.runner import task_key
+    from turni_lab.experiments.runner import task_key
 
     out = []
     for task in tasks:

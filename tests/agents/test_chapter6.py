@@ -1,4 +1,4 @@
-"""experiments.chapter6 end to end at a tiny budget: five figures and a report with every claim."""
+"""turni_lab.experiments.chapter6 end to end at a tiny budget: five figures and a report with every claim."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 
 
 def test_quick_chapter6_writes_figures_and_report(tmp_path):
-    from experiments.chapter6 import main
+    from turni_lab.experiments.chapter6 import main
 
     report = main(tmp_path, quick=True, seeds=2, backend="inline")
     text = report.read_text()

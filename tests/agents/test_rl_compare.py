@@ -1,11 +1,11 @@
-"""experiments/rl_compare.py: the quality measures and (slow) the whole quick comparison."""
+"""turni_lab/experiments/rl_compare.py: the quality measures and (slow) the whole quick comparison."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from experiments import rl_compare
+from turni_lab.experiments import rl_compare
 
 pytestmark = pytest.mark.rl
 
@@ -51,7 +51,7 @@ def test_every_method_starts_a_seed_from_the_loops_initial_model() -> None:
     for r, seed in enumerate(seeds):
         wm.load_state_dict(rl_compare.initial_state(seed))
         assert np.array_equal(wm.net.W[0], loop_W[r])
-    from experiments.chapter6 import initial_det_signs
+    from turni_lab.experiments.chapter6 import initial_det_signs
 
     signs = initial_det_signs(5)
     assert [np.sign(rl_compare.initial_det(s)) for s in range(5)] == list(signs)

@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from experiments.runner import RESULTS, example_task, read_results, run_tasks, task_key
-from experiments.summary import write_summary
+from turni_lab.experiments.runner import RESULTS, example_task, read_results, run_tasks, task_key
+from turni_lab.experiments.summary import write_summary
 
 TASKS = [{"x": float(i), "seeds": 3} for i in range(5)]
 
@@ -125,7 +125,7 @@ def test_summary_is_strict_json_null_without_a_value(tmp_path):
 
 
 def test_sweep_rows_same_inline_pool_and_eta_batched(tmp_path):
-    from experiments.sweeps import CODE, grid, run_config
+    from turni_lab.experiments.sweeps import CODE, grid, run_config
 
     tasks = grid(
         "parity", {"n": [2], "learner": ["backmodel"], "eta": [0.2, 0.4], "seeds": [3], "cap": [800]}
@@ -156,7 +156,7 @@ def test_ctrl_c_keeps_finished_tasks_and_says_where(tmp_path, capsys):
 
 
 def test_code_warning_names_rows_of_other_code():
-    from experiments.sweeps import CODE, code_warning
+    from turni_lab.experiments.sweeps import CODE, code_warning
 
     assert code_warning([{"code": CODE}, {"code": CODE}]) is None
     text = code_warning([{"code": CODE}, {"code": "0123456789ab"}, {}])

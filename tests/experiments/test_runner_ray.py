@@ -7,7 +7,7 @@ import os
 
 import pytest
 
-from experiments.runner import example_task, run_tasks
+from turni_lab.experiments.runner import example_task, run_tasks
 
 pytestmark = pytest.mark.ray
 ray = pytest.importorskip("ray")
@@ -39,7 +39,7 @@ def test_ray_resumes(local_ray, tmp_path):
 
 
 def test_ray_sweep_rows_match_inline(local_ray, tmp_path):
-    from experiments.sweeps import grid, run_config
+    from turni_lab.experiments.sweeps import grid, run_config
 
     tasks = grid(
         "parity", {"n": [2], "learner": ["backprop", "backmodel-fullbp"], "seeds": [2], "cap": [400]}

@@ -1,4 +1,5 @@
-"""Sweep grids (experiments.sweeps): query parameters, refused combinations, the code fingerprint."""
+"""Sweep grids (turni_lab.experiments.sweeps): query parameters, refused combinations,
+the code fingerprint."""
 
 from __future__ import annotations
 
@@ -6,7 +7,7 @@ import re
 
 import pytest
 
-from experiments.sweeps import CODE, grid, resolve, run_config
+from turni_lab.experiments.sweeps import CODE, grid, resolve, run_config
 
 
 def test_query_grid_runs_with_every_nearest_rule():
@@ -37,7 +38,7 @@ def test_passive_configs_have_no_query_fields_and_strategy_is_required():
 
 
 def test_code_fingerprint_ignores_layout_comments_and_docstrings():
-    from experiments.sweeps import _normalised
+    from turni_lab.experiments.sweeps import _normalised
 
     plain = _normalised(b"def f(x):\n    return x\n")
     assert _normalised(b'def f(x):  # identity\n    """Doc."""\n\n    return (x)\n') == plain

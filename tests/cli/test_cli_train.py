@@ -15,7 +15,7 @@ import pytest
 pytestmark = pytest.mark.rl
 
 ROOT = Path(__file__).resolve().parents[2]
-TURNI = [sys.executable, "-m", "scripts.cli"]
+TURNI = [sys.executable, "-m", "turni_lab.cli.cli"]
 
 
 def _run(args: list[str], cwd: Path = ROOT) -> subprocess.CompletedProcess:
@@ -85,7 +85,7 @@ def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Pa
     ],
 )
 def test_bad_input_exits_2_with_a_message(args: list[str], message: str, tmp_path: Path) -> None:
-    from scripts import train
+    from turni_lab.cli import train
 
     parser = argparse.ArgumentParser()
     train.add_arguments(parser)
@@ -103,7 +103,7 @@ def test_bad_input_exits_2_with_a_message(args: list[str], message: str, tmp_pat
 def test_enjoy_spawn_without_a_display_saves_the_recording_and_says_so(
     trained: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture
 ) -> None:
-    from scripts import enjoy
+    from turni_lab.cli import enjoy
 
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

@@ -1,6 +1,6 @@
 """Aggregate the rows of a sweep per configuration and write ``OUT/summary.json``.
 
-One configuration is one task of :func:`experiments.runner.run_tasks` (all its seeds). For each the
+One configuration is one task of :func:`turni_lab.experiments.runner.run_tasks` (all its seeds). For each the
 summary holds every parameter of the task, ``seeds`` (rows), ``success_rate``, and the median, mean and
 std of the measure (``presentations`` by default). **Unsolved runs are counted at the cap**: their
 measure is replaced by the task's cap before the statistics (the file says so under ``"counting"``),
@@ -17,7 +17,7 @@ from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from experiments.runner import task_key
+from turni_lab.experiments.runner import task_key
 
 _BOOKKEEPING = ("task_key", "row_index", "task_rows", "seed")
 

@@ -14,7 +14,11 @@ import time
 from pathlib import Path
 
 HELP = "reproduce the thesis's figures and write a report"
-CHAPTERS = {4: "experiments.chapter4", 5: "experiments.chapter5", 6: "experiments.chapter6"}
+CHAPTERS = {
+    4: "turni_lab.experiments.chapter4",
+    5: "turni_lab.experiments.chapter5",
+    6: "turni_lab.experiments.chapter6",
+}
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -20,14 +20,14 @@ _TASKS = ("parity", "encoder", "square")
 
 
 def _groups():  # noqa: ANN202 - the parameter dataclasses, imported lazily (numba) only when run
-    from experiments.sweeps import GROUPS, TASK_PARAMS
+    from turni_lab.experiments.sweeps import GROUPS, TASK_PARAMS
     from worldmodels.selection import QueryParams
 
     return TASK_PARAMS, (*GROUPS, QueryParams)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from scripts.params import add_dataclass_arguments
+    from turni_lab.cli.params import add_dataclass_arguments
 
     task_params, groups = _groups()
     parser.add_argument(
@@ -49,7 +49,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
     parser.add_argument("--dry-run", action="store_true", help="print the grid size and exit")
-    from experiments.sweeps import COMMON_DEFAULTS, TASK_DEFAULTS
+    from turni_lab.experiments.sweeps import COMMON_DEFAULTS, TASK_DEFAULTS
 
     def show(values: dict) -> str:
         return ", ".join(f"--{k.replace('_', '-')} {v}" for k, v in values.items())
@@ -78,7 +78,7 @@ def _lists(args: argparse.Namespace) -> dict[str, list]:
 
 
 def main(args: argparse.Namespace) -> int:
-    from experiments.runner import BACKENDS
+    from turni_lab.experiments.runner import BACKENDS
 
     task_params, _ = _groups()
     lists = _lists(args)
@@ -104,7 +104,7 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"turni sweep: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
-    from experiments.sweeps import grid
+    from turni_lab.experiments.sweeps import grid
 
     try:
         tasks = grid(args.task, lists)
@@ -115,9 +115,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"{args.task}: {len(tasks)} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
     if args.dry_run:
         return 0
-    from experiments.runner import run_tasks
-    from experiments.summary import write_summary
-    from experiments.sweeps import run_config
+    from turni_lab.experiments.runner import run_tasks
+    from turni_lab.experiments.summary import write_summary
+    from turni_lab.experiments.sweeps import run_config
 
     try:
         rows = run_tasks(
@@ -135,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         return 130
     path = write_summary(args.out, tasks, rows)
-    from experiments.sweeps import code_warning
+    from turni_lab.experiments.sweeps import code_warning
 
     warning = code_warning(rows)
     if warning:

@@ -17,7 +17,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from scripts.params import add_dataclass_arguments, dataclass_from_args, load_config
+from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "run one controller/model/strategy configuration, optionally live in Rerun"
 TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000}

@@ -23,7 +23,7 @@ from typing import Any
 from agents.rl.training import TrainParams
 from agents.rl.world_model import WorldModelParams
 from agents.strategies import StrategyParams
-from scripts.params import add_dataclass_arguments, dataclass_from_args, load_config
+from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "train a stable-baselines3 agent on a Turni env"
 

@@ -38,7 +38,7 @@ def comparison_grid(
     eta_batched: bool = False,
 ) -> list[dict]:
     """The 4-Parity comparison grid as runner tasks (eta as a list per task if ``eta_batched``)."""
-    from experiments.sweeps import grid
+    from turni_lab.experiments.sweeps import grid
 
     lists = {
         "n": [4],
@@ -58,8 +58,8 @@ def comparison_grid(
 
 
 def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[float, list[dict]]:
-    from experiments.runner import run_tasks
-    from experiments.sweeps import run_config
+    from turni_lab.experiments.runner import run_tasks
+    from turni_lab.experiments.sweeps import run_config
 
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
@@ -69,7 +69,7 @@ def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[fl
 
 def run(quick: bool = False) -> dict[str, float]:
     """Wall times in seconds; quick: 2 seeds, cap 2 000 (seconds instead of minutes)."""
-    from experiments.sweeps import run_config
+    from turni_lab.experiments.sweeps import run_config
 
     seeds, cap = (2, 2000) if quick else (25, 32000)
     prefix = f"sweeps/parity4-grid/seeds{seeds}-cap{cap}"

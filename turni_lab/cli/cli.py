@@ -1,7 +1,8 @@
 """``turni``: the command line of turni-loop.
 
-Each subcommand lives in ``scripts/<name>.py`` and exposes ``HELP`` (one line), ``add_arguments(parser)``
-and ``main(args) -> int``. Modules are imported only for the subcommand that runs, so ``turni --help``
+Each subcommand lives in ``turni_lab/cli/<name>.py`` and exposes ``HELP`` (one line),
+``add_arguments(parser)`` and ``main(args) -> int``. Modules are imported
+only for the subcommand that runs, so ``turni --help``
 stays fast (no numpy, torch or rerun at start-up).
 """
 
@@ -14,13 +15,13 @@ from collections.abc import Sequence
 
 # name -> (module, one-line help). The order is the order of `turni --help`.
 COMMANDS: dict[str, tuple[str, str]] = {
-    "run": ("scripts.run", "run one controller/model/strategy configuration, optionally live in Rerun"),
-    "compare": ("scripts.compare", "compare strategy/learner pairs over many seeds (chapter 6)"),
-    "sweep": ("scripts.sweep", "sweep a parameter grid of the chapter-4/5 tasks (process pool or Ray)"),
-    "figures": ("scripts.figures", "reproduce the thesis's figures and write a report"),
-    "train": ("scripts.train", "train a stable-baselines3 agent on a Turni env"),
-    "enjoy": ("scripts.enjoy", "run a trained stable-baselines3 policy, optionally live in Rerun"),
-    "bench": ("scripts.bench", "benchmarks: print figures and write them as JSON"),
+    "run": ("turni_lab.cli.run", "run one controller/model/strategy configuration, optionally live in Rerun"),
+    "compare": ("turni_lab.cli.compare", "compare strategy/learner pairs over many seeds (chapter 6)"),
+    "sweep": ("turni_lab.cli.sweep", "sweep a parameter grid of the chapter-4/5 tasks (process pool or Ray)"),
+    "figures": ("turni_lab.cli.figures", "reproduce the thesis's figures and write a report"),
+    "train": ("turni_lab.cli.train", "train a stable-baselines3 agent on a Turni env"),
+    "enjoy": ("turni_lab.cli.enjoy", "run a trained stable-baselines3 policy, optionally live in Rerun"),
+    "bench": ("turni_lab.cli.bench", "benchmarks: print figures and write them as JSON"),
 }
 
 

@@ -1,7 +1,8 @@
 """Reading sweep rows back and writing ``report.md``: each thesis claim beside what was measured.
 
-Rows are those of :func:`experiments.runner.run_tasks` (one per seed and configuration). Presentations
-of unsolved runs are counted at the cap, as in the thesis's plots (§4.6.3: "flat regions at this level
+Rows are those of :func:`turni_lab.experiments.runner.run_tasks` (one per seed and configuration).
+Presentations of unsolved runs are counted at the cap, as in the thesis's
+plots (§4.6.3: "flat regions at this level
 which do not reflect the true behaviour").
 """
 

@@ -15,8 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments import plotting as pl
-from experiments.report import Claim, mean_of, runs_matrix, select, success
+from turni_lab.experiments import plotting as pl
+from turni_lab.experiments.report import Claim, mean_of, runs_matrix, select, success
 
 FULL = "backmodel-fullbp"
 SQUARE = {"setting": "active", "learner": FULL, "gamma": 0.5, "init": 0.1, "order": "propselection"}
@@ -60,7 +60,7 @@ SQUARE_QUERIES = [
 
 
 def plan(quick: bool, seeds: int) -> list[dict[str, Any]]:
-    from experiments.sweeps import grid, resolve
+    from turni_lab.experiments.sweeps import grid, resolve
 
     g = grids(quick)
     s = [seeds]
@@ -298,10 +298,10 @@ def main(
     """Run chapter 5 (resumable), write Figs 5.2-5.4 and OUT/report.md; returns the report's path.
 
     finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
-    from experiments.report import write_report
-    from experiments.runner import read_results, run_tasks, task_key
-    from experiments.summary import write_summary
-    from experiments.sweeps import code_note, run_config
+    from turni_lab.experiments.report import write_report
+    from turni_lab.experiments.runner import read_results, run_tasks, task_key
+    from turni_lab.experiments.summary import write_summary
+    from turni_lab.experiments.sweeps import code_note, run_config
 
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)

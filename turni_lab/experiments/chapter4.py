@@ -2,7 +2,8 @@
 
 All sweeps write into one resumable folder ``OUT/runs`` (identical configurations of different figures
 run once; a rerun after an interruption continues where it stopped). ``quick`` shrinks seeds, caps and
-grids for a smoke run whose numbers mean little. Claims and verdicts: ``experiments/chapter4_claims.py``.
+grids for a smoke run whose numbers mean little.
+Claims and verdicts: ``turni_lab/experiments/chapter4_claims.py``.
 """
 
 from __future__ import annotations
@@ -13,8 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from experiments import plotting as pl
-from experiments.report import runs_matrix, select
+from turni_lab.experiments import plotting as pl
+from turni_lab.experiments.report import runs_matrix, select
 
 GIANT, BM, FULL, BP = "backmodelgiant", "backmodel", "backmodel-fullbp", "backprop"
 NAMES = {BP: "BACKPROP", GIANT: "BACKMODELGIANT", BM: "BACKMODEL", FULL: "BACKMODELFULLBP"}
@@ -59,7 +60,7 @@ def grids(quick: bool) -> dict[str, Any]:
 
 def plan(quick: bool, seeds: int) -> list[dict[str, Any]]:
     """Every configuration of chapter 4 (resolved runner tasks), heaviest families first."""
-    from experiments.sweeps import grid
+    from turni_lab.experiments.sweeps import grid
 
     g = grids(quick)
     s = [seeds]
@@ -178,9 +179,9 @@ def run_all(  # noqa: ANN201
 ):
     """Run (or resume) every sweep of chapter 4; returns all rows. finished_only: run nothing, use the
     configurations already finished in OUT/runs (a partial report of an interrupted run)."""
-    from experiments.runner import read_results, run_tasks, task_key
-    from experiments.summary import write_summary
-    from experiments.sweeps import run_config
+    from turni_lab.experiments.runner import read_results, run_tasks, task_key
+    from turni_lab.experiments.summary import write_summary
+    from turni_lab.experiments.sweeps import run_config
 
     tasks = plan(quick, seeds)
     if finished_only:
@@ -413,7 +414,7 @@ def square_extrapolation(out: Path, quick: bool, seeds: int) -> tuple[dict[str, 
     """Fig 4.20: train BACKPROP and BACKMODELFULLBP on Square (eta 0.05, gamma 0.5, 6 000 presentations)
     per init, plot one randomly picked instance each against the target on [-3, 3]; returns per rule and
     init the (inside, outside) test MSEs over seeds (|x| <= 1.5 and > 1.5)."""
-    from experiments.sweeps import resolve, train_config
+    from turni_lab.experiments.sweeps import resolve, train_config
     from worldmodels.tasks import forward_all
 
     g = grids(quick)
@@ -466,9 +467,9 @@ def main(
     """Run chapter 4 (resumable), write Figs 4.10-4.21 and OUT/report.md; returns the report's path.
 
     finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
-    from experiments.chapter4_claims import claims
-    from experiments.report import write_report
-    from experiments.sweeps import code_note
+    from turni_lab.experiments.chapter4_claims import claims
+    from turni_lab.experiments.report import write_report
+    from turni_lab.experiments.sweeps import code_note
 
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)

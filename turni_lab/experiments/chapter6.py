@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.plotting import hose, new_figure, save
+from turni_lab.experiments.plotting import hose, new_figure, save
 
 HIGH_DAMPING = 0.01  # "high damping" of Fig. 6.4 (the thesis gives no value): 10x the default 0.001
 RHOS = (0.001, 0.01, 0.03, 0.1, 0.3, 1.0)  # Fig. 6.5 (its caption lists 0.001 three times)
@@ -127,7 +127,7 @@ def plan(runs: Path, seeds: int, steps: int) -> dict[str, dict[str, Any]]:
 
 # -- measures ----------------------------------------------------------------------------------------------
 def per_seed(rows: list[dict[str, Any]], task: dict[str, Any], key: str) -> np.ndarray:
-    from experiments.runner import task_key
+    from turni_lab.experiments.runner import task_key
 
     k = task_key(task)
     return np.array([float(r[key]) for r in sorted(rows, key=lambda r: r["seed"]) if r["task_key"] == k])
@@ -443,7 +443,7 @@ def claims(t: dict[str, dict[str, Any]], rows: list[dict[str, Any]]) -> dict[str
 
 
 def _key(task: dict[str, Any]) -> str:
-    from experiments.runner import task_key
+    from turni_lab.experiments.runner import task_key
 
     return task_key(task)
 
@@ -660,7 +660,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     import time
 
     from agents.compare import run_pair
-    from experiments.runner import run_tasks
+    from turni_lab.experiments.runner import run_tasks
 
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
@@ -678,7 +678,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     figures = {"6.3": fig_6_3(t, figs), "6.4": fig_6_4(t, figs), "6.5": fig_6_5(t, rows, figs),
                "6.6": fig_6_6(t, figs), "6.7": fig_6_7(t, figs)}  # fmt: skip
     if sb3:
-        from experiments import rl_compare
+        from turni_lab.experiments import rl_compare
 
         rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
     return write_report(out, t, rows, figures, seeds, steps, quick, wall)

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-TURNI = [sys.executable, "-m", "scripts.cli"]
+TURNI = [sys.executable, "-m", "turni_lab.cli.cli"]
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -19,7 +19,7 @@ SECTIONS: dict[str, str] = {
     "worldmodels": "worldmodels.benchmark",
     "envs": "turni_env.benchmark",
     "loop": "agents.benchmark",
-    "sweeps": "experiments.benchmark",
+    "sweeps": "turni_lab.experiments.benchmark",
     "rl": "agents.rl_benchmark",
 }
 HELP = "benchmarks: print figures and write them as JSON"

@@ -21,7 +21,7 @@ import sys
 import time
 from pathlib import Path
 
-from scripts.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
+from turni_lab.cli.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
 
 HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
 DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel"
@@ -80,8 +80,8 @@ def main(args: argparse.Namespace) -> int:
         return 2
 
     from agents.compare import run_pair, summarize_pairs, table
-    from experiments.runner import RESULTS, run_tasks
-    from experiments.summary import finite_or_none
+    from turni_lab.experiments.runner import RESULTS, run_tasks
+    from turni_lab.experiments.summary import finite_or_none
 
     tasks = [
         make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
@@ -111,12 +111,12 @@ def main(args: argparse.Namespace) -> int:
     print(table(entries))
     print(f"\nwall time {wall:.1f} s; wrote {out / 'summary.json'}, traces in {out / 'traces'}")
     if not args.no_figures:
-        from experiments.chapter6 import plot_pairs
+        from turni_lab.experiments.chapter6 import plot_pairs
 
         paths = plot_pairs(entries, out / "figures", title=f"{env}, controller {controller}")
         print(f"figures: {', '.join(str(p) for p in paths)}")
     if args.sb3:
-        from experiments import rl_compare
+        from turni_lab.experiments import rl_compare
 
         report = rl_compare.main(out / "sb3", seeds=sb3_seeds, steps=steps, envs=(env,))
         print(report.read_text())

@@ -4,7 +4,7 @@ A task is a flat JSON-able dict naming the ``task`` (parity, encoder, square) an
 the configuration: the task's (``ParityParams`` ...), the learning rule's (``LearnParams``), the
 training protocol's (``TrainParams``) and the run's (``RunParams``: learner, init, seeds). ``run_config``
 trains all seeds of the configuration as R replicas of one learner and returns one row per seed;
-``experiments.runner.run_tasks`` farms the tasks out. Replica r uses seed ``seed0 + r``: its initial
+``turni_lab.experiments.runner.run_tasks`` farms the tasks out. Replica r uses seed ``seed0 + r``: its initial
 weights come from ``SeedSequence([seed, 0])``, its presentation order and noise from
 ``SeedSequence([seed, 1])``, so every configuration sees the same seeds (common random numbers).
 

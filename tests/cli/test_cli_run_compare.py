@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def turni(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "scripts.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "turni_lab.cli.cli", *args], capture_output=True, text=True,
                           cwd=cwd or ROOT, timeout=240)  # fmt: skip
 
 
@@ -59,7 +59,7 @@ def test_run_invalid_parameter_exits_2_in_a_subprocess():
     ],
 )
 def test_run_invalid_input_exits_2_before_running(args, message, capsys):
-    from scripts.cli import main
+    from turni_lab.cli.cli import main
 
     assert main(["run", "--steps", "10", *args]) == 2
     captured = capsys.readouterr()
@@ -110,7 +110,7 @@ def test_compare_ctrl_c_keeps_finished_pairs_and_says_where(tmp_path):
 
     out = tmp_path / "cc"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "scripts.cli", "compare", "--runs", "passive/backprop,middle/backmodel",
+        [sys.executable, "-m", "turni_lab.cli.cli", "compare", "--runs", "passive/backprop,middle/backmodel",
          "--seeds", "60", "--steps", "40000", "--out", str(out), "--backend", "inline", "--no-progress",
          "--no-figures"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -132,7 +132,7 @@ def test_compare_ctrl_c_keeps_finished_pairs_and_says_where(tmp_path):
 @pytest.mark.rl
 def test_compare_sb3_writes_the_rl_comparison_and_chapter6_reports_it(tmp_path):
     pytest.importorskip("stable_baselines3")
-    from experiments.chapter6 import sb3_section
+    from turni_lab.experiments.chapter6 import sb3_section
 
     out = tmp_path / "cmp"
     res = turni("compare", "--runs", "passive/backmodel", "--seeds", "2", "--steps", "600", "--sb3",

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from experiments.report import Claim, mean_of, select, success
+from turni_lab.experiments.report import Claim, mean_of, select, success
 
 GIANT, BM, FULL, BP = "backmodelgiant", "backmodel", "backmodel-fullbp", "backprop"
 TRAINED = 0.05  # Fig 4.20: a run has learned the training interval if its test MSE on |x| <= 1.5 is below

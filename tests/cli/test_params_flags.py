@@ -1,4 +1,4 @@
-"""scripts/params.py: flags built from parameter dataclasses, TOML configs, and the top-level CLI."""
+"""turni_lab/cli/params.py: flags built from parameter dataclasses, TOML configs, and the top-level CLI."""
 
 import argparse
 import dataclasses
@@ -8,8 +8,8 @@ import sys
 
 import pytest
 
-from scripts.cli import COMMANDS
-from scripts.params import add_dataclass_arguments, dataclass_from_args, load_config
+from turni_lab.cli.cli import COMMANDS
+from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 
 @dataclasses.dataclass
@@ -65,10 +65,14 @@ def test_config_errors_name_the_file(tmp_path) -> None:
 
 
 def test_turni_help_lists_every_command_and_unknown_gets_did_you_mean() -> None:
-    out = subprocess.run([sys.executable, "-m", "scripts.cli", "--help"], capture_output=True, text=True)
+    out = subprocess.run(
+        [sys.executable, "-m", "turni_lab.cli.cli", "--help"], capture_output=True, text=True
+    )
     assert out.returncode == 0
     for name in COMMANDS:
         assert name in out.stdout
-    bad = subprocess.run([sys.executable, "-m", "scripts.cli", "compar"], capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "turni_lab.cli.cli", "compar"], capture_output=True, text=True
+    )
     assert bad.returncode == 2
     assert "Did you mean 'compare'?" in bad.stderr

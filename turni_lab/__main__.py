@@ -1,0 +1,7 @@
+"""``python -m turni_lab`` is the ``turni`` command."""
+
+import sys
+
+from turni_lab.cli.cli import main
+
+sys.exit(main())

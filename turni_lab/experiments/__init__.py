@@ -1,0 +1,1 @@
+"""The thesis's experiments: sweeps (process pool or Ray), chapter 4/5/6 figures and reports, benchmarks."""
