@@ -27,8 +27,8 @@ from agents.strategies import FAR, FARADAPT
 from agents.types import Trace
 from agents.world import LinearWorld
 
-try:  # the kernel worldmodels' Learner itself calls (private to worldmodels: guarded, and self-checked)
-    from worldmodels.rules import learn_kernel
+try:  # worldmodels' public kernel entry (Learner.kernel_args() gives its leading arguments); self-checked
+    from worldmodels import learn_kernel
 except ImportError:  # pragma: no cover - the reference loop still works
     learn_kernel = None
 
@@ -186,7 +186,7 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
         eta = env.draw_noise(C)  # the env's noise stream (its values, its order); its clock advances
         obs = np.empty((C, R, 2), np.float32)
         rows = slice(offset + done, offset + done + C)
-        for (_, idx, net, learner), sel in zip(model.groups, model._contiguous, strict=True):
+        for (_, idx, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
             Rg = len(idx)
             out = {k: np.empty((C, Rg), np.float64) for k in ("det", "shift", "thr", "err")}
             act = np.empty((C, Rg), np.bool_)
@@ -204,7 +204,7 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
             w_active = strategy._w_active[sel].copy()
             eta_g = np.ascontiguousarray(eta[:, sel])
             _chunk_kernel(
-                learner._code, net.W, learner.M, net.table, net.spec.bias_value, learner._prm,
+                *learner.kernel_args(),
                 *st, w_active, counter, off, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
                 out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
             )  # fmt: skip

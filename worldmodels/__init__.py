@@ -7,15 +7,18 @@ Public API (docs/design.md, "worldmodels: the public API")::
     learner = make_learner("backmodel-fullbp", net, LearnParams(eta=0.1, gamma=0.5))
     info = learner.learn(x, target)      # LearnInfo: v, iterations, error, hit_max
     res = shift(net, x, target, params)  # ShiftResult: v, iterations, ratio, hit_max
+    learn_kernel(*learner.kernel_args(), X, T, active, V, ITER, ERR, HIT)  # from compiled callers
 """
 
+from worldmodels.kernels import learn_kernel
 from worldmodels.network import ACTIVATIONS, Network, NetworkSpec
 from worldmodels.params import RULES, LearnParams
-from worldmodels.rules import Learner, LearnInfo, make_learner
+from worldmodels.rules import KernelArgs, Learner, LearnInfo, make_learner
 from worldmodels.shift import ShiftResult, shift
 
 __all__ = [
     "ACTIVATIONS",
+    "KernelArgs",
     "RULES",
     "LearnInfo",
     "LearnParams",
@@ -23,6 +26,7 @@ __all__ = [
     "Network",
     "NetworkSpec",
     "ShiftResult",
+    "learn_kernel",
     "make_learner",
     "shift",
 ]

@@ -22,6 +22,7 @@ import numpy as np
 from worldmodels.params import (
     P_DAMPING,
     P_DECAY,
+    P_EARLY_STOP,
     P_EPS0,
     P_EPS_MAX,
     P_EPS_MIN,
@@ -32,6 +33,7 @@ from worldmodels.params import (
     P_MAX_ITER,
     P_MOMENTUM,
     P_MU,
+    P_SHIFT_METHOD,
     P_TAKE_BACK,
     P_TAU,
 )
@@ -41,6 +43,8 @@ T_SIZE, T_UOFF, T_ACT, T_BIAS, T_WOFF = 0, 1, 2, 3, 4  # columns of the layout t
 R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # index in params.RULES
 PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
 ACCEPT_TOL = 1e-9  # a shift step must lower F by more than this fraction to count as a decrease
+LS_MARGIN = 1e-6  # linesearch aims at gamma F(0) (1 - LS_MARGIN), so rounding cannot leave F a hair above it
+LS_MIN_SCALE = 1e-8  # linesearch: after this many halvings (rejected steps) the shift gives up
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -81,6 +85,24 @@ def _forward(W, r, tab, bias_value, A, Z, l0, l1):
                 Z[uo + j] += bias_value * W[r, base + j]
         for j in range(n):
             A[uo + j] = _g(Z[uo + j], act)
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _tangent(W, r, tab, A, dA, l0, l1):
+    """Forward-mode derivative: dA of layers l0+1 .. l1 from dA of layer l0 (a direction in the
+    activations of layer l0), with the true g' at the activations A (no flat-spot lift, no bias)."""
+    for l in range(l0 + 1, l1 + 1):
+        n_in, ui = tab[l - 1, T_SIZE], tab[l - 1, T_UOFF]
+        n, uo, wo, act = tab[l, T_SIZE], tab[l, T_UOFF], tab[l, T_WOFF], tab[l, T_ACT]
+        for j in range(n):
+            dA[uo + j] = 0.0
+        for i in range(n_in):
+            a = dA[ui + i]
+            base = wo + i * n
+            for j in range(n):
+                dA[uo + j] += a * W[r, base + j]
+        for j in range(n):
+            dA[uo + j] *= _dg(A[uo + j], act, 0.0)
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -148,21 +170,31 @@ def _clip(eps, lo, hi):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm):
+def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1, prm):
     """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
 
     On entry A, Z hold the activations at the unshifted input and D the deltas backpropagated from
     ``target`` down to layer l0. choice: the shift lives in activation space, x_virtual = x + v
     (Alg. 3 line 16), also when layer l0 is a hidden layer of BACKMODEL; its step is eq. 4.25,
     dv_i = eps g'(y_i) sum_j delta_j w_ij, with g' at the unit's current (virtual) activation.
-    On return v is the shift, A and D are at the virtual input. Returns (iterations, F(v), F(0)).
+    On return v is the shift, A and D are at the virtual input. Returns (iterations, F(v), F(0), hit_max).
     After a rejected step only the sub-network's inputs are put back; the layers above are
     recomputed once, when the loop ends there (the next step's feed-forward overwrites them anyway).
+
+    Options (prm columns; the defaults are the thesis's loop): P_SHIFT_METHOD = 1 ("linesearch") takes
+    the step along the same direction whose length reaches gamma F(0) on the sub-network's
+    linearisation (its tangent pass, into ``dA``), or the line minimum if gamma F(0) is not reachable
+    on that line: exact for linear sub-networks (F is then quadratic along the line), a Gauss-Newton
+    step otherwise; eq. 4.27 is not used then. P_EARLY_STOP = 1 ends a shift when two consecutive
+    accepted steps predict (geometric decrease) that F cannot reach gamma F(0) within max_iter; it is
+    reported as hit_max.
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
+    n1, u1 = tab[l1, T_SIZE], tab[l1, T_UOFF]
     gamma, lam = prm[r, P_GAMMA], prm[r, P_LAMBDA]
     eps, eps_min, eps_max = prm[r, P_EPS0], prm[r, P_EPS_MIN], prm[r, P_EPS_MAX]
     mu, tau, max_iter, flat = prm[r, P_MU], prm[r, P_TAU], int(prm[r, P_MAX_ITER]), prm[r, P_FLAT]
+    linesearch, early = prm[r, P_SHIFT_METHOD] == 1.0, prm[r, P_EARLY_STOP] != 0.0
     penalty = lam >= 0.0
     for i in range(n0):
         v[i] = 0.0
@@ -172,13 +204,33 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
     obj = e0  # the objective descended: F, or F_lambda (eq. 4.6)
     it = 0
     stale = False  # layers above l0 not at the accepted point (after a rejected step)
+    need_line, s_line, scale = linesearch, 0.0, 1.0  # linesearch: step length on the current line
+    prev_dec, misses, gave_up = 0.0, 0, False  # early stop: last accepted decrease, failed predictions
     while it < max_iter:
         # choice: eq. 4.7 is tested before each step (a while loop), so gamma = 1 gives v = 0
         if obj <= 0.0 or (not penalty and gamma * e0 >= F):
             break
+        if need_line:  # A, D at the accepted point: to first order F(v + s D) = |e - s J D|^2
+            for i in range(n0):
+                dA[u0 + i] = D[u0 + i]
+            _tangent(W, r, tab, A, dA, l0, l1)
+            b, a2 = 0.0, 0.0
+            for j in range(n1):
+                c = dA[u1 + j]
+                b += (target[j] - A[u1 + j]) * c
+                a2 += c * c
+            if b > 0.0 and a2 > 0.0:
+                rest = F - gamma * e0 * (1.0 - LS_MARGIN)
+                disc = b * b - a2 * rest
+                # the smaller root of a2 s^2 - 2 b s + rest = 0 (stable form), else the line minimum
+                s_line = rest / (b + math.sqrt(disc)) if disc >= 0.0 else b / a2
+            else:  # no descent along D on the linearisation: the loop's stepwidth
+                s_line = eps
+            need_line, scale = False, 1.0
+        step_width = s_line * scale if linesearch else eps
         moved = False
         for i in range(n0):  # eq. 4.24/4.25: dv_i = eps * delta_i (penalty: - eps * lambda * v_i)
-            step = eps * (D[u0 + i] - lam * v[i]) if penalty else eps * D[u0 + i]
+            step = step_width * (D[u0 + i] - lam * v[i]) if penalty else step_width * D[u0 + i]
             vnew[i] = v[i] + step
             moved = moved or vnew[i] != v[i]
             A[u0 + i] = x0[i] + vnew[i]  # Alg. 3 line 16: the virtual input
@@ -215,11 +267,22 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             for i in range(n0):
                 slope += ((D[u0 + i] - lam * vnew[i]) if penalty else D[u0 + i]) * (vnew[i] - v[i])
                 v[i] = vnew[i]
-            if slope < 0.0:
-                # choice: oscillation ("k negative", §4.5.1): the signed error ratio -sqrt(k) in eq. 4.27
-                k = -math.sqrt(k)
-            eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
+            if linesearch:
+                need_line = True
+            else:
+                if slope < 0.0:
+                    # choice: oscillation ("k negative", §4.5.1): the signed error ratio -sqrt(k) in eq. 4.27
+                    k = -math.sqrt(k)
+                eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
             F, obj = F_new, obj_new
+            if early and not penalty and prev_dec > 0.0 and gamma * e0 < F:
+                q, m = decrease / prev_dec, max_iter - it  # predicted: the next m decreases shrink by q
+                reach = decrease * q * (1.0 - q**m) / (1.0 - q) if q < 1.0 else decrease * m
+                misses = misses + 1 if F - reach > gamma * e0 else 0
+                if misses >= 2:
+                    gave_up = True
+                    break
+            prev_dec = decrease
         else:
             # choice: the error grew (eq. 4.27 would raise eps further and diverge): reject the step,
             # restore the last accepted point and shrink eps by 1 / (1 + sqrt(k)), which for a linear
@@ -227,6 +290,11 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
             for i in range(n0):  # back to the last accepted point
                 A[u0 + i] = x0[i] + v[i]
             stale = True
+            if linesearch:  # the linearisation overshot: halve the step along the same line
+                scale *= 0.5
+                if scale < LS_MIN_SCALE:
+                    it = max_iter
+                continue
             eps_rejected = eps
             if math.isfinite(obj_new):
                 eps = _clip(eps / (1.0 + math.sqrt(obj_new / obj)), eps_min, eps_max)
@@ -239,15 +307,9 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, target, l0, l1, prm
                 it = max_iter
     if stale:  # the activations at the last accepted point (recomputed: same operations, same bits)
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
-    return it, F, e0
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _hit(it, F, e0, prm, r):
-    """max_iter reached without meeting eq. 4.7 (penalty variant: max_iter reached)."""
-    if it < int(prm[r, P_MAX_ITER]):
-        return False
-    return prm[r, P_LAMBDA] >= 0.0 or prm[r, P_GAMMA] * e0 < F
+    # hit_max: max_iter reached (or given up) without meeting eq. 4.7 (penalty variant: max_iter reached)
+    hit = (it >= max_iter or gave_up) and (penalty or gamma * e0 < F)
+    return it, F, e0, hit
 
 
 @numba.njit(cache=True, error_model="numpy", inline="always")
@@ -315,7 +377,7 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
     """The whole-network shift (BACKMODELGIANT's) for X (R, n_in), T (R, n_out); weights unchanged.
     Writes V (R, n_in), ITER (R,), RATIO (R,) = F(v)/F(0) (0 if F(0) = 0), HIT (R,)."""
     L, U = tab.shape[0] - 1, tab[-1, T_UOFF] + tab[-1, T_SIZE]
-    A, Z, D = np.empty(U), np.empty(U), np.empty(U)
+    A, Z, D, dA = np.empty(U), np.empty(U), np.empty(U), np.empty(U)
     n0 = tab[0, T_SIZE]
     v, vnew, x0, y = np.empty(n0), np.empty(n0), np.empty(n0), np.empty(tab[L, T_SIZE])
     for r in range(W.shape[0]):
@@ -325,12 +387,12 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
         _forward(W, r, tab, bias_value, A, Z, 0, L)
         _out_delta(A, D, tab, L, y, prm[r, P_FLAT])
         _backward(W, r, tab, A, D, 0, L, prm[r, P_FLAT])
-        it, F, e0 = _shift_loop(W, r, tab, bias_value, A, Z, D, v, vnew, x0, y, 0, L, prm)
+        it, F, e0, hit = _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, y, 0, L, prm)
         for i in range(n0):
             V[r, i] = v[i]
         ITER[r] = it
         RATIO[r] = F / e0 if e0 > 0.0 else 0.0
-        HIT[r] = _hit(it, F, e0, prm, r)
+        HIT[r] = hit
 
 
 # ---------------------------------------------------------------------------------------------------
@@ -341,7 +403,7 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
 
 
 @numba.njit(cache=True, error_model="numpy")
-def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
+def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
     activations of layer l-1 become the targets of the sub-network below (§4.4.1).
     On entry A, Z are the activations at the real input. Returns (iterations summed over the
@@ -362,9 +424,9 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, v, vnew, x0, y, tgt, Aorig, 
         for j in range(nl):
             Dpre[ul + j] = D[ul + j]
         _backward(W, r, tab, A, D, l - 1, l, flat)
-        it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, v, vnew, x0, tgt, l - 1, l, prm)
+        it, F, e0, hit_l = _shift_loop(W, r, tab, bv, A, Z, D, dA, v, vnew, x0, tgt, l - 1, l, prm)
         total += it
-        hit = hit or _hit(it, F, e0, prm, r)
+        hit = hit or hit_l
         _update(W, M, r, tab, bv, A, D, l, eta, alpha, decay)  # eq. 4.26 on this sub-network
         if variant == R_BACKMODEL:
             _update(W, M, r, tab, bv, Aorig, Dpre, l, eta, alpha, decay)
@@ -443,6 +505,7 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
     U = tab[L, T_UOFF] + tab[L, T_SIZE]
     n0, nL = tab[0, T_SIZE], tab[L, T_SIZE]
     A, Z, D, Abak, Aorig, Dpre = np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U)
+    dA = np.zeros(U)
     v, vnew, x0, tgt, v_in = np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(U), np.zeros(n0)
     xb, y = np.zeros(n0), np.zeros(nL)
     Wbak, W0 = np.empty(P), np.empty(P)
@@ -467,14 +530,13 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
                 _out_delta(A, D, tab, L, y, flat)
                 _backward(W, r, tab, A, D, 0, L, flat)
                 if rule == R_GIANT:  # Alg. 3: shift, then learn at the virtual input (eq. 4.26)
-                    it, F, e0 = _shift_loop(W, r, tab, bv, A, Z, D, v, vnew, x0, y, 0, L, prm)
-                    hit = _hit(it, F, e0, prm, r)
+                    it, F, e0, hit = _shift_loop(W, r, tab, bv, A, Z, D, dA, v, vnew, x0, y, 0, L, prm)
                     _update_all(W, M, r, tab, bv, A, D, prm)
                 else:
                     it, hit = _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0)
             elif rule != R_BACKPROP:
                 it, hit = _layerwise_step(
-                    W, M, r, tab, bv, prm, A, Z, D, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, rule
+                    W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, rule
                 )
                 for i in range(n0):
                     v[i] = v_in[i]

@@ -26,7 +26,15 @@ RULES: tuple[str, ...] = (
 # Columns of the packed per-replica parameter table; the kernels read them by these indices.
 P_ETA, P_GAMMA, P_EPS0, P_EPS_MIN, P_EPS_MAX, P_MU, P_TAU, P_LAMBDA = 0, 1, 2, 3, 4, 5, 6, 7
 P_MOMENTUM, P_DECAY, P_DAMPING, P_FLAT, P_TAKE_BACK, P_MAX_ITER = 8, 9, 10, 11, 12, 13
-N_PARAMS = 14
+P_SHIFT_METHOD, P_EARLY_STOP = 14, 15
+N_PARAMS = 16
+N_PARAMS_V1 = 14  # tables saved before the shift options (their columns: the defaults)
+
+# How a shift step's length is chosen (docs/interpretation/worldmodels.md, "Faster shifts"):
+# "loop": the thesis's stepwidth adaptation eq. 4.27 (the reference); "linesearch": the step that reaches
+# gamma F(0) (or the minimum) along the step direction on the sub-network's linearisation, exact for
+# linear sub-networks.
+SHIFT_METHODS: tuple[str, ...] = ("loop", "linesearch")
 
 
 def did_you_mean(kind: str, name: object, known: tuple[str, ...] | list[str]) -> ValueError:
@@ -131,6 +139,21 @@ class LearnParams:
             "range": "[0, inf)",
         },
     )
+    shift_method: str = field(
+        default="loop",
+        metadata={
+            "help": "shift step length: loop (eq. 4.27, the thesis) or linesearch (reaches gamma on the "
+            "sub-network's linearisation: exact for linear sub-networks; docs/interpretation/worldmodels.md)",
+            "range": "loop or linesearch",
+        },
+    )
+    shift_early_stop: bool = field(
+        default=False,
+        metadata={
+            "help": "end a shift whose error decreases predict that eq. 4.7 cannot be met (hit_max)",
+            "range": "true or false",
+        },
+    )
     take_back: float | np.ndarray = field(
         default=0.9,
         metadata={
@@ -141,7 +164,7 @@ class LearnParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("max_iter", "penalty_lambda"):
+            if f.name in ("max_iter", "penalty_lambda", "shift_method", "shift_early_stop"):
                 continue
             object.__setattr__(self, f.name, _as_values(f.name, getattr(self, f.name)))
         if isinstance(self.max_iter, bool) or int(self.max_iter) != self.max_iter or self.max_iter < 1:
@@ -154,6 +177,15 @@ class LearnParams:
                     f"penalty_lambda must be None or a finite number >= 0, got {self.penalty_lambda}"
                 )
             object.__setattr__(self, "penalty_lambda", lam)
+        if self.shift_method not in SHIFT_METHODS:
+            raise did_you_mean("shift_method", self.shift_method, SHIFT_METHODS)
+        if self.shift_method != "loop" and self.penalty_lambda is not None:
+            raise ValueError(
+                f"shift_method {self.shift_method!r} stops by eq. 4.7; penalty_lambda must be None, "
+                f"got {self.penalty_lambda}"
+            )
+        if not isinstance(self.shift_early_stop, (bool, np.bool_)):
+            raise ValueError(f"shift_early_stop must be True or False, got {self.shift_early_stop!r}")
         v = self
         _check("eta", v.eta, np.isfinite(v.eta) & (np.asarray(v.eta) >= 0), "finite and >= 0")
         _check("gamma", v.gamma, (np.asarray(v.gamma) > 0) & (np.asarray(v.gamma) <= 1), "in (0, 1]")
@@ -219,4 +251,6 @@ class LearnParams:
         table[:, P_FLAT] = self.flat_spot
         table[:, P_TAKE_BACK] = self.take_back
         table[:, P_MAX_ITER] = self.max_iter
+        table[:, P_SHIFT_METHOD] = SHIFT_METHODS.index(self.shift_method)
+        table[:, P_EARLY_STOP] = float(self.shift_early_stop)
         return table

@@ -13,7 +13,7 @@ import numpy as np
 
 from worldmodels.kernels import learn_kernel
 from worldmodels.network import Network
-from worldmodels.params import N_PARAMS, RULES, LearnParams, check_rule
+from worldmodels.params import N_PARAMS, N_PARAMS_V1, RULES, LearnParams, check_rule
 
 
 class LearnInfo(NamedTuple):
@@ -31,6 +31,20 @@ class LearnInfo(NamedTuple):
     def shift_norm(self) -> np.ndarray:
         """|v| per replica: (R,) (or (S, R))."""
         return np.sqrt(np.sum(self.v * self.v, axis=-1))
+
+
+class KernelArgs(NamedTuple):
+    """The leading arguments of ``learn_kernel`` for one learner, for callers that step it from their own
+    numba code (agents/fast.py): ``learn_kernel(*learner.kernel_args(), X, T, active, V, ITER, ERR, HIT)``
+    is ``learner.learn_sequence(X, T, active)`` without the checks. The arrays are the learner's own
+    (the kernel updates W and M in place)."""
+
+    rule: int  # the kernel's rule code (index in RULES; may be a shorter equivalent path)
+    W: np.ndarray  # (R, P) weights of the network
+    M: np.ndarray  # (R, P) momentum state
+    table: np.ndarray  # (L + 1, 5) int64 layout table (NetworkSpec.table)
+    bias_value: float  # output of the bias units
+    params: np.ndarray  # (R, N_PARAMS) float64 parameter table (LearnParams.pack)
 
 
 class Learner:
@@ -58,6 +72,11 @@ class Learner:
         self.M = np.zeros_like(net.W)  # momentum state: the last weight change (eq. 3.7)
         self._all = np.ones(net.R, dtype=np.bool_)
         self._n_in, self._n_out = net.spec.n_in, net.spec.n_out
+
+    def kernel_args(self) -> KernelArgs:
+        """The arguments ``learn_kernel`` takes before the patterns (see ``KernelArgs``)."""
+        net = self.net
+        return KernelArgs(self._code, net.W, self.M, net.table, float(net.spec.bias_value), self._prm)
 
     def _active(self, active: np.ndarray | None) -> np.ndarray:
         if active is None:
@@ -144,6 +163,10 @@ class Learner:
             raise ValueError(f"state is of rule {str(state['rule'])!r}, this learner is {self.rule!r}")
         if tuple(int(s) for s in state["sizes"]) != spec.sizes:
             raise ValueError(f"state has sizes {tuple(state['sizes'])}, the network {spec.sizes}")
+        params = np.asarray(state["params"], dtype=np.float64)
+        if params.shape == (self.net.R, N_PARAMS_V1):  # saved before the shift options: their defaults (0)
+            params = np.concatenate([params, np.zeros((self.net.R, N_PARAMS - N_PARAMS_V1))], axis=1)
+        state = {**state, "params": params}
         for key, shape in (("W", self.net.W.shape), ("M", self.M.shape), ("params", (self.net.R, N_PARAMS))):
             if np.shape(state[key]) != shape:
                 raise ValueError(f"state[{key!r}] must have shape {shape}, got {np.shape(state[key])}")
