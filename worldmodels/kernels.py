@@ -44,6 +44,7 @@ R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # 
 PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
 ACCEPT_TOL = 1e-9  # a shift step must lower F by more than this fraction to count as a decrease
 LS_MARGIN = 1e-6  # linesearch aims at gamma F(0) (1 - LS_MARGIN), so rounding cannot leave F a hair above it
+EARLY_MISSES = 3  # early stop: consecutive accepted steps that predict eq. 4.7 out of reach
 LS_MIN_SCALE = 1e-8  # linesearch: after this many halvings (rejected steps) the shift gives up
 
 
@@ -184,10 +185,10 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
     Options (prm columns; the defaults are the thesis's loop): P_SHIFT_METHOD = 1 ("linesearch") takes
     the step along the same direction whose length reaches gamma F(0) on the sub-network's
     linearisation (its tangent pass, into ``dA``), or the line minimum if gamma F(0) is not reachable
-    on that line: exact for linear sub-networks (F is then quadratic along the line), a Gauss-Newton
-    step otherwise; eq. 4.27 is not used then. P_EARLY_STOP = 1 ends a shift when two consecutive
-    accepted steps predict (geometric decrease) that F cannot reach gamma F(0) within max_iter; it is
-    reported as hit_max.
+    on that line, clipped to [eps_min, eps_max]: exact for linear sub-networks (F is then quadratic
+    along the line), a Gauss-Newton step otherwise; eq. 4.27 is not used then. P_EARLY_STOP = 1 ends a
+    shift when EARLY_MISSES consecutive accepted steps predict (from geometrically shrinking decreases)
+    that F cannot reach gamma F(0) within max_iter; it is reported as hit_max.
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
     n1, u1 = tab[l1, T_SIZE], tab[l1, T_UOFF]
@@ -224,6 +225,9 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
                 disc = b * b - a2 * rest
                 # the smaller root of a2 s^2 - 2 b s + rest = 0 (stable form), else the line minimum
                 s_line = rest / (b + math.sqrt(disc)) if disc >= 0.0 else b / a2
+                # choice: within eq. 4.27's clip, the loop's trust region (a flat network would otherwise
+                # get a huge shift, and the eq. 4.26 update at it huge weights)
+                s_line = _clip(s_line, eps_min, eps_max)
             else:  # no descent along D on the linearisation: the loop's stepwidth
                 s_line = eps
             need_line, scale = False, 1.0
@@ -276,10 +280,12 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
                 eps = _clip(eps * math.exp(tau * (k - mu)), eps_min, eps_max)  # eq. 4.27
             F, obj = F_new, obj_new
             if early and not penalty and prev_dec > 0.0 and gamma * e0 < F:
-                q, m = decrease / prev_dec, max_iter - it  # predicted: the next m decreases shrink by q
-                reach = decrease * q * (1.0 - q**m) / (1.0 - q) if q < 1.0 else decrease * m
+                # predicted from shrinking decreases (q < 1): the next m decreases shrink by q each;
+                # growing ones (eq. 4.27 raising eps) predict nothing
+                q, m = decrease / prev_dec, max_iter - it
+                reach = decrease * q * (1.0 - q**m) / (1.0 - q) if q < 1.0 else math.inf
                 misses = misses + 1 if F - reach > gamma * e0 else 0
-                if misses >= 2:
+                if misses >= EARLY_MISSES:
                     gave_up = True
                     break
             prev_dec = decrease
