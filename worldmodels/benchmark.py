@@ -6,7 +6,11 @@ ordered presentation, from the first epoch on) and on the 2x2 linear model of ch
 identity, single (R = 1) and batched (R = 1000); the mean shift iterations and the fraction of
 presentations whose shift ran to max_iter (those dominate the cost); the cost ratios against
 BACKPROP measured in the same run (the machine is shared, so ratios are the robust figures); and the
-cost of one ``learn`` call of the agents' case (2x2, R = 125). Times are CPU time of this process
+cost of one ``learn`` call of the agents' case (2x2, R = 125). The shift options (``OPTIONS``: linesearch,
+early stop, both) are timed at R = 1000 beside the loop, with their own iteration counts and ratios
+(they are not bit-identical to the loop: their learning success is checked on the 4-Parity grid,
+docs/interpretation/worldmodels.md); and the shift alone of the learned 2x2 model (the chapter-6 case)
+against a BACKPROP step, loop and linesearch. Times are CPU time of this process
 (``time.process_time``, best of several runs), so other processes on a shared machine inflate them less.
 Every run starts from a fresh initialisation and presents the same S patterns, so R = 1 and R = 1000
 time the same workload (replica 0 of the batch is the single run).
@@ -23,6 +27,12 @@ from worldmodels import LearnParams, Network, NetworkSpec, make_learner
 
 SECTION = "worldmodels"
 RULES_TIMED = ("backprop", "backmodelgiant", "backmodel-fullbp")
+# the shift options (docs/interpretation/worldmodels.md, "Faster shifts"), timed beside the thesis's loop
+OPTIONS = {
+    "linesearch": {"shift_method": "linesearch"},
+    "early-stop": {"shift_early_stop": True},
+    "linesearch+early-stop": {"shift_method": "linesearch", "shift_early_stop": True},
+}
 
 
 def _parity_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, float]:
@@ -45,11 +55,19 @@ def _linear_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, f
 TASKS = {"4-6-1": _parity_task, "2x2": _linear_task}
 
 
-def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, float, float]:
+def _params(task: str, **options: object) -> LearnParams:
+    return LearnParams(
+        eta=0.2 if task == "4-6-1" else 0.1, flat_spot=0.05 if task == "4-6-1" else 0.0, **options
+    )
+
+
+def _time_rule(
+    rule: str, task: str, S: int, R: int, reps: int, options: dict | None = None
+) -> tuple[float, float, float]:
     """(best seconds for S steps of R replicas from a fresh init, mean shift iterations, fraction of
     presentations whose shift hit max_iter)."""
     spec, Xs, Ys, init = TASKS[task](S, R)
-    params = LearnParams(eta=0.2 if task == "4-6-1" else 0.1, flat_spot=0.05 if task == "4-6-1" else 0.0)
+    params = _params(task, **(options or {}))
     best, iters, hits = np.inf, 0.0, 0.0
     for _ in range(reps):
         net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
@@ -59,6 +77,42 @@ def _time_rule(rule: str, task: str, S: int, R: int, reps: int) -> tuple[float, 
         best = min(best, time.process_time() - start)
         iters, hits = float(info.iterations.mean()), float(info.hit_max.mean())
     return best, iters, hits
+
+
+def _time_shift_2x2(S: int, R: int, reps: int) -> dict[str, float]:
+    """The chapter-6 case: shifts (``shift()``, weights unchanged) of a 2x2 linear model that has learned
+    the noisy identity with BACKPROP for S steps, on S new patterns, against BACKPROP's learning step
+    on the same patterns (best of ``reps``, CPU time). Microseconds per replica-pattern."""
+    from worldmodels import shift
+
+    spec, Xs, Ys, init = _linear_task(2 * S, R)
+    net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
+    make_learner("backprop", net, _params("2x2")).learn_sequence(Xs[:S], Ys[:S])
+    Xe, Ye = Xs[S:], Ys[S:]
+    shift(net, Xe[0], Ye[0])  # compile / load the cache outside the timing
+    out: dict[str, float] = {}
+    best_bp = np.inf
+    for _ in range(reps):
+        trial = net.copy()
+        start = time.process_time()
+        make_learner("backprop", trial, _params("2x2")).learn_sequence(Xe, Ye)
+        best_bp = min(best_bp, time.process_time() - start)
+    out["worldmodels/backprop/2x2-learned/R1000/us_per_presentation"] = best_bp / (S * R) * 1e6
+    for method in ("loop", "linesearch"):
+        params = _params("2x2", shift_method=method)
+        best, iters = np.inf, 0.0
+        for _ in range(reps):
+            start = time.process_time()
+            total = 0
+            for s in range(S):
+                total += int(shift(net, Xe[s], Ye[s], params).iterations.sum())
+            best = min(best, time.process_time() - start)
+            iters = total / (S * R)
+        key = f"worldmodels/shift/{method}/2x2-learned/R{R}"
+        out[f"{key}/us_per_shift"] = best / (S * R) * 1e6
+        out[f"{key}/mean_iterations"] = iters
+        out[f"worldmodels/ratio/shift_{method}_over_backprop/2x2-learned"] = best / best_bp
+    return out
 
 
 def _time_learn_calls(rule: str, calls: int, R: int = 125) -> float:
@@ -90,11 +144,22 @@ def run(quick: bool = False) -> dict[str, float]:
                 if rule != "backprop":
                     out[f"{key}/mean_iterations"] = iters
                     out[f"{key}/hit_max_fraction"] = hits
+                if rule == "backprop" or R != 1000:
+                    continue
+                for name, options in OPTIONS.items():  # the options at R = 1000, beside the loop
+                    seconds, iters, hits = _time_rule(rule, task, S, R, reps[R], options)
+                    okey = f"worldmodels/{rule}+{name}/{task}/R{R}"
+                    out[f"{okey}/us_per_presentation"] = seconds / (S * R) * 1e6
+                    out[f"{okey}/mean_iterations"] = iters
+                    out[f"{okey}/hit_max_fraction"] = hits
             bp = out[f"worldmodels/backprop/{task}/R{R}/us_per_presentation"]
             for rule in RULES_TIMED[1:]:
-                ratio = out[f"worldmodels/{rule}/{task}/R{R}/us_per_presentation"] / bp
-                suffix = "" if R == 1000 else f"/R{R}"
-                out[f"worldmodels/ratio/{rule}_over_backprop/{task}{suffix}"] = ratio
+                names = [rule] + ([f"{rule}+{name}" for name in OPTIONS] if R == 1000 else [])
+                for name in names:
+                    ratio = out[f"worldmodels/{name}/{task}/R{R}/us_per_presentation"] / bp
+                    suffix = "" if R == 1000 else f"/R{R}"
+                    out[f"worldmodels/ratio/{name}_over_backprop/{task}{suffix}"] = ratio
+    out.update(_time_shift_2x2(S, 1000, reps[1000]))
     calls = 2000 if quick else 20000
     for rule in ("backprop", "backmodelgiant"):
         out[f"worldmodels/learn_call/{rule}/2x2/R125/us_per_call"] = _time_learn_calls(rule, calls)

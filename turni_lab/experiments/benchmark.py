@@ -9,7 +9,9 @@ The grid: BACKPROP, BACKMODELGIANT, BACKMODEL, BACKMODELFULLBP x eta {0.05, 0.1,
   (R = 100 replicas in one learner, 16 tasks) on the same pool;
 - ``inline``: the per-configuration tasks of a sub-grid (BACKPROP and BACKMODELFULLBP only: the full
   grid inline would take minutes) in this process, one after the other, and the same sub-grid on the
-  pool -> ``pool2_speedup`` on that sub-grid.
+  pool -> ``pool2_speedup`` on that sub-grid, and on a local Ray instance (2 CPUs, bound to 127.0.0.1,
+  no dashboard, started and stopped here; its start-up is timed apart) -> ``ray2_speedup``, so a user
+  sees when Ray pays (a cluster with more cores than this machine) and when the pool is enough.
 
 Where the time goes: presentations that still run after their replicas are solved do not exist
 (inactive replicas are skipped), so the cost is the unsolved replicas running to the cap —
@@ -67,6 +69,30 @@ def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[fl
         return time.perf_counter() - start, rows
 
 
+def _time_grid_ray(tasks: list[dict], workers: int = 2) -> tuple[float, float]:
+    """(seconds to start a local Ray instance, seconds for the tasks on it through the runner)."""
+    import os
+
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    import ray
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        ray.init(
+            num_cpus=workers,
+            include_dashboard=False,
+            _node_ip_address="127.0.0.1",  # loopback only: nothing listens on other interfaces
+            _temp_dir=str(Path(tmp) / "ray"),
+            log_to_driver=False,
+        )
+        started = time.perf_counter() - start
+        try:
+            wall, _ = _time_grid(tasks, "ray", workers)
+        finally:
+            ray.shutdown()
+    return started, wall
+
+
 def run(quick: bool = False) -> dict[str, float]:
     """Wall times in seconds; quick: 2 seeds, cap 2 000 (seconds instead of minutes)."""
     from turni_lab.experiments.sweeps import run_config
@@ -91,4 +117,12 @@ def run(quick: bool = False) -> dict[str, float]:
     out[f"{prefix}/subgrid-bp-fullbp/inline/seconds"] = round(wall_in, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2/seconds"] = round(wall_pool, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2_speedup"] = round(wall_in / wall_pool, 3)
+    try:
+        ray_start, wall_ray = _time_grid_ray(sub)
+    except ImportError:  # the ray extra is not installed: no Ray figures
+        return out
+    out[f"{prefix}/subgrid-bp-fullbp/ray2/start_seconds"] = round(ray_start, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2/seconds"] = round(wall_ray, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup"] = round(wall_in / wall_ray, 3)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup_with_start"] = round(wall_in / (wall_ray + ray_start), 3)
     return out
