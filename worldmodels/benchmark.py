@@ -80,38 +80,39 @@ def _time_rule(
 
 
 def _time_shift_2x2(S: int, R: int, reps: int) -> dict[str, float]:
-    """The chapter-6 case: shifts (``shift()``, weights unchanged) of a 2x2 linear model that has learned
-    the noisy identity with BACKPROP for S steps, on S new patterns, against BACKPROP's learning step
-    on the same patterns (best of ``reps``, CPU time). Microseconds per replica-pattern."""
-    from worldmodels import shift
-
+    """The chapter-6 case: a 2x2 linear model that has learned the noisy identity with BACKPROP for S
+    steps, then S more steps from copies of it with BACKPROP and with BACKMODELGIANT (loop and
+    linesearch), best of ``reps`` (CPU time, in one kernel call each, no Python per pattern). A GIANT
+    step is a BACKPROP step plus the shift (its backpropagation to the inputs and iterations) plus the
+    weight update at the virtual input, so (GIANT - BACKPROP) / BACKPROP is the shift's cost in BACKPROP
+    steps (an upper bound: it includes that extra update)."""
     spec, Xs, Ys, init = _linear_task(2 * S, R)
     net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
     make_learner("backprop", net, _params("2x2")).learn_sequence(Xs[:S], Ys[:S])
     Xe, Ye = Xs[S:], Ys[S:]
-    shift(net, Xe[0], Ye[0])  # compile / load the cache outside the timing
     out: dict[str, float] = {}
-    best_bp = np.inf
-    for _ in range(reps):
-        trial = net.copy()
-        start = time.process_time()
-        make_learner("backprop", trial, _params("2x2")).learn_sequence(Xe, Ye)
-        best_bp = min(best_bp, time.process_time() - start)
-    out["worldmodels/backprop/2x2-learned/R1000/us_per_presentation"] = best_bp / (S * R) * 1e6
-    for method in ("loop", "linesearch"):
-        params = _params("2x2", shift_method=method)
-        best, iters = np.inf, 0.0
-        for _ in range(reps):
+    runs = {
+        "backprop": ("backprop", {}),
+        "loop": ("backmodelgiant", {}),
+        "linesearch": ("backmodelgiant", {"shift_method": "linesearch"}),
+    }
+    best = dict.fromkeys(runs, np.inf)
+    iters = dict.fromkeys(runs, 0.0)
+    for _ in range(reps):  # alternated, so a slow moment of the machine hits all alike
+        for name, (rule, options) in runs.items():
+            learner = make_learner(rule, net.copy(), _params("2x2", **options))
             start = time.process_time()
-            total = 0
-            for s in range(S):
-                total += int(shift(net, Xe[s], Ye[s], params).iterations.sum())
-            best = min(best, time.process_time() - start)
-            iters = total / (S * R)
-        key = f"worldmodels/shift/{method}/2x2-learned/R{R}"
-        out[f"{key}/us_per_shift"] = best / (S * R) * 1e6
-        out[f"{key}/mean_iterations"] = iters
-        out[f"worldmodels/ratio/shift_{method}_over_backprop/2x2-learned"] = best / best_bp
+            info = learner.learn_sequence(Xe, Ye)
+            best[name] = min(best[name], time.process_time() - start)
+            iters[name] = float(info.iterations.mean())
+    bp = best["backprop"]
+    out[f"worldmodels/backprop/2x2-learned/R{R}/us_per_presentation"] = bp / (S * R) * 1e6
+    for method in ("loop", "linesearch"):
+        key = f"worldmodels/backmodelgiant+{method}/2x2-learned/R{R}"
+        out[f"{key}/us_per_presentation"] = best[method] / (S * R) * 1e6
+        out[f"{key}/mean_iterations"] = iters[method]
+        out[f"worldmodels/ratio/backmodelgiant+{method}_over_backprop/2x2-learned"] = best[method] / bp
+        out[f"worldmodels/ratio/shift_{method}_over_backprop/2x2-learned"] = (best[method] - bp) / bp
     return out
 
 
