@@ -93,6 +93,31 @@ def _time_grid_ray(tasks: list[dict], workers: int = 2) -> tuple[float, float]:
     return started, wall
 
 
+def _chapter_seconds(chapter: int, quick: bool) -> float:
+    """Wall seconds of ``turni figures --chapter N [--quick]`` into a fresh folder, in a subprocess (its
+    imports and numba cache loads included, as a user pays them; the cache is warm from the sections
+    above)."""
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", str(chapter), "--out", tmp]
+        start = time.perf_counter()
+        subprocess.run(cmd + (["--quick"] if quick else []), check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def chapters(quick: bool = False) -> dict[str, float]:
+    """The thesis's chapters as a user runs them: chapters 5 and 6 at full size (targets 30 s and 20 s),
+    chapter 4 as its --quick proxy (the full run, ~9 min before issue 14, is too long for the bench;
+    target 3 min). ``quick``: every chapter --quick."""
+    out: dict[str, float] = {}
+    for chapter in (6, 5, 4):
+        size = "quick" if quick or chapter == 4 else "full"
+        out[f"chapters/{chapter}/{size}/seconds"] = round(_chapter_seconds(chapter, size == "quick"), 2)
+    return out
+
+
 def run(quick: bool = False) -> dict[str, float]:
     """Wall times in seconds; quick: 2 seeds, cap 2 000 (seconds instead of minutes)."""
     from turni_lab.experiments.sweeps import run_config
@@ -117,6 +142,7 @@ def run(quick: bool = False) -> dict[str, float]:
     out[f"{prefix}/subgrid-bp-fullbp/inline/seconds"] = round(wall_in, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2/seconds"] = round(wall_pool, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2_speedup"] = round(wall_in / wall_pool, 3)
+    out.update(chapters(quick))
     try:
         ray_start, wall_ray = _time_grid_ray(sub)
     except ImportError:  # the ray extra is not installed: no Ray figures
