@@ -1,0 +1,110 @@
+"""``report.md`` of chapter 6 and ``main``: run every configuration, draw the figures, write the report."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from turni_lab.experiments.chapter6.claims import claims
+from turni_lab.experiments.chapter6.figures import fig_6_3, fig_6_4, fig_6_5, fig_6_6, fig_6_7
+from turni_lab.experiments.chapter6.investigations import headline, investigations
+from turni_lab.experiments.chapter6.measures import _key
+from turni_lab.experiments.chapter6.plan import HIGH_DAMPING, plan
+
+
+def _cell(text: str) -> str:
+    """Text for a markdown table cell: pipes escaped, one line."""
+    return " ".join(text.replace("|", "\\|").split())
+
+
+def sb3_section(out: Path) -> list[str]:
+    """The SB3 comparison (issue 6, experiments.rl_compare) if it was run into ``out/sb3``, else how to."""
+    rl = out / "sb3" / "rl_compare.md"
+    if rl.exists():
+        return ["", rl.read_text()]
+    how = f"`turni figures --chapter 6 --sb3 --out {out}`"
+    return ["", "## The strategies against PPO curiosity and random actions", "",
+            f"Not run for this report: {how} adds it here (~6 min per env).", ""]  # fmt: skip
+
+
+def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, Any]],
+                 figures: dict[str, Path], seeds: int, steps: int, quick: bool,
+                 wall: float) -> Path:  # fmt: skip
+    found = claims(t, rows)
+    n_ok = sum(v == "reproduces" for c in found.values() for _, _, v in c)
+    n_all = sum(len(c) for c in found.values())
+    lines = [
+        "# Chapter 6 reproduced: active learning in the sensorimotor loop (TurniLinear-v0)",
+        "",
+        f"{seeds} seeds x {steps} steps per configuration"
+        f"{' (quick run: numbers are rough)' if quick else ''}; "
+        f"{len({_key(v) for v in t.values()})} configurations ({wall:.0f} s in this invocation; finished "
+        "configurations in runs/ are reused). Measures are second-half "
+        "averages per seed, then mean ± std over seeds; det = det W (1: W = A, 0: W = W_deg). Defaults "
+        "unless a figure varies them: damping 0.001, alpha 0.1, rho 0.1, k 10 (pause 1), beta 0.01 "
+        "(rho_0 = rho), "
+        "eta 0.1, gamma 0.5, white Gaussian noise sigma 0.05, Turni controller omega 0.1 rad/step, "
+        f"tabula rasa init 0.1 (uniform). High damping = {HIGH_DAMPING}. "
+        "Choices: docs/interpretation/loop.md.",
+        "",
+        f"**{n_ok} of {n_all} claims reproduce.** Each test below was fixed before the numbers were seen "
+        "(one later change made a verdict stricter: 'marginal' for differences under 5 %). One reading was "
+        "decided by a claim: FARLIMIT's pause after k active steps is one step, because with 'disabled until "
+        "the shift drops' the Fig. 6.5 text (low threshold ~ MIDDLE) cannot hold (measured active fraction "
+        "0.002 at rho 0.001); docs/interpretation/loop.md, 'FARLIMIT'.",
+        "",
+        *headline(t, rows),
+    ]
+    captions = {
+        "6.3": "Model and behaviour of Turni: passive BACKPROP / BACKMODEL, MIDDLE, FARLIMIT",
+        "6.4": "det W for damping none / 0.001 / high (passive, MIDDLE, FARLIMIT)",
+        "6.5": "FARLIMIT for different thresholds rho",
+        "6.6": "FARADAPT, slow (beta 0.01) and fast (beta 0.1) adaptation, with the threshold",
+        "6.7": "FARADAPT with the Turni and the Straight controller",
+    }
+    for fig, items in found.items():
+        image = figures[fig].relative_to(out)
+        lines += [f"## Fig. {fig}: {captions[fig]}", "", f"![Fig. {fig}]({image})", "",
+                  "| thesis claim | measured | verdict |", "|---|---|---|"]  # fmt: skip
+        lines += [f"| {_cell(claim)} | {_cell(measured)} | {verdict} |" for claim, measured, verdict in items]
+        lines.append("")
+    lines += ["## Investigations", ""] + investigations(t, rows, seeds)
+    lines += sb3_section(out)
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process",
+         workers: int | None = None, sb3: bool = False) -> Path:  # fmt: skip
+    """Run every chapter-6 configuration, draw Figs 6.3-6.7 and write ``out_dir/report.md`` (returned).
+
+    sb3: also run the comparison with PPO curiosity and random actions (experiments.rl_compare, the rl
+    extra) into ``out_dir/sb3``; its report becomes the last section (a finished one is reused).
+    """
+    import time
+
+    from agents.compare import run_pair
+    from turni_lab.experiments.runner import run_tasks
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    out = Path(out_dir)
+    steps = 4000 if quick else 20000
+    seeds = min(seeds, 5) if quick else seeds
+    runs = out / "runs"
+    t = plan(runs, seeds, steps)
+    unique = list({_key(task): task for task in t.values()}.values())
+    start = time.perf_counter()
+    rows = run_tasks(
+        run_pair, unique, runs, backend=backend, workers=workers, desc="chapter 6 configurations"
+    )
+    wall = time.perf_counter() - start
+    figs = out / "figures"
+    figures = {"6.3": fig_6_3(t, figs), "6.4": fig_6_4(t, figs), "6.5": fig_6_5(t, rows, figs),
+               "6.6": fig_6_6(t, figs), "6.7": fig_6_7(t, figs)}  # fmt: skip
+    if sb3:
+        from turni_lab.experiments import rl_compare
+
+        rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
+    return write_report(out, t, rows, figures, seeds, steps, quick, wall)
