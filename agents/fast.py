@@ -23,7 +23,7 @@ import numba
 import numpy as np
 
 from agents.controllers import SineController
-from agents.strategies import FAR, FARADAPT
+from agents.strategies import FAR, FARADAPT, MIDDLE, StrategyParams
 from agents.types import Trace
 from agents.world import LinearWorld
 
@@ -52,13 +52,14 @@ def _clip1(a: float) -> float:
 
 @numba.njit(cache=True)
 def _chunk_kernel(rule, W, M, tab, bv, prm,
-                  codes, rho, limit, pause, beta, w_active, counter, off, rho_adapt,
+                  codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
                   yk, eta, A, identity, h, t0, y_prev, x,
                   det, shift, act, thr, err, ys, obs):  # fmt: skip
     """C steps of Rg replicas of one rule group.
 
     yk (C, 2) controller values; eta (C, Rg, 2) noise; y_prev, x (Rg, 2) updated in place; strategy
-    state counter, off, rho_adapt (Rg,) updated in place; outputs (C, Rg) and ys, obs (C, Rg, 2).
+    state counter, off, rho_adapt (Rg,) updated in place; gate (Rg,) bool, the remedy
+    (StrategyParams.gate); outputs (C, Rg) and ys, obs (C, Rg, 2).
     """
     C, Rg = yk.shape[0], W.shape[0]
     X1 = np.empty((1, Rg, 2))  # the pattern (y_{t-1}, x_t) of every replica, one learn_kernel call per step
@@ -85,7 +86,10 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
             adaptive = codes[r] == FARADAPT
             switching = codes[r] >= FAR
             th = rho_adapt[r] if adaptive else rho[r]
-            thr[s, r] = th if switching else np.nan
+            if switching:
+                thr[s, r] = max(th, rho_adapt[r]) if gate[r] else th
+            else:
+                thr[s, r] = rho_adapt[r] if gate[r] and codes[r] == MIDDLE else np.nan
             if first:
                 y0, y1 = _clip1(k0), _clip1(k1)
                 shift[s, r], act[s, r], err[s, r] = 0.0, False, np.nan
@@ -95,8 +99,9 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 # agents.strategies.Strategy.mix, one replica
                 u0, u1 = y_prev[r, 0] + v0, y_prev[r, 1] + v1
                 finite = np.isfinite(norm) and np.isfinite(u0) and np.isfinite(u1)
-                above = finite and norm > th
-                active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0)
+                gate_ok = (not gate[r]) or norm > rho_adapt[r]
+                above = finite and norm > th and gate_ok
+                active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0 and gate_ok)
                 c = counter[r] + 1 if active else 0
                 if c >= limit[r]:
                     off[r] = pause[r]
@@ -106,7 +111,7 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 else:
                     off[r] = 0
                 counter[r] = c
-                if adaptive and finite:
+                if (adaptive or gate[r]) and finite:
                     rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
                 if finite:
                     u0, u1 = _clip1(u0), _clip1(u1)
@@ -162,12 +167,14 @@ def _matches() -> bool:
     from agents.strategies import STRATEGIES
     from worldmodels import RULES
 
-    strategies = [STRATEGIES[i % len(STRATEGIES)] for i in range(len(RULES))]
-    seeds = list(range(len(RULES)))
-    fast_loop = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), seeds)
-    fast = Trace.empty(30, len(RULES))
+    n = 2 * len(RULES)  # every rule and strategy, the second half with the gate (the remedy)
+    strategies = [STRATEGIES[i % len(STRATEGIES)] for i in range(n)]
+    rules, seeds = list(RULES) * 2, list(range(n))
+    sp = [StrategyParams(gate=i >= len(RULES)) for i in range(n)]
+    fast_loop = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp)
+    fast = Trace.empty(30, n)
     run_fast(fast_loop, 30, fast, 0)
-    ref = build_loop("TurniLinear-v0", turni(), strategies, list(RULES), seeds).run(30, fast=False)
+    ref = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp).run(30, fast=False)
     return all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in fast.arrays().items())
 
 
@@ -202,10 +209,11 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
                 for a in (strategy.codes, strategy.rho, strategy.limit, strategy.pause, strategy.beta)
             ]
             w_active = strategy._w_active[sel].copy()
+            gate = strategy.gate[sel].copy()
             eta_g = np.ascontiguousarray(eta[:, sel])
             _chunk_kernel(
                 learner._code, net.W, learner.M, net.table, net.spec.bias_value, learner._prm,
-                *st, w_active, counter, off, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
+                *st, w_active, gate, counter, off, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
                 out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
             )  # fmt: skip
             strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt

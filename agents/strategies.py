@@ -83,6 +83,16 @@ class StrategyParams:
         default=None,
         metadata={"help": "FARADAPT: initial threshold rho_0 (none: start at rho).", "range": "[0, inf)"},
     )
+    gate: bool = field(
+        default=False,
+        metadata={
+            "help": "remedy for the wrong-signed basin (not in the thesis): FARADAPT's adaptive threshold "
+            "rho_t (eq. 6.13, rate beta, start rho0) gates MIDDLE, FAR, FARLIMIT: active only while "
+            "|v| > rho_t (FARADAPT: no change). Off: the thesis's strategies bit for bit. "
+            "docs/interpretation/loop.md, 'The gate'.",
+            "range": "true / false",
+        },
+    )
 
     def __post_init__(self) -> None:
         if not _is_real(self.alpha) or not 0.0 <= self.alpha <= 1.0:
@@ -99,6 +109,8 @@ class StrategyParams:
             raise ValueError(f"limit_pause must be an integer >= 0, got {self.limit_pause}")
         if self.rho0 is not None and (not _is_real(self.rho0) or not self.rho0 >= 0.0):
             raise ValueError(f"rho0 must be >= 0 or None, got {self.rho0}")
+        if not isinstance(self.gate, (bool, np.bool_)):
+            raise ValueError(f"gate must be true or false, got {self.gate!r}")
 
 
 def _is_real(value: object) -> bool:
@@ -127,7 +139,7 @@ class Strategy:
     float64, ``limit (R,)`` int64 (:data:`NO_LIMIT` where no limit applies).
     """
 
-    def __init__(self, codes, alpha, rho, limit, beta, rho0, pause=1) -> None:  # noqa: ANN001 (arrays)
+    def __init__(self, codes, alpha, rho, limit, beta, rho0, pause=1, gate=False) -> None:  # noqa: ANN001
         self.codes = np.asarray(codes, dtype=np.int64)
         R = self.codes.shape[0]
         self.alpha, self.rho, self.beta, self.rho0 = (
@@ -136,7 +148,9 @@ class Strategy:
         self.limit = np.broadcast_to(np.asarray(limit, dtype=np.int64), (R,)).copy()
         pause = np.broadcast_to(np.asarray(pause, dtype=np.int64), (R,))
         self.pause = np.where(pause == 0, UNTIL_DROP, pause)  # disabled steps after a limited period
+        self.gate = np.broadcast_to(np.asarray(gate, dtype=np.bool_), (R,)).copy()
         self._adaptive = self.codes == FARADAPT
+        self._tracks = self._adaptive | self.gate  # replicas whose rho_t follows |v| (eq. 6.13)
         self._switching = self.codes >= FAR  # far, farlimit, faradapt: all-or-nothing switching
         self._middle = self.codes == MIDDLE
         # weight of y_K when not active: 1 for all; when active: alpha for middle, 0 for switching.
@@ -163,7 +177,8 @@ class Strategy:
     def threshold(self) -> np.ndarray:
         """(R,) the threshold the next :meth:`mix` compares |v| with (NaN for passive and middle)."""
         thr = np.where(self._adaptive, self._rho_adapt, self.rho)
-        return np.where(self._switching, thr, np.nan)
+        thr = np.where(self.gate, np.maximum(thr, self._rho_adapt), thr)  # the gate: |v| > rho_t too
+        return np.where(self._switching, thr, np.where(self.gate & self._middle, self._rho_adapt, np.nan))
 
     def mix(
         self, y_K: np.ndarray, y_virtual: np.ndarray, shift_norm: np.ndarray
@@ -178,15 +193,16 @@ class Strategy:
         shift_norm = np.asarray(shift_norm, dtype=np.float64)
         finite = np.isfinite(shift_norm) & np.isfinite(y_virtual).all(axis=1)
         thr = np.where(self._adaptive, self._rho_adapt, self.rho)
-        above = finite & (shift_norm > thr)
-        active = np.where(self._switching, above & (self.off == 0), finite & (self._w_active < 1.0))
+        gate_ok = ~self.gate | (shift_norm > self._rho_adapt)  # the remedy (module docstring, "Gate")
+        above = finite & (shift_norm > thr) & gate_ok
+        active = np.where(self._switching, above & (self.off == 0), finite & (self._w_active < 1.0) & gate_ok)
         # limit: after `limit` consecutive active steps, disabled for `pause` steps or until |v| drops
         counter = np.where(active, self.counter + 1, 0)
         hit = counter >= self.limit
         self.off = np.where(hit, self.pause, np.where(above, np.maximum(self.off - 1, 0), 0))
         self.counter = np.where(hit, 0, counter)
         # eq. 6.13: rho_{t+1} = (1 - beta) rho_t + beta |v_t| (finite shifts only)
-        upd = self._adaptive & finite
+        upd = self._tracks & finite
         self._rho_adapt = np.where(
             upd, (1.0 - self.beta) * self._rho_adapt + self.beta * shift_norm, self._rho_adapt
         )
@@ -206,6 +222,7 @@ class Strategy:
             "beta": self.beta.copy(),
             "rho0": self.rho0.copy(),
             "pause": self.pause.copy(),
+            "gate": self.gate.copy(),
             "counter": self.counter.copy(),
             "off": self.off.copy(),
             "rho_adapt": self._rho_adapt.copy(),
@@ -213,7 +230,9 @@ class Strategy:
 
     def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
         """Restore the per-replica state; the parameters in ``state`` must equal this strategy's."""
-        for key in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause"):
+        if "gate" not in state:  # saved before the gate existed: the thesis's strategies
+            state = {**state, "gate": np.zeros(self.replicas, dtype=np.bool_)}
+        for key in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause", "gate"):
             if key not in state:
                 raise ValueError(f"strategy state lacks {key!r}")
             if not np.array_equal(np.asarray(state[key]), getattr(self, key)):
@@ -243,7 +262,9 @@ def make_strategy(name: str, params: StrategyParams | None = None, replicas: int
         limit = NO_LIMIT
     rho0 = params.rho if params.rho0 is None else params.rho0
     codes = np.full(replicas, code, dtype=np.int64)
-    return Strategy(codes, params.alpha, params.rho, limit, params.beta, rho0, params.limit_pause)
+    return Strategy(
+        codes, params.alpha, params.rho, limit, params.beta, rho0, params.limit_pause, params.gate
+    )
 
 
 def combine(strategies: list[Strategy]) -> Strategy:
@@ -252,7 +273,7 @@ def combine(strategies: list[Strategy]) -> Strategy:
         raise ValueError("combine needs at least one strategy")
     cat = {
         k: np.concatenate([getattr(s, k) for s in strategies])
-        for k in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause")
+        for k in ("codes", "alpha", "rho", "limit", "beta", "rho0", "pause", "gate")
     }
     out = Strategy(**cat)
     out.load_state_dict(

@@ -1,0 +1,83 @@
+"""The remedy for the wrong-signed basin (StrategyParams.gate): its mechanism on a constructed wrong-signed W,
+and the thesis's strategies bit for bit with it off (docs/interpretation/loop.md, "The gate")."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.controllers import turni
+from agents.loop import build_loop
+from agents.strategies import STRATEGIES, StrategyParams, make_strategy
+
+# The wrong-signed model MIDDLE settles in from a det < 0 start (measured: W ~ diag(1, -0.14), one wheel's
+# diagonal weight negative; chapter-6 report, "MIDDLE from tabula rasa is bimodal").
+W_WRONG = np.array([[1.0, -0.07], [-0.06, -0.14]])
+SEEDS = list(range(8))
+
+
+def loop_from(W: np.ndarray, gate: bool, strategy: str = "middle"):  # noqa: ANN201
+    R = len(SEEDS)
+    loop = build_loop(
+        "TurniLinear-v0", turni(), [strategy] * R, ["backmodel"] * R, SEEDS, StrategyParams(gate=gate)
+    )
+    ((_, _, net, _),) = loop.model.groups
+    net.W[:] = np.broadcast_to(W.T.reshape(4), (R, 4))
+    assert np.allclose(loop.model.matrix(), W), "the constructed W must be the model's"
+    return loop
+
+
+@pytest.mark.parametrize("strategy", ["middle", "faradapt"])
+def test_gate_corrects_the_sign_of_a_constructed_wrong_signed_model(strategy):
+    steps = 3000
+    gated = loop_from(W_WRONG, gate=True, strategy=strategy).run(steps)
+    det_end = gated.det[-500:].mean(axis=0)
+    assert np.all(det_end > 0.3), f"gated {strategy}: det over the last 500 of {steps} steps {det_end}"
+    first = np.argmax(gated.det > 0, axis=0)
+    assert np.all(gated.det[first, range(len(SEEDS))] > 0) and first.max() < 2000, f"first det > 0 at {first}"
+
+
+def test_without_the_gate_middle_stays_wrong_signed():  # the control: the test above is not trivial
+    thesis = loop_from(W_WRONG, gate=False).run(3000)
+    assert np.all(thesis.det[-500:].mean(axis=0) < 0)
+
+
+def test_gate_blocks_shifts_at_or_below_the_running_threshold():
+    s = make_strategy("middle", StrategyParams(gate=True, rho0=0.5, beta=0.5), 2)
+    y, active = s.mix(np.zeros((2, 2)), np.full((2, 2), 0.4), np.array([0.5, 0.6]))
+    assert active.tolist() == [False, True]  # |v| > rho_t strictly, as FARADAPT
+    assert np.array_equal(y[0], [0.0, 0.0]) and np.allclose(y[1], 0.9 * 0.4)
+    assert np.allclose(s.threshold, 0.5 * 0.5 + 0.5 * np.array([0.5, 0.6]))  # eq. 6.13
+
+
+@pytest.mark.parametrize("name", STRATEGIES)
+def test_gate_off_is_the_thesis_strategy_bit_for_bit(name):
+    rng = np.random.default_rng(3)
+    default, off = make_strategy(name, None, 4), make_strategy(name, StrategyParams(gate=False), 4)
+    for _ in range(200):
+        yk, yv, n = rng.uniform(-1, 1, (4, 2)), rng.uniform(-2, 2, (4, 2)), rng.exponential(0.2, 4)
+        a, b = default.mix(yk, yv, n), off.mix(yk, yv, n)
+        assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+        assert np.array_equal(default.threshold, off.threshold, equal_nan=True)
+
+
+def test_gated_faradapt_equals_faradapt():
+    rng = np.random.default_rng(4)
+    a, b = make_strategy("faradapt", None, 3), make_strategy("faradapt", StrategyParams(gate=True), 3)
+    for _ in range(200):
+        yk, yv, n = rng.uniform(-1, 1, (3, 2)), rng.uniform(-2, 2, (3, 2)), rng.exponential(0.2, 3)
+        ya, aa = a.mix(yk, yv, n)
+        yb, ab = b.mix(yk, yv, n)
+        assert np.array_equal(ya, yb) and np.array_equal(aa, ab)
+
+
+@pytest.mark.parametrize("gate", [False, True])
+def test_fast_path_equals_reference_with_and_without_gate(gate):
+    strategies = ["middle", "far", "farlimit", "faradapt"]
+    sp = StrategyParams(gate=gate)
+    fast = build_loop("TurniLinear-v0", turni(), strategies, ["backmodel"] * 4, range(4), sp).run(600)
+    ref = build_loop("TurniLinear-v0", turni(), strategies, ["backmodel"] * 4, range(4), sp).run(
+        600, fast=False
+    )
+    for k, v in ref.arrays().items():
+        assert np.array_equal(fast.arrays()[k], v, equal_nan=True), k
