@@ -16,10 +16,11 @@ $(STAMP): pyproject.toml
 
 setup: $(STAMP)
 
-## The main job: the thesis's strategy comparison on the default env (chapter 6, Fig. 6.3).
+## The main job: the thesis's strategy comparison on the default env (chapter 6, Fig. 6.3), the thesis's
+## five pairs beside the same strategies with the remedy for the wrong-signed basin (+gate, issue 9).
 demo: $(STAMP)
 	$(VENV)/bin/turni compare --env TurniLinear-v0 --controller turni \
-	  --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel \
+	  --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel,middle+gate/backmodel,far+gate/backmodel,farlimit+gate/backmodel,faradapt+gate/backmodel \
 	  --seeds 25 --steps 20000 --out runs/compare
 
 ## The whole test suite.

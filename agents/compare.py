@@ -8,7 +8,7 @@ finished pair when a comparison is interrupted.
 
 from __future__ import annotations
 
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -23,8 +23,19 @@ from agents.summary import aggregate, rows, summarize
 TRACE_KEYS = ("det", "forward", "turn", "shift_norm", "active", "threshold", "error")
 
 
+GATE = "+gate"  # the remedy's suffix on a strategy name in --runs: "middle+gate/backmodel"
+
+
+def split_strategy(name: str) -> tuple[str, bool]:
+    """``"middle+gate"`` -> ("middle", True); ``"middle"`` -> ("middle", False); the name is checked."""
+    key = str(name).strip().lower()
+    gate = key.endswith(GATE)
+    return check_strategy_name(key[: -len(GATE)] if gate else key), gate
+
+
 def parse_pairs(text: str) -> list[tuple[str, str]]:
-    """``"passive/backprop,middle/backmodel"`` -> [(strategy, learner), ...], names checked (did-you-mean)."""
+    """``"passive/backprop,middle+gate/backmodel"`` -> [(strategy, learner), ...], names checked
+    (did-you-mean); a strategy may carry the suffix ``+gate`` (the remedy, StrategyParams.gate)."""
     from agents.model import check_rule
 
     pairs = []
@@ -36,7 +47,8 @@ def parse_pairs(text: str) -> list[tuple[str, str]]:
                 f"a run must be written strategy/learner (e.g. farlimit/backmodel), got {part!r}"
             )
         strategy, learner = part.split("/")
-        pairs.append((check_strategy_name(strategy), check_rule(learner)))
+        base, gate = split_strategy(strategy)
+        pairs.append((base + (GATE if gate else ""), check_rule(learner)))
     if not pairs:
         raise ValueError(f"--runs must name at least one strategy/learner pair, got {text!r}")
     if len(set(pairs)) != len(pairs):
@@ -58,7 +70,13 @@ def make_task(
     traces: str | Path | None,
     label: str = "",
 ) -> dict[str, Any]:
-    """The JSON-able task of one pair (its key covers every parameter)."""
+    """The JSON-able task of one pair (its key covers every parameter). ``strategy`` may end in
+    ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``."""
+    base, gate = split_strategy(strategy)
+    if gate:
+        strategy_params = replace(strategy_params, gate=True)
+    label = label or f"{strategy}/{learner}"
+    strategy = base
     return {
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
@@ -88,26 +106,33 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
         ModelParams(**task["model_params"]),
         WorldParams(**task["world_params"]),
     )
+    det0 = loop.model.det(loop.y_prev)  # the initial model's det (its basin: the sign)
     trace = loop.run(int(task["steps"]))
     summary = summarize(trace, loop.model.finite())
     path = trace_file(task)
     if path is not None:
-        save_traces(path, trace, seeds, int(task.get("trace_block", 1)))
+        save_traces(path, trace, seeds, int(task.get("trace_block", 1)), extra={"det0": det0})
     out = rows(summary, seeds)
+    for row, d in zip(out, det0, strict=True):
+        row["det0"] = float(d)
     if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed
         for row, W in zip(out, loop.model.matrix(), strict=True):
             row["W"] = W.tolist()
     return out
 
 
-def save_traces(path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 500) -> None:
+def save_traces(
+    path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 2000, extra: dict | None = None
+) -> None:
     """Write a pair's traces: each field (S // block, seeds) as block means (block = 1: every step;
     ``active`` becomes the active fraction per block; ``abs_forward``, ``abs_turn`` are block means of
     the speeds' magnitudes), plus the last ``window`` raw steps of every
-    field as ``window_<field>``. Written to a temporary name first, so the file is complete or absent."""
+    field as ``window_<field>`` and the arrays of ``extra`` (e.g. ``det0``, (seeds,) the initial det).
+    Written to a temporary name first, so the file is complete or absent."""
     path.parent.mkdir(parents=True, exist_ok=True)
     S = trace.steps
     arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block)}
+    arrays.update({k: np.asarray(v) for k, v in (extra or {}).items()})
     n = S // block
     for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
         a = np.abs(getattr(trace, key[4:])) if key.startswith("abs_") else getattr(trace, key)
@@ -149,13 +174,14 @@ def summarize_pairs(tasks: list[dict[str, Any]], result_rows: list[dict[str, Any
     return out
 
 
-COLUMNS = (("det_mean", "det"), ("det_std", "±std"), ("abs_det_mean", "|det|"), ("abs_forward_mean", "|fwd|"),
+COLUMNS = (("det_mean", "det"), ("det_std", "±std"), ("det_good", "det>0.5"), ("abs_det_mean", "|det|"),
+           ("abs_forward_mean", "|fwd|"),
            ("abs_turn_mean", "|turn|"), ("active_fraction", "active"), ("mean_active_run", "run len"),
            ("diverged", "diverged"))  # fmt: skip
 
 
 def table(entries: list[dict[str, Any]]) -> str:
-    """A plain-text table of the pairs (second-half averages, mean over seeds)."""
+    """A plain-text table of the pairs (second-half averages, mean over seeds; ``det>0.5``: k of N seeds)."""
     width = max(len(e["label"]) for e in entries) + 2
     head = "pair".ljust(width) + "".join(f"{name:>9s}" for _, name in COLUMNS) + f"{'seeds':>7s}"
     lines = [head, "-" * len(head)]
@@ -163,6 +189,9 @@ def table(entries: list[dict[str, Any]]) -> str:
         cells = []
         for key, _ in COLUMNS:
             v = e.get(key, float("nan"))
+            if key == "det_good":
+                cells.append(f"{str(v) + '/' + str(e.get('seeds', 0)):>9s}")
+                continue
             cells.append(
                 f"{v:9d}" if key == "diverged" else f"{v:9.3f}" if key != "mean_active_run" else f"{v:9.1f}"
             )

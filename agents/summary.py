@@ -96,4 +96,38 @@ def aggregate(per_seed: list[dict[str, float | int | bool]]) -> dict[str, float 
         out[name] = float(vals[ok].mean()) if ok.any() else float("nan")
         out[f"{name}_std"] = float(vals[ok].std()) if ok.any() else float("nan")
     out["det_std"] = out["det_mean_std"]
+    out.update(basins(per_seed))
     return out
+
+
+GOOD_DET = 0.5  # a seed "ended with a good model": second-half det > 0.5 (issue 9's basin column)
+
+
+def basins(per_seed: list[dict[str, float | int | bool]]) -> dict[str, int]:
+    """How the seeds split: counts of second-half det > 0.5 (``det_good``), det < 0 (``det_wrong``,
+    the wrong-signed basin) and, where rows carry ``det0`` (det of the initial model), the seeds that
+    started with det < 0 (``start_negative``) and how many of those ended with det > 0.5
+    (``start_negative_good``). Diverged seeds count in none of the det classes."""
+    det = np.array([float(r["det_mean"]) for r in per_seed], dtype=np.float64)
+    out = {"det_good": int(np.sum(det > GOOD_DET)), "det_wrong": int(np.sum(det < 0.0))}
+    if per_seed and all("det0" in r for r in per_seed):
+        neg = np.array([float(r["det0"]) < 0.0 for r in per_seed])
+        out["start_negative"] = int(neg.sum())
+        out["start_negative_good"] = int(np.sum(neg & (det > GOOD_DET)))
+    return out
+
+
+def basin_line(entry: dict[str, object]) -> str:
+    """One sentence per pair: how many seeds ended in which basin (from an aggregate entry)."""
+    n = int(entry.get("seeds", 0))  # type: ignore[arg-type]
+    good, wrong = int(entry.get("det_good", 0)), int(entry.get("det_wrong", 0))  # type: ignore[arg-type]
+    text = (
+        f"{entry.get('label', '?')}: {good} of {n} seeds ended with det > {GOOD_DET}, {wrong} wrong-signed "
+        f"(det < 0), {n - good - wrong - int(entry.get('diverged', 0))} in between"  # type: ignore[arg-type]
+    )
+    if "start_negative" in entry:
+        text += (
+            f"; of the {entry['start_negative']} seeds that started with det < 0, "
+            f"{entry['start_negative_good']} ended with det > {GOOD_DET}"
+        )
+    return text + "."

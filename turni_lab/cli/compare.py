@@ -30,7 +30,10 @@ DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/bac
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     parser.add_argument(
-        "--runs", default=None, help=f"comma-separated strategy/learner pairs. Default: {DEFAULT_RUNS}."
+        "--runs",
+        default=None,
+        help="comma-separated strategy/learner pairs; a strategy with the suffix +gate "
+        f"runs with the remedy (--gate, e.g. middle+gate/backmodel). Default: {DEFAULT_RUNS}.",
     )
     parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (0 .. N-1). Default: 25.")
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
@@ -80,6 +83,7 @@ def main(args: argparse.Namespace) -> int:
         return 2
 
     from agents.compare import run_pair, summarize_pairs, table
+    from agents.summary import basin_line
     from turni_lab.experiments.runner import RESULTS, run_tasks
     from turni_lab.experiments.summary import finite_or_none
 
@@ -109,6 +113,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
           f"(second-half averages, mean over seeds):\n")  # fmt: skip
     print(table(entries))
+    print("\nHow the seeds split (second-half det; the mean above averages over these groups):")
+    for e in entries:
+        print("  " + basin_line(e))
     print(f"\nwall time {wall:.1f} s; wrote {out / 'summary.json'}, traces in {out / 'traces'}")
     if not args.no_figures:
         from turni_lab.experiments.chapter6 import plot_pairs

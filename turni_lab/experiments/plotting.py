@@ -47,12 +47,13 @@ def hose(
     hose_color: str | None = None,
     linestyle: Any = "-",
     mark_x: bool = True,
+    band_label: str | None = None,
 ) -> Any:
     """Mean over seeds as a line with a ±std hose around it.
 
     x: (T,) parameter values; runs: (n_seeds, T) one measured value per seed and x (NaN ignored).
     mark_x: cyan dotted vertical lines at the simulated x values, as in the thesis.
-    Returns the line.
+    band_label: legend entry of the ±std band (e.g. "±std over 25 seeds"). Returns the line.
     """
     x = np.asarray(x, dtype=float)
     runs = np.asarray(runs, dtype=float)
@@ -69,7 +70,9 @@ def hose(
     if mark_x:
         for xv in x:
             ax.axvline(xv, color=MARK_COLOR, linestyle=":", linewidth=0.6, zorder=0)
-    ax.fill_between(x, mean - std, mean + std, color=hose_color or HOSE_COLOR, alpha=0.25, linewidth=0)
+    ax.fill_between(
+        x, mean - std, mean + std, color=hose_color or HOSE_COLOR, alpha=0.25, linewidth=0, label=band_label
+    )
     (line,) = ax.plot(x, mean, color=color, linestyle=linestyle, label=label, linewidth=1.5)
     return line
 

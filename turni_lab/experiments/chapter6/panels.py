@@ -1,4 +1,11 @@
-"""Shared drawing of loop traces: block means, a det/speed time panel, the `turni compare` figure."""
+"""Shared drawing of loop traces: block means, the det/speed time panel with the per-seed split, one
+representative seed's trace, and the ``turni compare`` figure.
+
+Issue 9's rules for every figure that averages over seeds: the per-seed final det is drawn as a strip
+beside the time course, coloured by the sign of the seed's initial det; when a set is bimodal (some
+seeds end with det > 0.5, some with det < 0: the sign split), det is drawn as one hose per basin, never
+as one ±std band across both. One line style per quantity in every figure: :data:`STYLES`.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +14,19 @@ from typing import Any
 
 import numpy as np
 
-from turni_lab.experiments.plotting import hose, new_figure, save
+from turni_lab.experiments.plotting import hose, pyplot, save
+
+# one style per quantity, in every chapter-6 and compare figure: (colour, line style, label)
+STYLES: dict[str, tuple[str, Any, str]] = {
+    "det": ("black", "-", "det W"),
+    "forward": ("red", "--", "forward speed"),
+    "turn": ("blue", ":", "turning speed"),
+    "threshold": ("green", "-.", "threshold rho_t"),
+    "shift_norm": ("grey", "-", "|v|"),
+}
+WRONG_COLOR = "purple"  # det hose of the seeds that end wrong-signed
+START_COLORS = {True: "tab:blue", False: "tab:red"}  # strip points: initial det > 0 / < 0
+GOOD_DET = 0.5
 
 
 def blocks(a: np.ndarray, points: int = 400) -> tuple[np.ndarray, np.ndarray]:
@@ -19,37 +38,110 @@ def blocks(a: np.ndarray, points: int = 400) -> tuple[np.ndarray, np.ndarray]:
     return (np.arange(n) + 0.5) * b, means.T
 
 
+def final_det(traces: dict[str, np.ndarray]) -> np.ndarray:
+    """(seeds,) second-half mean of det per seed (the summaries' det_mean, from the stored trace)."""
+    det = np.asarray(traces["det"], dtype=np.float64)
+    return det[det.shape[0] // 2 :].mean(axis=0)
+
+
+def bimodal(final: np.ndarray) -> bool:
+    """The sign split as a gap test: seeds of both signs, and the two groups' means further apart than
+    twice the sum of their stds (a set centred on 0 with one spread is not split)."""
+    final = final[np.isfinite(final)]
+    pos, neg = final[final > 0.0], final[final <= 0.0]
+    if not (pos.size and neg.size):
+        return False
+    return bool(pos.mean() - neg.mean() > 2.0 * (pos.std() + neg.std()))
+
+
+def representative_seed(traces: dict[str, np.ndarray]) -> int:
+    """The stated rule: the median seed (by final det) of the larger basin (final det > 0 or <= 0)."""
+    final = final_det(traces)
+    good = final > 0.0
+    group = np.where(good if good.sum() >= (~good).sum() else ~good)[0]
+    order = group[np.argsort(final[group], kind="stable")]
+    return int(order[(len(order) - 1) // 2])
+
+
 def time_panel(
     ax: Any, traces: dict[str, np.ndarray], title: str, speeds: tuple[str, ...] = ("forward",)
 ) -> None:
-    """det (black, blue ±std hose over seeds) and |speed| (red dashed / blue dotted) over time."""
+    """det and |speed| over time (mean line, ±std band over seeds), det split per basin when bimodal,
+    and a strip of the per-seed final det beside the time course (colour: sign of the initial det)."""
     scale = int(traces.get("block", 1))
     x, det = blocks(traces["det"])
-    hose(ax, x * scale, det, label="det W", color="black", mark_x=False)
-    styles = {"forward": ("red", "--", "|forward speed|"), "turn": ("blue", ":", "|turning speed|")}
+    x = x * scale
+    final = final_det(traces)
+    n = final.size
+    if bimodal(final):
+        good = final > 0.0
+        for sel, color, name in ((good, STYLES["det"][0], "det > 0"), (~good, WRONG_COLOR, "det <= 0")):
+            hose(ax, x, det[sel], label=f"det W, {sel.sum()} seeds ending {name}", color=color,
+                 hose_color=color, mark_x=False, band_label="±std (per basin)")  # fmt: skip
+    else:
+        hose(ax, x, det, label="det W", color="black", mark_x=False, band_label=f"±std over {n} seeds")
     for key in speeds:
-        color, ls, label = styles[key]
-        x, sp = blocks(traces.get(f"abs_{key}", np.abs(traces[key])))
-        hose(ax, x * scale, sp, label=label, color=color, hose_color=color, linestyle=ls, mark_x=False)
+        color, ls, label = STYLES[key]
+        _, sp = blocks(traces.get(f"abs_{key}", np.abs(traces[key])))
+        hose(ax, x, sp, label=f"|{label}|", color=color, hose_color=color, linestyle=ls, mark_x=False)
+    end = x[-1] + x[0]
+    det0 = np.asarray(traces.get("det0", np.ones(n)))
+    xs = end * (1.04 + 0.1 * (np.arange(n) % 7) / 7)
+    ax.axvline(end * 1.02, color="grey", linewidth=0.5)
+    for positive in (True, False):
+        sel = (det0 > 0) == positive
+        if sel.any():
+            ax.scatter(xs[sel], final[sel], s=6, color=START_COLORS[positive], zorder=3,
+                       label=f"final det per seed, initial det {'>' if positive else '<'} 0")  # fmt: skip
+    ax.set_xlim(0, end * 1.16)
     ax.set_title(title, fontsize=8)
-    ax.set_xlabel("step", fontsize=7)
+    ax.set_xlabel("step (right of the line: per-seed second-half det)", fontsize=7)
+    ax.set_ylabel("det W, |speed|", fontsize=7)
     ax.set_ylim(-1.05, 1.15)
     ax.tick_params(labelsize=6)
-    ax.legend(fontsize=6, loc="lower right")
+    ax.legend(fontsize=5, loc="lower left")
+
+
+def seed_panel(ax: Any, traces: dict[str, np.ndarray], title: str, steps: int = 2000) -> int:
+    """One representative seed (:func:`representative_seed`) over the last ``steps`` stored raw steps:
+    det, signed forward and turning speed, the active flag, and the threshold where there is one.
+    Returns the seed's index."""
+    r = representative_seed(traces)
+    w = traces["window_det"][-steps:, r]
+    t0 = int(traces["det"].shape[0] * int(traces.get("block", 1))) - w.shape[0]
+    t = t0 + np.arange(w.shape[0])
+    active = traces["window_active"][-steps:, r].astype(bool)
+    ax.fill_between(t, -1.05, 1.05, where=active, color="orange", alpha=0.3, linewidth=0, label="active")
+    for key in ("det", "forward", "turn", "threshold"):
+        v = traces[f"window_{key}"][-steps:, r]
+        if key == "threshold" and not np.isfinite(v).any():
+            continue
+        color, ls, label = STYLES[key]
+        ax.plot(t, v, color=color, linestyle=ls, linewidth=0.8 if key != "det" else 1.2, label=label)
+    ax.set_title(f"{title}: seed {int(traces['seeds'][r])} (median of the larger basin)", fontsize=8)
+    ax.set_xlabel("step", fontsize=7)
+    ax.set_ylabel("det W, speed, rho_t", fontsize=7)
+    ax.set_ylim(-1.05, 1.15)
+    ax.tick_params(labelsize=6)
+    ax.legend(fontsize=5, loc="lower left")
+    return r
 
 
 def plot_pairs(entries: list[dict[str, Any]], out_dir: str | Path, title: str = "") -> list[Path]:
-    """One panel per compared pair (its trace file): det and |forward speed|. Returns the PNG paths."""
+    """One row per compared pair (its trace file): det and |forward speed| over seeds with the per-seed
+    strip, and the representative seed's last 2,000 steps. Returns the PNG paths."""
     from agents.compare import load_traces
 
     entries = [e for e in entries if e.get("traces") and Path(e["traces"]).exists()]
     if not entries:
         return []
-    cols = min(len(entries), 3)
-    rows = (len(entries) + cols - 1) // cols
-    fig, axes = new_figure(rows, cols, width=4.2, height=3.0)
-    for ax, e in zip(axes.flat, entries, strict=False):
-        time_panel(ax, load_traces(e["traces"]), f"{e['label']}: det {e['det_mean']:.2f}±{e['det_std']:.2f}")
-    for ax in list(axes.flat)[len(entries) :]:
-        ax.axis("off")
+    plt = pyplot()
+    fig, axes = plt.subplots(len(entries), 2, figsize=(10.0, 2.8 * len(entries)), squeeze=False)
+    for row, e in zip(axes, entries, strict=True):
+        tr = load_traces(e["traces"])
+        head = f"{e['label']}: det {e['det_mean']:.2f}±{e['det_std']:.2f}"
+        if "det_good" in e:
+            head += f", {e['det_good']}/{e['seeds']} seeds det > {GOOD_DET}"
+        time_panel(row[0], tr, head, speeds=("forward", "turn"))
+        seed_panel(row[1], tr, e["label"])
     return [save(fig, Path(out_dir) / "compare.png", title=title)]
