@@ -4,13 +4,22 @@ The file holds every array of :meth:`SensorimotorLoop.state_dict` (model weights
 strategy state, the last command and observation, the world's buffered noise) under ``/``-joined
 keys, and one JSON document ``__meta__`` with the scalars (step t, i.e. the controller's phase), the
 noise Generators' ``bit_generator.state`` and the configuration the loop was built from, so
-:func:`load` can rebuild it. ``np.load(path, allow_pickle=False)`` reads it.
+:func:`load` can rebuild it. ``np.load(path, allow_pickle=False)`` reads it. The file is written
+atomically (complete or absent, :func:`agents.storage.savez`), compressed.
+
+A checkpoint is untrusted input: :func:`load` checks it against the state of a loop freshly built from
+the recorded configuration before anything is restored — the same keys, every array's shape and dtype
+kind, finite floats (where the fresh loop's are finite), integers >= 0 — and any defect (a truncated or
+flipped file, JSON where a zip belongs, wrong shapes, t < 0, NaN observations, inf weights) is one
+ValueError naming the file and the field.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -55,9 +64,9 @@ def save(loop: Any, path: str | Path) -> Path:
     arrays["__meta__"] = np.array(json.dumps(document, default=_json_default))
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("wb") as fh:
-        np.savez(fh, **arrays)
-    return path
+    from agents.storage import savez
+
+    return savez(path, **arrays)
 
 
 def _json_default(obj: Any) -> Any:
@@ -73,28 +82,84 @@ def _json_default(obj: Any) -> Any:
 
 
 def read(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
-    """``(state, config)`` from a checkpoint file (no pickle)."""
+    """``(state, config)`` from a checkpoint file (no pickle); ValueError if it is not one."""
     path = Path(path)
     try:
         with np.load(path, allow_pickle=False) as data:
+            if not hasattr(data, "files"):
+                raise ValueError("it holds a single array, not an .npz archive")
             flat: dict[str, Any] = {k: data[k] for k in data.files if k != "__meta__"}
             document = json.loads(str(data["__meta__"]))
-    except (OSError, KeyError, ValueError) as err:
-        raise ValueError(f"{str(path)!r} is not a readable loop checkpoint: {err}") from err
-    if document.get("format") != FORMAT:
-        raise ValueError(f"{str(path)!r} has format {document.get('format')!r}, expected {FORMAT!r}")
-    flat.update(document["state"])
-    return _unflatten(flat), document["config"]
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
+        raise ValueError(f"{str(path)!r} is not a readable loop checkpoint: {err}") from None
+    if not isinstance(document, dict) or document.get("format") != FORMAT:
+        found = document.get("format") if isinstance(document, dict) else type(document).__name__
+        raise ValueError(f"{str(path)!r} has format {found!r}, expected {FORMAT!r}")
+    state, config = document.get("state"), document.get("config")
+    if not isinstance(state, dict) or not isinstance(config, dict):
+        raise ValueError(f"{str(path)!r}: the checkpoint's state or configuration is missing")
+    flat.update(state)
+    return _unflatten(flat), config
 
 
 def load(path: str | Path, loop: Any = None, controller: Any = None) -> Any:
     """Restore a checkpoint into ``loop``, or rebuild the loop from the recorded configuration first
-    (``controller``: needed when the loop ran a policy, which is not stored)."""
+    (``controller``: needed when the loop ran a policy, which is not stored). Every field is checked
+    first (:func:`check_state`); ValueError naming the file otherwise."""
     state, config = read(path)
-    if loop is None:
-        loop = rebuild(config, controller)
-    loop.load_state_dict(state)
+    try:
+        if loop is None:
+            loop = rebuild(config, controller)
+        check_state(state, loop.state_dict())
+        loop.load_state_dict(state)
+    except (ValueError, TypeError, KeyError, IndexError) as err:
+        message = str(err) if isinstance(err, ValueError) else f"{type(err).__name__}: {err}"
+        raise ValueError(f"{str(path)!r} is not a valid checkpoint of this loop: {message}") from None
     return loop
+
+
+def check_state(state: Any, reference: Any, name: str = "") -> None:
+    """ValueError unless ``state`` has the structure of ``reference`` (a fresh loop's state_dict): the
+    same keys; arrays of the same shape and dtype kind, finite where the reference is finite; scalars
+    of the same type, integers >= 0 and floats finite."""
+    where = name or "the state"
+    if isinstance(reference, dict):
+        if not isinstance(state, dict):
+            raise ValueError(f"{where}: expected a mapping, got {type(state).__name__}")
+        missing, extra = sorted(set(reference) - set(state)), sorted(set(state) - set(reference))
+        if missing or extra:
+            raise ValueError(f"{where}: missing fields {missing}, unexpected fields {extra}")
+        for key, ref in reference.items():
+            check_state(state[key], ref, f"{name}/{key}" if name else key)
+    elif isinstance(reference, np.ndarray):
+        if not isinstance(state, np.ndarray):
+            raise ValueError(f"{where}: expected an array, got {type(state).__name__}")
+        if state.shape != reference.shape:
+            raise ValueError(f"{where}: expected shape {reference.shape}, got {state.shape}")
+        kinds = "fi" if reference.dtype.kind == "f" else reference.dtype.kind  # ints load into floats
+        if state.dtype.kind not in kinds:
+            raise ValueError(f"{where}: expected dtype {reference.dtype}, got {state.dtype}")
+        if reference.dtype.kind == "f":
+            bad = ~np.isfinite(state.astype(np.float64)) & np.isfinite(reference)
+            if bad.any():
+                raise ValueError(f"{where}: {int(bad.sum())} non-finite values (NaN or inf)")
+        if reference.dtype.kind == "i" and (state < 0).any():
+            raise ValueError(f"{where}: negative values {state[state < 0][:3].tolist()}")
+    elif isinstance(reference, (bool, str)):
+        if type(state) is not type(reference):
+            raise ValueError(f"{where}: expected {type(reference).__name__}, got {state!r}")
+    elif isinstance(reference, int):
+        if isinstance(state, bool) or not isinstance(state, int) or state < 0:
+            raise ValueError(f"{where}: expected an integer >= 0, got {state!r}")
+    elif isinstance(reference, float):
+        if isinstance(state, bool) or not isinstance(state, (int, float)) or not math.isfinite(state):
+            raise ValueError(f"{where}: expected a finite number, got {state!r}")
+    elif isinstance(reference, list):
+        if not isinstance(state, list) or len(state) != len(reference):
+            raise ValueError(f"{where}: expected a list of {len(reference)}, got {str(state)[:60]}")
+        for i, (s, r) in enumerate(zip(state, reference, strict=True)):
+            if isinstance(r, (dict, list, int, float, str)):
+                check_state(s, r, f"{where}[{i}]")
 
 
 def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
@@ -106,6 +171,8 @@ def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
 
     if not config:
         raise ValueError("the checkpoint records no configuration: pass the loop to restore into")
+    if config.get("env_id") == "Turni-v0":
+        raise ValueError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
     if controller is None:
         c = config.get("controller")
         if not c:

@@ -2,12 +2,13 @@
 
 One task is one ``strategy/learner`` pair over ``seeds`` seeds (replicas of one batched loop); it
 writes its per-step traces to ``<traces>/<strategy>_<learner>.npz`` and returns one result row per seed
-(:func:`agents.summary.rows`), so the sweep runner (``turni_lab.experiments.runner.run_tasks``) keeps every
-finished pair when a comparison is interrupted.
+(:func:`agents.summary.rows`), so a sweep runner (``turni_lab.experiments.runner.run_tasks``)
+keeps every finished pair when a comparison is interrupted.
 """
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import asdict
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,7 @@ import numpy as np
 from agents.controllers import ControllerParams, make_controller
 from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
+from agents.storage import savez, task_key
 from agents.strategies import StrategyParams, check_strategy_name
 from agents.summary import aggregate, rows, summarize
 
@@ -92,7 +94,7 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     summary = summarize(trace, loop.model.finite())
     path = trace_file(task)
     if path is not None:
-        save_traces(path, trace, seeds, int(task.get("trace_block", 1)))
+        save_traces(path, trace, seeds, int(task.get("trace_block", 1)), key=task_key(task))
     out = rows(summary, seeds)
     if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed
         for row, W in zip(out, loop.model.matrix(), strict=True):
@@ -100,14 +102,19 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def save_traces(path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 500) -> None:
+def save_traces(
+    path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 500, key: str = ""
+) -> None:
     """Write a pair's traces: each field (S // block, seeds) as block means (block = 1: every step;
     ``active`` becomes the active fraction per block; ``abs_forward``, ``abs_turn`` are block means of
     the speeds' magnitudes), plus the last ``window`` raw steps of every
-    field as ``window_<field>``. Written to a temporary name first, so the file is complete or absent."""
+    field as ``window_<field>``, and ``task_key`` (the key of the task that wrote it, so a resumed
+    comparison knows whether the file still belongs to it). Stored zip-compressed, in the trace's own
+    dtypes (lossless), written atomically: the file is complete or absent."""
     path.parent.mkdir(parents=True, exist_ok=True)
     S = trace.steps
-    arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block)}
+    arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block),
+                                     "task_key": np.array(key)}  # fmt: skip
     n = S // block
     for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
         a = np.abs(getattr(trace, key[4:])) if key.startswith("abs_") else getattr(trace, key)
@@ -118,9 +125,20 @@ def save_traces(path: Path, trace: Any, seeds: list[int], block: int = 1, window
             arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    savez(path, **arrays)
+
+
+def traces_current(task: dict[str, Any]) -> bool:
+    """Whether the task's trace file exists and was written by this very task (same key): False when it
+    is missing, unreadable or holds another configuration's traces (same pair, other steps)."""
+    path = trace_file(task)
+    if path is None:
+        return True
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return "task_key" in data.files and str(data["task_key"]) == task_key(task)
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+        return False
 
 
 def load_traces(path: str | Path) -> dict[str, np.ndarray]:
@@ -131,8 +149,6 @@ def load_traces(path: str | Path) -> dict[str, np.ndarray]:
 
 def summarize_pairs(tasks: list[dict[str, Any]], result_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One entry per task: its parameters and the aggregate over its seeds (``"runs"`` of summary.json)."""
-    from turni_lab.experiments.runner import task_key
-
     out = []
     for task in tasks:
         key = task_key(task)

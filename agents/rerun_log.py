@@ -19,9 +19,15 @@ though about half of a one-replica run of the compiled fast path (agents/fast.py
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
-Modes: ``spawn`` (open a viewer; without ``DISPLAY``/``WAYLAND_DISPLAY`` it falls back to saving,
-with a message, because ``rr.spawn`` would hang for ~17 s and show nothing), ``save`` (write an
-``.rrd`` file, no viewer), ``connect`` (stream to a running viewer at a gRPC URL).
+Modes: ``spawn`` (open a viewer), ``save`` (write an ``.rrd`` file, no viewer), ``connect`` (stream to
+a running viewer at a gRPC URL, checked by :func:`check_url` before any work).
+
+``spawn`` starts the viewer itself, bound to the loopback address (``rerun --bind 127.0.0.1``; ``rr.spawn``
+would listen on all interfaces), from the venv's ``bin/`` even when the venv is not activated, and
+waits at most :data:`SPAWN_TIMEOUT` s for it. It falls back to saving the recording to a file, with a
+message saying why, when there is no display, when the display does not answer (an X server that is
+set but unreachable made ``rr.spawn`` wait ~17 s and drop the data), when the viewer binary is not
+found or when it does not come up in time. A viewer already listening on the port is reused.
 """
 
 from __future__ import annotations
@@ -47,10 +53,119 @@ SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace
 }
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
+SPAWN_TIMEOUT = 5.0  # s to wait for a spawned viewer's port
+VIEWER_PORT = 9876
+URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def display_problem(timeout: float = 1.0) -> str | None:
+    """Why no viewer window can open here (None: a display answers). Probes the Wayland socket or the
+    X server of ``DISPLAY`` (its unix socket ``/tmp/.X11-unix/X<n>``, or TCP port 6000 + n)."""
+    import socket
+
+    wayland = os.environ.get("WAYLAND_DISPLAY")
+    if wayland:
+        path = (
+            Path(wayland)
+            if wayland.startswith("/")
+            else Path(os.environ.get("XDG_RUNTIME_DIR", "/")) / wayland
+        )
+        target: Any = str(path)
+        family = socket.AF_UNIX
+    else:
+        display = os.environ.get("DISPLAY")
+        if not display:
+            return "no display (DISPLAY/WAYLAND_DISPLAY unset)"
+        host, _, rest = display.rpartition(":")
+        number = rest.split(".")[0]
+        if not number.isdigit():
+            return f"DISPLAY={display!r} is not of the form [host]:n"
+        if host in ("", "unix") or host.startswith("/"):
+            target, family = f"/tmp/.X11-unix/X{number}", socket.AF_UNIX
+        else:
+            target, family = (host, 6000 + int(number)), socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.settimeout(timeout)
+            sock.connect(target)
+    except OSError as err:
+        name = f"WAYLAND_DISPLAY={wayland!r}" if wayland else f"DISPLAY={os.environ.get('DISPLAY')!r}"
+        return f"the display {name} does not answer ({err.strerror or err})"
+    return None
+
+
+def viewer_executable() -> str | None:
+    """The ``rerun`` viewer binary: beside this Python (a venv's bin/, activated or not), else on PATH."""
+    import shutil
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def check_url(url: str) -> str:
+    """A viewer's gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``; ValueError naming the flag."""
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - raises ValueError on a bad port
+    except ValueError as err:
+        raise ValueError(f"--rerun-connect: {err}, got {url!r}") from None
+    if parts.scheme not in URL_SCHEMES or not parts.hostname:
+        raise ValueError(
+            f"--rerun-connect: expected a URL like rerun+http://127.0.0.1:9876/proxy "
+            f"(scheme {', '.join(URL_SCHEMES)}), got {url!r}"
+        )
+    return url
+
+
+def _port_open(port: int, timeout: float = 0.2) -> bool:
+    import socket
+
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str:
+    """Start a viewer on 127.0.0.1:``port`` (or reuse one listening there); returns its gRPC URL.
+    RuntimeError with the reason if there is no display, no viewer binary or it does not come up."""
+    import subprocess
+    import time
+
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if _port_open(port):
+        return url
+    problem = display_problem()
+    if problem:
+        raise RuntimeError(problem)
+    exe = viewer_executable()
+    if exe is None:
+        raise RuntimeError(
+            "the rerun viewer binary is not found (pip install rerun-sdk puts it in the venv's bin/)"
+        )
+    process = subprocess.Popen(
+        [exe, "--bind", "127.0.0.1", "--port", str(port), "--memory-limit", "75%"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if _port_open(port):
+            return url
+        if process.poll() is not None:
+            raise RuntimeError(f"the viewer exited at start (status {process.returncode})")
+        time.sleep(0.1)
+    process.terminate()
+    raise RuntimeError(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
 def blueprint(world: bool = False) -> Any:
@@ -100,20 +215,23 @@ class RerunLog:
         self.world = world
         self.path: Path | None = None
         bp = blueprint(world)
-        if mode == "spawn" and not has_display():
-            self.path = Path(target or FALLBACK_FILE)
-            print(
-                f"rerun: no display (DISPLAY/WAYLAND_DISPLAY unset), so no viewer is spawned; saving the "
-                f"recording to {self.path} instead (open it with: rerun {self.path})",
-                file=sys.stderr,
-            )
-            mode = "save"
+        if mode == "spawn":
+            try:
+                self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
+            except RuntimeError as why:
+                self.path = Path(target or FALLBACK_FILE)
+                print(
+                    f"rerun: no viewer ({why}); saving the recording to {self.path} instead "
+                    f"(open it with: rerun {self.path})",
+                    file=sys.stderr,
+                )
+                mode = "save"
         if mode == "save":
             self.path = Path(target or FALLBACK_FILE)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.rec.save(self.path, default_blueprint=bp)
         elif mode == "spawn":
-            self.rec.spawn(default_blueprint=bp)
+            pass  # connected above
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
@@ -172,7 +290,7 @@ class RerunLog:
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
         reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
-        if self.mode == "connect":
+        if self.mode in ("connect", "spawn"):
             try:
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
             except RuntimeError as err:  # no viewer at the URL

@@ -4,14 +4,32 @@ Each subcommand lives in ``turni_lab/cli/<name>.py`` and exposes ``HELP`` (one l
 ``add_arguments(parser)`` and ``main(args) -> int``. Modules are imported
 only for the subcommand that runs, so ``turni --help``
 stays fast (no numpy, torch or rerun at start-up).
+
+What every subcommand gets from here, whatever flags it declares:
+
+- no prefix matching (``--ste`` is not ``--steps``) and a did-you-mean for a mistyped flag;
+- rl-zoo3's spellings as aliases: ``-n/--n-timesteps`` for ``--steps``, ``-f/--folder`` for ``--out``,
+  and ``--progress`` beside ``--no-progress``;
+- every output flag (:data:`OUTPUT_DIRS`, :data:`OUTPUT_FILES`) checked for writability before any work;
+- a :class:`~turni_lab.cli.params.UsageError` printed on one line with exit status 2;
+- SIGTERM handled like Ctrl-C (KeyboardInterrupt: finished work is kept and said where);
+- output folders that a failed command created and left empty are removed.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import difflib
 import importlib
+import os
+import signal
 import sys
+import typing
 from collections.abc import Sequence
+from pathlib import Path
+
+from turni_lab.cli.params import UsageError, check_output
 
 # name -> (module, one-line help). The order is the order of `turni --help`.
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -25,8 +43,87 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 
+# flag -> aliases (rl-zoo3's spellings), added where a subcommand has the flag
+ALIASES: dict[str, tuple[str, ...]] = {"--steps": ("-n", "--n-timesteps"), "--out": ("-f", "--folder")}
+OUTPUT_DIRS = ("out",)  # argument dests that name an output folder
+OUTPUT_FILES = ("checkpoint", "rerun_save", "json")  # ... and an output file
+
+
+class Parser(argparse.ArgumentParser):
+    """An ArgumentParser without prefix matching whose unknown-flag error has a did-you-mean."""
+
+    def __init__(self, *args: object, **kwargs: object) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)  # type: ignore[arg-type]
+
+    def parse_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201 - argparse's signature
+        parsed, extras = self.parse_known_args(args, namespace)
+        if extras:
+            first = next((e for e in extras if e.startswith("-")), extras[0])
+            options = sorted(o for o in self._option_string_actions if o.startswith("--"))
+            close = difflib.get_close_matches(first.split("=")[0], options, n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            self.error(f"unrecognized argument {first!r}{hint}")
+        return parsed
+
+    def error(self, message: str) -> typing.NoReturn:
+        """One line (no usage block): ``turni run: error: ... (see turni run --help)``."""
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def add_conventions(parser: argparse.ArgumentParser) -> None:
+    """Aliases for ``--steps``/``--out`` and ``--progress`` beside ``--no-progress`` (where present)."""
+    table = parser._option_string_actions  # argparse keeps no public map of option strings
+    for name, aliases in ALIASES.items():
+        action = table.get(name)
+        for alias in aliases:
+            if action is not None and alias not in table:
+                action.option_strings.append(alias)
+                table[alias] = action
+    if "--no-progress" in table and "--progress" not in table:
+        parser.add_argument("--progress", dest=table["--no-progress"].dest, action="store_false",
+                            help="show progress bars (the default)")  # fmt: skip
+
+
+def _outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[Path]:
+    """Check every output path given on the command line; return the folders to make (for cleanup)."""
+    paths = []
+    for action in parser._actions:
+        value = getattr(args, action.dest, None)
+        if value is None or action.dest not in OUTPUT_DIRS + OUTPUT_FILES:
+            continue
+        kind = "dir" if action.dest in OUTPUT_DIRS else "file"
+        path = check_output(value, action.option_strings[0] if action.option_strings else action.dest, kind)
+        assert path is not None, "check_output returns the path it was given"
+        paths.append(path if kind == "dir" else path.parent)
+    return paths
+
+
+def _missing_top(path: Path) -> Path | None:
+    """The highest folder of ``path``'s chain that does not exist yet (None if ``path`` exists)."""
+    path = path.absolute()
+    if path.exists():
+        return None
+    while not path.parent.exists():
+        path = path.parent
+    return path
+
+
+def _remove_empty(top: Path) -> None:
+    """Remove ``top`` and the folders under it if they hold no file (never removes a file)."""
+    if not top.is_dir():
+        return
+    for root, _dirs, _files in os.walk(top, topdown=False):
+        with contextlib.suppress(OSError):
+            os.rmdir(root)
+
+
+def _sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def _top_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="turni",
         description="Active learning in the sensorimotor loop (G. Martius): envs, world models, experiments.",
     )
@@ -52,14 +149,34 @@ def main(argv: Sequence[str] | None = None) -> int:
     name, rest = argv[0], argv[1:]
     module_name, help_text = COMMANDS[name]
     module = importlib.import_module(module_name)
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog=f"turni {name}",
         description=getattr(module, "__doc__", help_text),
         formatter_class=argparse.RawDescriptionHelpFormatter,  # keeps the docstring's example lines
     )
     module.add_arguments(parser)
+    add_conventions(parser)
     args = parser.parse_args(rest)
-    return int(module.main(args) or 0)
+    try:
+        tops = [t for t in (_missing_top(p) for p in _outputs(parser, args)) if t is not None]
+    except UsageError as err:
+        parser.exit(2, f"turni {name}: error: {err}\n")
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _sigterm)  # SIGTERM ends the work like Ctrl-C: finished work kept
+    code = 1
+    try:
+        code = int(module.main(args) or 0)
+    except UsageError as err:
+        print(f"turni {name}: error: {err}", file=sys.stderr)
+        code = 2
+    except KeyboardInterrupt:
+        print(f"\nturni {name}: interrupted", file=sys.stderr)
+        code = 130
+    finally:
+        if code != 0:
+            for top in tops:
+                _remove_empty(top)
+    return code
 
 
 if __name__ == "__main__":

@@ -3,12 +3,20 @@
 A field is documented by ``field(metadata={"help": "...", "range": "[0, 1]"})``. Flags are the field
 names in kebab case (``damping`` -> ``--damping``, ``max_iter`` -> ``--max-iter``). With ``lists=True``
 each option takes a comma-separated list (sweeps); the result then maps names to lists of values.
+
+Bad input is a :class:`UsageError` (a ValueError) whose message names the parameter, what was expected
+and what came; ``turni`` prints it on one line and exits with status 2. Float flags and TOML values
+must be finite (every range of the project is finite). :func:`check_output` checks an output path
+before any work; :func:`write_config` writes the ``config.toml`` an output folder carries (every
+parameter, the package version and the git commit), which ``--config`` reads back.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
+import os
 import sys
 
 if sys.version_info >= (3, 11):
@@ -20,8 +28,23 @@ from pathlib import Path
 from typing import Any
 
 
+class UsageError(ValueError):
+    """Bad input from the user: ``turni`` prints the message on one line and exits with status 2."""
+
+
 def flag(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+def finite_float(text: str) -> float:
+    """argparse type of float flags: a finite number (``nan``/``inf`` are refused)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
 
 
 def _scalar_type(tp: Any) -> Any:
@@ -32,7 +55,9 @@ def _scalar_type(tp: Any) -> Any:
         return _scalar_type(args[0]) if len(args) == 1 else str
     if tp is bool:
         return _parse_bool
-    if tp in (int, float, str):
+    if tp is float:
+        return finite_float
+    if tp in (int, str):
         return tp
     return str
 
@@ -81,11 +106,12 @@ def add_dataclass_arguments(
 def dataclass_from_args(cls: type, args: argparse.Namespace, config: dict[str, Any] | None = None) -> Any:
     """An instance of ``cls``: command-line values override ``config`` (TOML) values override defaults."""
     values: dict[str, Any] = {}
+    hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls) if f.init}
     for key, value in (config or {}).items():
         name = key.replace("-", "_")
         if name in names:
-            values[name] = value
+            values[name] = check_config_value(key, value, hints[name])
     for name in names:
         value = getattr(args, name, None)
         if value is not None:
@@ -98,10 +124,157 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
     if path is None:
         return {}
     path = Path(path)
+    if path.is_dir():
+        raise UsageError(f"--config: expected a TOML file, got the folder {str(path)!r}")
     try:
         with path.open("rb") as fh:
             return tomllib.load(fh)
     except FileNotFoundError as err:
-        raise ValueError(f"config file {str(path)!r} does not exist") from err
-    except tomllib.TOMLDecodeError as err:
-        raise ValueError(f"config file {str(path)!r} is not valid TOML: {err}") from err
+        raise UsageError(f"config file {str(path)!r} does not exist") from err
+    except OSError as err:
+        raise UsageError(f"config file {str(path)!r} cannot be read: {err.strerror or err}") from err
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise UsageError(f"config file {str(path)!r} is not valid TOML: {err}") from err
+
+
+_KINDS = {int: "an integer", float: "a finite number", str: "a string", bool: "true or false"}
+
+
+def check_config_value(key: str, value: Any, tp: Any) -> Any:
+    """A TOML value checked against a field type (int, float, str, bool, Optional of one of them).
+
+    Returns the value (an int where a float is expected becomes a float); a :class:`UsageError` naming
+    the key otherwise, e.g. ``config key 'learning_rate': expected a finite number, got 'fast'``.
+    """
+    origin = typing.get_origin(tp)
+    if origin is typing.Union or str(origin) == "types.UnionType":
+        args = [a for a in typing.get_args(tp) if a is not type(None)]
+        tp = args[0] if len(args) == 1 else Any
+    if tp not in _KINDS:
+        return value
+    ok = (
+        isinstance(value, bool)
+        if tp is bool
+        else isinstance(value, str)
+        if tp is str
+        else isinstance(value, int) and not isinstance(value, bool)
+        if tp is int
+        else isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    )
+    if not ok:
+        raise UsageError(f"config key {key!r}: expected {_KINDS[tp]}, got {value!r}")
+    return float(value) if tp is float else value
+
+
+def check_output(path: str | Path | None, name: str, kind: str = "dir") -> Path | None:
+    """Check before any work that ``path`` can be written: ``kind="dir"`` (a folder, made later if
+    missing) or ``"file"``. Nothing is created. UsageError naming ``name`` (e.g. ``--out``) otherwise."""
+    if path is None:
+        return None
+    if not isinstance(path, (str, os.PathLike)) or str(path) == "":
+        raise UsageError(f"{name}: expected a path, got {path!r}")
+    path = Path(path)
+    if kind == "dir" and path.exists() and not path.is_dir():
+        raise UsageError(f"{name}: expected a folder, got the existing file {str(path)!r}")
+    if kind == "file" and path.is_dir():
+        raise UsageError(f"{name}: expected a file name, got the existing folder {str(path)!r}")
+    if path.exists() and not os.access(path, os.W_OK):
+        raise UsageError(f"{name}: {str(path)!r} is not writable")
+    parent = (path if kind == "dir" else path.parent).absolute()
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise UsageError(f"{name}: cannot create {str(path)!r}: {str(parent)!r} is a file, not a folder")
+    try:  # a probe file (removed at once): os.access says yes to root even on read-only file systems
+        import tempfile
+
+        with tempfile.TemporaryFile(dir=parent, prefix=".turni-probe-"):
+            pass
+    except OSError as err:
+        raise UsageError(
+            f"{name}: cannot write {str(path)!r}: the folder {str(parent)!r} is not writable "
+            f"({err.strerror or err})"
+        ) from None
+    return path
+
+
+CONFIG_FILE = "config.toml"
+
+
+def provenance() -> dict[str, str]:
+    """``{"version": ..., "commit": ...}``: the installed turni-loop version and, when the code runs
+    from a git checkout, its commit (``+dirty`` with uncommitted changes; ``"none"`` outside git)."""
+    import subprocess
+    from importlib import metadata
+
+    try:
+        version = metadata.version("turni-loop")
+    except metadata.PackageNotFoundError:
+        version = "unknown"
+    commit = "none"
+    here = Path(__file__).resolve().parent
+    try:
+
+        def git(*argv: str) -> str:
+            done = subprocess.run(["git", "-C", str(here), *argv], capture_output=True, text=True, timeout=5)
+            if done.returncode:
+                raise subprocess.SubprocessError(done.stderr)
+            return done.stdout.strip()
+
+        head = git("rev-parse", "HEAD")
+        dirty = git("status", "--porcelain", "--untracked-files=no")
+        commit = head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return {"version": version, "commit": commit}
+
+
+def _toml_value(value: Any) -> str:
+    import json
+
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else repr(value))
+    if isinstance(value, str):
+        return json.dumps(value, ensure_ascii=False)
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, dict):
+        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
+    raise TypeError(f"cannot write a value of type {type(value).__name__} to TOML: {value!r}")
+
+
+def _toml_key(key: str) -> str:
+    import json
+    import re
+
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
+
+
+def config_toml(values: dict[str, Any], command: str) -> str:
+    """A flat TOML document of ``values`` (None values are left out: they mean "the default"), headed
+    by comments with the command, the package version and the git commit."""
+    info = provenance()
+    lines = [
+        f"# turni {command}: every parameter of this run; `turni {command} --config THIS_FILE` repeats it",
+        f"# turni-loop {info['version']}, git commit {info['commit']}",
+        f"# command line: {' '.join(sys.argv)}" if sys.argv and sys.argv[0] else "# (called from Python)",
+    ]
+    for key, value in values.items():
+        if value is None:
+            lines.append(f"# {key}: none (the default)")
+        else:
+            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def write_config(folder: str | Path, values: dict[str, Any], command: str) -> Path:
+    """Write ``folder/config.toml`` (atomically, making the folder) and return its path."""
+    from agents.storage import write_text
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    return write_text(folder / CONFIG_FILE, config_toml(values, command))

@@ -111,6 +111,8 @@ def progress_bar(total: int, disable: bool, desc: str) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
+    import dataclasses
+
     from agents.controllers import make_controller
     from agents.model import check_rule
     from agents.strategies import check_strategy_name
@@ -127,66 +129,174 @@ def main(args: argparse.Namespace) -> int:
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         controller = make_controller(option(args, config, "controller", TOP_LEVEL["controller"]), cp)
-        if args.resume is not None and not Path(args.resume).is_file():
-            raise ValueError(f"--resume: no such checkpoint file {args.resume!r}")
+        rerun = rerun_target(args)
+        if args.resume is not None:
+            loop, (env, strategy, learner, seed) = resumed_loop(args, config, controller, cp)
+        else:
+            from agents.loop import build_loop
+
+            loop = build_loop(env, controller, [strategy], [learner], [seed], sp, mp, wp)
+        if args.checkpoint is not None:
+            try:
+                loop.world.state_dict()
+            except NotImplementedError as err:
+                raise ValueError(f"--checkpoint: {err}") from None
     except ValueError as err:
         print(f"turni run: error: {err}", file=sys.stderr)
         return 2
-    return _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp)
+    values = {"env": env, "controller": (loop.config.get("controller") or {}).get("name", "policy"),
+              "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
+    values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
+    return _run(args, loop, values, rerun)
 
 
-def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> int:  # noqa: ANN001
-    import json
+def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
+    """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH)."""
+    if args.rerun_connect is not None:
+        from agents.rerun_log import check_url
 
-    import numpy as np
+        return "connect", check_url(args.rerun_connect)
+    if args.rerun_save is not None:
+        return "save", args.rerun_save
+    if args.rerun:
+        return "spawn", None
+    return None
+
+
+# flags that name the configuration a checkpoint records (compared on --resume)
+_RESUME_TOP = {"env": "env_id", "strategy": "strategies", "learner": "learners", "seed": "seeds"}
+
+
+def resumed_loop(
+    args: argparse.Namespace, config: dict[str, Any], controller: Any, cp: Any
+) -> tuple[Any, tuple]:
+    """The loop of ``--resume FILE``, checked; a flag that contradicts the checkpoint is an error
+    (a resumed run continues the saved configuration: only ``--steps`` and the outputs are free)."""
+    import dataclasses
 
     from agents import checkpoint
-    from agents.compare import COLUMNS
-    from agents.loop import build_loop
-    from agents.summary import aggregate, rows, summarize
 
-    if args.resume:
-        loop = checkpoint.load(args.resume, controller=controller)
-        print(f"resumed {args.resume} at step {loop.t}", file=sys.stderr)
-    else:
-        loop = build_loop(env, controller, [strategy], [learner], [seed], sp, mp, wp)
+    path = Path(args.resume)
+    if not path.is_file():
+        raise ValueError(f"--resume: no such checkpoint file {args.resume!r}")
+    saved_state, saved = checkpoint.read(path)
+    del saved_state
+    given = {n.replace("-", "_") for n in config} | {k for k, v in vars(args).items() if v is not None}
+    conflicts = []
+    for name, key in _RESUME_TOP.items():
+        if name in given:
+            mine = option(args, config, name, None)
+            theirs = (saved.get(key) or [None])[0] if key != "env_id" else saved.get(key)
+            if mine != theirs:
+                conflicts.append(f"--{name} {mine} (checkpoint: {theirs})")
+    sp_c, mp_c, wp_c, _ = parameters(args, config)
+    recorded = [(sp_c, (saved.get("strategy_params") or [{}])[0]), (mp_c, saved.get("model_params") or {}),
+                (wp_c, saved.get("world_params") or {})]  # fmt: skip
+    for params, theirs in recorded:
+        for f in dataclasses.fields(params):
+            if f.name in given and f.name in theirs and getattr(params, f.name) != theirs[f.name]:
+                conflicts.append(
+                    f"{flag_of(f.name)} {getattr(params, f.name)} (checkpoint: {theirs[f.name]})"
+                )
+    sine = saved.get("controller")
+    ctrl_flags = {"controller"} | {f.name for f in dataclasses.fields(cp)}
+    if sine and ctrl_flags & given:
+        same = sine["name"] == getattr(controller, "name", None) and all(
+            list(map(float, sine[k])) == list(map(float, getattr(controller, k)))
+            for k in ("amplitude", "omega", "phase")
+        )
+        if not same:
+            conflicts.append(
+                f"the controller flags ({getattr(controller, 'name', '?')}; checkpoint: {sine['name']})"
+            )
+    if conflicts:
+        raise ValueError(
+            f"--resume {args.resume}: {', '.join(conflicts)} contradict the checkpoint; a resumed run "
+            "continues the saved configuration (drop these flags, or start a new run)"
+        )
+    loop = checkpoint.load(path, controller=None if sine else controller)
+    print(f"resumed {args.resume} at step {loop.t}", file=sys.stderr)
+    return loop, (saved["env_id"], saved["strategies"][0], saved["learners"][0], saved["seeds"][0])
+
+
+def flag_of(name: str) -> str:
+    return "--" + name.replace("_", "-")
+
+
+RUN_CHUNK = 20_000  # steps per loop.run call: a Ctrl-C/SIGTERM stops at the end of the current chunk
+
+
+def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tuple[str, Any] | None) -> int:
+    import signal
+
+    from agents.types import Trace
+
     log = None
-    if args.rerun or args.rerun_save or args.rerun_connect:
+    if rerun is not None:
         from agents.rerun_log import RerunLog
 
-        mode = "spawn" if args.rerun else "save" if args.rerun_save else "connect"
-        log = RerunLog(mode, args.rerun_save or args.rerun_connect, world=loop.world.has_pose,
+        log = RerunLog(rerun[0], rerun[1], world=loop.world.has_pose,
                        arena_size=getattr(loop.world, "arena_size", 1.0))  # fmt: skip
+    steps = values["steps"]
     start = loop.t
-    bar = progress_bar(steps, args.no_progress, f"{strategy}/{learner}")
+    label = f"{values['strategy']}/{values['learner']}"
+    bar = progress_bar(steps, args.no_progress, label)
     live = log is not None and log.mode != "save"
-    try:
-        if live:  # stream chunk by chunk so the viewer follows the run
-            from agents.types import Trace
+    chunk = LIVE_CHUNK if live else RUN_CHUNK
+    trace = Trace.empty(steps, loop.R, pose=loop.world.has_pose)
+    stop: list[int] = []
 
-            parts = []
-            for begin in range(0, steps, LIVE_CHUNK):
-                n = min(LIVE_CHUNK, steps - begin)
-                part = loop.run(n, progress=bar.update)
-                log.log_trace(part, start=start + begin)
-                parts.append(part)
-            trace = Trace.concat(parts)
-        else:
-            trace = loop.run(steps, progress=bar.update)
+    def deferred(signum: int, frame: Any) -> None:  # first signal: finish the chunk; second: now
+        if stop:
+            raise KeyboardInterrupt
+        stop.append(signum)
+
+    previous = {sig: signal.signal(sig, deferred) for sig in (signal.SIGINT, signal.SIGTERM)}
+    done = 0
+    try:
+        from turni_lab.cli.notice import first_compile
+
+        while done < steps and not stop:
+            n = min(chunk, steps - done)
+            with first_compile(bar):
+                loop.run(n, trace=trace, offset=done, progress=bar.update)
             if log is not None:
-                log.log_trace(trace, start=start)
-    except KeyboardInterrupt:
-        print("\ninterrupted", file=sys.stderr)
+                log.log_trace(trace, start=start, steps=slice(done, done + n))
+            done += n
+    except KeyboardInterrupt:  # a second signal within a chunk: the loop's state is mid-step, not kept
+        print("\nturni run: interrupted twice; nothing of the current chunk is kept", file=sys.stderr)
         return 130
     finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
         bar.close()
         if log is not None:
             log.close()
             if log.path is not None:
                 print(f"rerun recording: {log.path}")
-    summary = aggregate(rows(summarize(trace, loop.model.finite()), [seed]))
-    label = f"{strategy}/{learner} seed {seed}"
-    print(f"{env}, controller {getattr(controller, 'name', 'policy')}, steps {start}..{loop.t - 1} "
+    if done < steps:
+        trace = trace.head(done)
+        print(f"\nturni run: interrupted at step {loop.t} ({done} of {steps} steps); keeping what ran",
+              file=sys.stderr)  # fmt: skip
+    if done == 0:
+        print("turni run: nothing ran, nothing written", file=sys.stderr)
+        return 130
+    code = _report(args, loop, trace, values, start)
+    return 130 if done < steps else code
+
+
+def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, Any], start: int) -> int:
+    """Print the second-half averages; write trace, summary, config and checkpoint (each atomically)."""
+    import numpy as np
+
+    from agents import checkpoint
+    from agents.compare import COLUMNS
+    from agents.storage import savez, write_json
+    from agents.summary import aggregate, rows, summarize
+    from turni_lab.cli.params import provenance, write_config
+
+    summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds))
+    print(f"{values['env']}, controller {values['controller']}, steps {start}..{loop.t - 1} "
           f"(second-half averages)")  # fmt: skip
     for key, name in COLUMNS:
         print(f"  {name:9s} {summary[key]:.4g}")
@@ -195,9 +305,35 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        np.savez(out / "trace.npz", **trace.arrays())
-        (out / "summary.json").write_text(json.dumps({"label": label, **summary}, indent=1) + "\n")
-        print(f"wrote {out / 'trace.npz'} and {out / 'summary.json'}")
+        params = run_parameters(loop, values)
+        savez(out / "trace.npz", **trace.arrays())
+        label = f"{values['strategy']}/{values['learner']} seed {values['seed']}"
+        doc = {"label": label, **summary, "first_step": start, "last_step": loop.t - 1,
+               "resumed_from": args.resume, "parameters": params, **provenance()}  # fmt: skip
+        write_json(out / "summary.json", doc)
+        write_config(out, params, "run")
+        print(f"wrote {out / 'trace.npz'} (compressed), {out / 'summary.json'} and {out / 'config.toml'}")
     if args.checkpoint:
         print(f"checkpoint: {checkpoint.save(loop, args.checkpoint)}")
     return 0
+
+
+def run_parameters(loop: Any, values: dict[str, Any]) -> dict[str, Any]:
+    """Every parameter of the run as the flat keys of ``--config`` (from the loop's recorded config)."""
+    c = loop.config
+    params = {k: values[k] for k in ("env", "controller", "strategy", "learner", "seed", "steps")}
+    for part in ("model_params", "world_params"):
+        params.update(c.get(part) or {})
+    params.update((c.get("strategy_params") or [{}])[0])
+    sine = c.get("controller")
+    if values.get("controller_params") is not None:  # a fresh run: the flags as given
+        params.update(values["controller_params"])
+    elif sine:  # a resumed run: the checkpoint's controller (periods from its frequencies)
+        import math
+
+        params["omega"] = float(sine["omega"][0])
+        if sine["name"] == "sine":
+            params.update(amplitude=",".join(repr(float(a)) for a in sine["amplitude"]),
+                          period=",".join(repr(2 * math.pi / float(w)) for w in sine["omega"]),
+                          phase=",".join(repr(float(p)) for p in sine["phase"]))  # fmt: skip
+    return params

@@ -7,11 +7,18 @@ workers and collects the results), on real engines:
   (picklable) function returning result rows, e.g. one row per seed of a configuration.
 - Each finished task's rows are appended to ``out_dir/results.jsonl`` at once (one ``write`` of whole
   lines, then flush and fsync), each row merged with the task's parameters and ``task_key`` (a stable
-  hash of the task), ``row_index`` and ``task_rows`` (how many rows the task produced).
+  hash of what the task computes, :func:`agents.storage.task_key`: where it writes, e.g. a traces
+  folder, is left out, so a moved or differently spelled output folder resumes), ``row_index`` and
+  ``task_rows`` (how many rows the task produced). The file is strict JSON (NaN is null; the row's
+  ``_nonfinite`` field says where, and :func:`read_results` restores them).
 - Running again **resumes**: tasks whose key is complete in the file are not redone. A crash (even
   ``kill -9``) can leave a half-written last line or the first lines of a task whose write was cut;
   both are detected when the file is read again and truncated away, so later appends stay valid JSONL.
-- Ctrl-C stops the pool, keeps every finished task and says where they are.
+- Ctrl-C (and SIGTERM, which the ``turni`` command turns into the same KeyboardInterrupt) stops the
+  pool, ends its workers, keeps every finished task and says where they are. Pool workers also end
+  with their parent if it is killed (kill -9): each sets Linux's ``PR_SET_PDEATHSIG`` at start.
+- The Ray backend starts its local instance on the loopback address (127.0.0.1) without the
+  dashboard; ``address=`` joins a running cluster instead (whatever that cluster exposes).
 
 Only the main process writes the file, so lines of different tasks never interleave. Two runs writing
 to the same ``out_dir`` at the same time are not supported.
@@ -20,39 +27,22 @@ to the same ``out_dir`` at the same time are not supported.
 from __future__ import annotations
 
 import concurrent.futures as cf
-import hashlib
 import json
 import multiprocessing
 import os
+import signal
 import sys
 from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import Any
 
+from agents.storage import decode_row, encode_row, task_key
+
+__all__ = ["BACKENDS", "RESULTS", "example_task", "read_results", "run_tasks", "task_key"]
+
 RESULTS = "results.jsonl"
 BACKENDS = ("process", "ray", "inline")
 _EMPTY = "_empty_task"  # marker row of a task that returned no rows, so it is not redone
-
-
-def task_key(task: dict[str, Any]) -> str:
-    """A stable 16-hex-digit key of a JSON-able task (order of the dict's keys does not matter)."""
-    text = json.dumps(task, sort_keys=True, separators=(",", ":"), default=_json_default)
-    return hashlib.sha1(text.encode()).hexdigest()[:16]
-
-
-def _json_default(obj: Any) -> Any:
-    """numpy scalars and arrays as plain JSON (numpy is imported only if such a value appears)."""
-    import numpy as np
-
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.floating):
-        return float(obj)
-    if isinstance(obj, np.bool_):
-        return bool(obj)
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"row value of type {type(obj).__name__} is not JSON-serialisable")
 
 
 def read_results(out_dir: str | Path, repair: bool = True) -> dict[str, list[dict[str, Any]]]:
@@ -74,7 +64,7 @@ def read_results(out_dir: str | Path, repair: bool = True) -> dict[str, list[dic
         if not raw.endswith(b"\n"):
             break  # half-written last line
         try:
-            row = json.loads(raw)
+            row = decode_row(json.loads(raw))
             key, index, n_rows = row["task_key"], row["row_index"], row["task_rows"]
         except (ValueError, KeyError, TypeError):
             pending = []  # a corrupt line (a cut write): skipped; truncated away if at the tail
@@ -105,7 +95,8 @@ def _append(path: Path, key: str, task: dict[str, Any], rows: list[dict[str, Any
     body = rows if rows else [{_EMPTY: True}]
     for index, row in enumerate(body):
         merged.append({**task, **row, "task_key": key, "row_index": index, "task_rows": len(body)})
-    text = "".join(json.dumps(r, default=_json_default, allow_nan=True) + "\n" for r in merged)
+    # strict JSON: non-finite floats are null, their places under "_nonfinite" (read back exactly)
+    text = "".join(json.dumps(encode_row(r), allow_nan=False) + "\n" for r in merged)
     with path.open("a", encoding="utf-8") as fh:
         fh.write(text)
         fh.flush()
@@ -129,6 +120,7 @@ def run_tasks(
     address: str | None = None,
     desc: str = "",
     progress: bool = True,
+    reuse: Callable[[dict[str, Any]], bool] | None = None,
 ) -> list[dict[str, Any]]:
     """Run ``fn`` on every task not yet finished in ``out_dir``; return the rows of all given tasks.
 
@@ -136,6 +128,8 @@ def run_tasks(
     ``os.cpu_count()``), ``"ray"`` (``address`` of a running cluster, or a local instance with
     ``num_cpus=workers``), or ``"inline"`` (in this process, for debugging and tests).
     Rows are in the order of ``tasks`` (each task's rows in the order ``fn`` returned them).
+    reuse: ``reuse(task) -> bool`` for a finished task; False redoes it (e.g. its output file is missing
+    or was overwritten by another configuration). A message names the reused tasks (their ``label``).
     """
     if backend not in BACKENDS:
         import difflib
@@ -152,9 +146,17 @@ def run_tasks(
     path = out / RESULTS
     done = read_results(out)
     todo: dict[str, dict[str, Any]] = {}
+    reused: dict[str, dict[str, Any]] = {}
     for key, task in zip(keys, tasks, strict=True):
-        if key not in done and key not in todo:
+        if key in done and key not in todo and (reuse is None or reuse(task)):
+            reused[key] = task
+        elif key not in todo and key not in reused:
             todo[key] = task
+    if reused:
+        names = [str(t.get("label", "")) for t in reused.values()]
+        listed = f": {', '.join(names)}" if all(names) else ""
+        n_all = len(set(keys))
+        print(f"reusing {len(reused)} of {n_all} finished tasks from {path}{listed}", file=sys.stderr)
 
     from tqdm.auto import tqdm
 
@@ -187,8 +189,9 @@ def run_tasks(
                 _run_ray(fn, todo, workers, address, finish, failures)
     except KeyboardInterrupt:
         bar.close()
+        finished = sum(key in done for key in set(keys))
         print(
-            f"\ninterrupted: {len(done)} of {n_unique} tasks are finished and kept in {path}; "
+            f"\ninterrupted: {finished} of {n_unique} tasks are finished and kept in {path}; "
             "run the same command again to resume.",
             file=sys.stderr,
         )
@@ -207,7 +210,8 @@ def _run_pool(fn, todo, workers, finish, failures) -> None:  # noqa: ANN001 - pr
     """A process pool with a spawn context: workers import fn's module fresh (no forked numba state)."""
     n = min(workers or os.cpu_count() or 1, len(todo))
     ctx = multiprocessing.get_context("spawn")
-    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx)
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=die_with_parent,
+                                  initargs=(os.getpid(),))  # fmt: skip
     try:
         futures = {pool.submit(_call, fn, task): key for key, task in todo.items()}
         for future in cf.as_completed(futures):
@@ -225,9 +229,35 @@ def _run_pool(fn, todo, workers, finish, failures) -> None:  # noqa: ANN001 - pr
             else:
                 failures.append((key, err))
     except BaseException:
-        pool.shutdown(wait=False, cancel_futures=True)
+        _stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Pool worker initialiser: the worker gets SIGKILL when its parent ends (Linux PR_SET_PDEATHSIG),
+    so a kill -9 of ``turni sweep`` leaves no orphan blocked on the pool's pipe; the worker ignores
+    SIGINT (the parent handles Ctrl-C and ends the pool). Elsewhere only the SIGINT part applies."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        PR_SET_PDEATHSIG = 1
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent_pid:  # the parent died before the signal was armed
+            os._exit(1)
+
+
+def _stop_pool(pool: cf.ProcessPoolExecutor) -> None:
+    """Cancel the queued tasks and end the running workers now (an interrupt must not wait for them)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())  # no public API before 3.14
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join(timeout=5)
 
 
 def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN001 - private helper
@@ -241,7 +271,9 @@ def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN
         if address:
             ray.init(address=address)
         else:
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+            # a local instance: services on the loopback address only, no dashboard
+            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
+                     _node_ip_address="127.0.0.1")  # fmt: skip
         started = True
     try:
         remote = ray.remote(_call)

@@ -11,13 +11,14 @@ strict JSON: a statistic without a value (NaN, e.g. the solved-only mean when no
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
-from turni_lab.experiments.runner import task_key
+from agents.storage import finite_or_none, task_key, write_json
+
+__all__ = ["finite_or_none", "summarize", "write_summary"]
 
 _BOOKKEEPING = ("task_key", "row_index", "task_rows", "seed")
 
@@ -108,17 +109,4 @@ def write_summary(
         f"of {value}; mean_{value}_solved_only excludes them",
         "configs": configs,
     }
-    path = Path(out_dir) / "summary.json"
-    path.write_text(json.dumps(finite_or_none(doc), indent=1, allow_nan=False) + "\n")
-    return path
-
-
-def finite_or_none(value: Any) -> Any:
-    """NaN and infinities as null (strict JSON: e.g. the mean over solved runs when none solved)."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: finite_or_none(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite_or_none(v) for v in value]
-    return value
+    return write_json(Path(out_dir) / "summary.json", doc)
