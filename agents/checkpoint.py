@@ -19,7 +19,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -85,13 +84,16 @@ def read(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
     """``(state, config)`` from a checkpoint file (no pickle); ValueError if it is not one."""
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as data:
-            if not hasattr(data, "files"):
-                raise ValueError("it holds a single array, not an .npz archive")
+        data = np.load(path, allow_pickle=False)
+        if not isinstance(data, np.lib.npyio.NpzFile):
+            raise ValueError("it holds a single array, not an .npz archive")
+        with data:
             flat: dict[str, Any] = {k: data[k] for k in data.files if k != "__meta__"}
             document = json.loads(str(data["__meta__"]))
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as err:
-        raise ValueError(f"{str(path)!r} is not a readable loop checkpoint: {err}") from None
+    except Exception as err:  # an untrusted file: whatever the zip, zlib or npy readers raise
+        raise ValueError(
+            f"{str(path)!r} is not a readable loop checkpoint: {type(err).__name__}: {err}"
+        ) from None
     if not isinstance(document, dict) or document.get("format") != FORMAT:
         found = document.get("format") if isinstance(document, dict) else type(document).__name__
         raise ValueError(f"{str(path)!r} has format {found!r}, expected {FORMAT!r}")

@@ -16,11 +16,10 @@ every finished pair.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
-from pathlib import Path
 
+from turni_lab.cli.params import check_output, provenance, write_config
 from turni_lab.cli.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
 
 HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
@@ -59,10 +58,15 @@ def main(args: argparse.Namespace) -> int:
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         make_controller(controller, cp)  # validates the name
-        pairs = parse_pairs(option(args, config, "runs", DEFAULT_RUNS))
+        runs = option(args, config, "runs", DEFAULT_RUNS)
+        if not isinstance(runs, str):
+            raise ValueError(
+                f"runs must be a string like 'passive/backprop,farlimit/backmodel', got {runs!r}"
+            )
+        pairs = parse_pairs(runs)
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
-        out = Path(option(args, config, "out", "runs/compare"))
+        out = check_output(option(args, config, "out", "runs/compare"), "--out", "dir")
         backend = option(args, config, "backend", "inline")
         if backend not in ("process", "inline", "ray"):
             raise ValueError(f"backend must be process, inline or ray, got {backend!r}")
@@ -79,18 +83,26 @@ def main(args: argparse.Namespace) -> int:
         print(f"turni compare: error: {err}", file=sys.stderr)
         return 2
 
-    from agents.compare import run_pair, summarize_pairs, table
-    from turni_lab.experiments.runner import RESULTS, run_tasks
-    from turni_lab.experiments.summary import finite_or_none
+    from dataclasses import asdict
+
+    from agents.compare import run_pair, summarize_pairs, table, traces_current
+    from agents.storage import task_key, write_json
+    from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
     tasks = [
         make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
     ]
+    params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
+              "seeds": seeds, "steps": steps, "backend": backend, "workers": workers, "sb3_seeds": sb3_seeds,
+              **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp)}  # fmt: skip
+    write_config(out, params, "compare")
+    finished = set(read_results(out, repair=False)) if (out / RESULTS).exists() else set()
+    reused = [t["label"] for t in tasks if task_key(t) in finished and traces_current(t)]
     start = time.perf_counter()
     try:
         result_rows = run_tasks(run_pair, tasks, out, backend=backend, workers=workers,
                                 desc=f"compare ({seeds} seeds x {steps} steps per pair)",
-                                progress=not args.no_progress)  # fmt: skip
+                                progress=not args.no_progress, reuse=traces_current)  # fmt: skip
     except KeyboardInterrupt:
         print(f"turni compare: interrupted. Every finished pair is kept: rows in {out / RESULTS}, "
               f"traces in {out / 'traces'}; run the same command again to finish the rest.",
@@ -100,16 +112,19 @@ def main(args: argparse.Namespace) -> int:
     entries = summarize_pairs(tasks, result_rows)
     summary = {
         "env": env, "controller": controller, "seeds": seeds, "steps": steps, "wall_seconds": round(wall, 2),
+        "reused_pairs": reused,
         "averages": "second half of each run; mean and std over seeds; diverged = count of replicas with a "
                     "non-finite value (excluded from the means)",
-        "runs": entries,
+        "parameters": params, **provenance(), "runs": entries,
     }  # fmt: skip
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "summary.json").write_text(json.dumps(finite_or_none(summary), indent=1) + "\n")
+    write_json(out / "summary.json", summary)
     print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
           f"(second-half averages, mean over seeds):\n")  # fmt: skip
     print(table(entries))
-    print(f"\nwall time {wall:.1f} s; wrote {out / 'summary.json'}, traces in {out / 'traces'}")
+    ran = len(tasks) - len(reused)
+    note = f" (reused {len(reused)} finished pairs: {', '.join(reused)})" if reused else ""
+    print(f"\nwall time {wall:.1f} s for {ran} pairs{note}; wrote {out / 'summary.json'}, "
+          f"traces in {out / 'traces'}")  # fmt: skip
     if not args.no_figures:
         from turni_lab.experiments.chapter6 import plot_pairs
 

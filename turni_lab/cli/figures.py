@@ -11,7 +11,6 @@ import argparse
 import importlib
 import sys
 import time
-from pathlib import Path
 
 HELP = "reproduce the thesis's figures and write a report"
 CHAPTERS = {
@@ -22,28 +21,49 @@ CHAPTERS = {
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--chapter", type=int, required=True, help="4, 5 or 6")
-    parser.add_argument("--out", type=Path, required=True, help="output folder (PNGs, report.md, runs/)")
-    parser.add_argument("--quick", action="store_true", help="tiny grids, caps and seeds: a smoke run")
-    parser.add_argument("--seeds", type=int, default=25, help="runs per configuration. Default: 25 (thesis).")
-    parser.add_argument("--backend", default="process", help="process (default), ray or inline")
+    parser.add_argument("--chapter", type=int, default=None, help="4, 5 or 6 (required)")
+    parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
+    parser.add_argument(
+        "--quick", action="store_true", default=None, help="tiny grids, caps and seeds: a smoke run"
+    )
+    parser.add_argument(
+        "--config",
+        metavar="FILE",
+        default=None,
+        help="TOML file of these options (e.g. OUT/config.toml; the command line wins)",
+    )
+    parser.add_argument(
+        "--seeds", type=int, default=None, help="runs per configuration. Default: 25 (thesis)."
+    )
+    parser.add_argument("--backend", default=None, help="process (default), ray or inline")
     parser.add_argument(
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
     parser.add_argument(
         "--finished-only",
         action="store_true",
+        default=None,
         help="run nothing: figures and report from the configurations already finished in OUT/runs (4, 5)",
     )
     parser.add_argument(
         "--sb3",
         action="store_true",
+        default=None,
         help="chapter 6: also compare the strategies with PPO curiosity and random actions "
         "(experiments.rl_compare, the rl extra; ~6 min per env) into OUT/sb3, the report's last section",
     )
 
 
+OPTIONS = {"chapter": (int, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
+           "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
+           "sb3": (bool, False)}  # fmt: skip
+
+
 def main(args: argparse.Namespace) -> int:
+    from turni_lab.cli.params import apply_config, check_output
+
+    apply_config(args, OPTIONS)  # UsageError: one line, exit 2 (turni_lab.cli.cli)
+    args.out = check_output(args.out, "--out", "dir")
     if args.chapter not in CHAPTERS:
         print(f"turni figures: error: --chapter must be one of 4, 5, 6, got {args.chapter}", file=sys.stderr)
         return 2
@@ -66,6 +86,16 @@ def main(args: argparse.Namespace) -> int:
         print("turni figures: error: --finished-only is for chapters 4 and 5 (chapter 6 reuses finished "
               "configurations anyway)", file=sys.stderr)  # fmt: skip
         return 2
+    if args.finished_only:
+        from turni_lab.experiments.runner import RESULTS, read_results
+
+        if not (args.out / "runs" / RESULTS).exists() or not read_results(args.out / "runs", repair=False):
+            print(
+                f"turni figures: error: --finished-only: no finished configurations in "
+                f"{args.out / 'runs' / RESULTS} (run without --finished-only first)",
+                file=sys.stderr,
+            )
+            return 2
     if args.sb3:
         from agents.rl import missing_extra
 
@@ -84,6 +114,10 @@ def main(args: argparse.Namespace) -> int:
         )
         return 2
     start = time.perf_counter()
+    from turni_lab.cli.params import write_config
+
+    if not args.finished_only:
+        write_config(args.out, {name: getattr(args, name) for name in OPTIONS if name != "out"}, "figures")
     kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)

@@ -278,3 +278,30 @@ def write_config(folder: str | Path, values: dict[str, Any], command: str) -> Pa
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     return write_text(folder / CONFIG_FILE, config_toml(values, command))
+
+
+def apply_config(args: argparse.Namespace, options: dict[str, tuple[type, Any]]) -> None:
+    """Fill the options a command line left unset (None) from its ``--config`` TOML, else the default.
+
+    options: name -> (type, default); TOML values are type-checked (:func:`check_config_value`) and
+    an unknown key is a UsageError with a did-you-mean. A default of ``...`` marks a required option.
+    """
+    import difflib
+
+    config = load_config(getattr(args, "config", None))
+    for key in config:
+        if key.replace("-", "_") not in options:
+            close = difflib.get_close_matches(key, sorted(options), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise UsageError(f"config file {args.config!r}: unknown key {key!r}{hint}")
+    values = {k.replace("-", "_"): v for k, v in config.items()}
+    for name, (tp, default) in options.items():
+        if getattr(args, name, None) is not None:
+            continue
+        if name in values:
+            value = check_config_value(name, values[name], tp)
+        elif default is ...:
+            raise UsageError(f"{flag(name)} is required (on the command line or in --config)")
+        else:
+            value = default
+        setattr(args, name, value)

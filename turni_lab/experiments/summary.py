@@ -109,4 +109,5 @@ def write_summary(
         f"of {value}; mean_{value}_solved_only excludes them",
         "configs": configs,
     }
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
     return write_json(Path(out_dir) / "summary.json", doc)
