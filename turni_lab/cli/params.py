@@ -280,15 +280,19 @@ def write_config(folder: str | Path, values: dict[str, Any], command: str) -> Pa
     return write_text(folder / CONFIG_FILE, config_toml(values, command))
 
 
-def apply_config(args: argparse.Namespace, options: dict[str, tuple[type, Any]]) -> None:
+def apply_config(
+    args: argparse.Namespace, options: dict[str, tuple[type, Any]], config: dict[str, Any] | None = None
+) -> None:
     """Fill the options a command line left unset (None) from its ``--config`` TOML, else the default.
 
     options: name -> (type, default); TOML values are type-checked (:func:`check_config_value`) and
     an unknown key is a UsageError with a did-you-mean. A default of ``...`` marks a required option.
+    config: the TOML already read (its other keys checked by the caller); None reads ``args.config``.
     """
     import difflib
 
-    config = load_config(getattr(args, "config", None))
+    if config is None:
+        config = load_config(getattr(args, "config", None))
     for key in config:
         if key.replace("-", "_") not in options:
             close = difflib.get_close_matches(key, sorted(options), n=1)

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import sys
-from pathlib import Path
 
 HELP = "sweep a parameter grid of the chapter-4/5 tasks (process pool or Ray)"
 _TASKS = ("parity", "encoder", "square")
@@ -31,8 +30,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
     task_params, groups = _groups()
     parser.add_argument(
-        "task", choices=_TASKS, help="the task: parity (§4.6.2), encoder (§4.6.3), square (§4.6.4)"
-    )
+        "task", nargs="?", choices=_TASKS, default=None,
+        help="the task: parity (§4.6.2), encoder (§4.6.3), square (§4.6.4) (or the config's task)",
+    )  # fmt: skip
+    parser.add_argument("--config", metavar="FILE", default=None,
+                        help="TOML file: task, seeds, backend, workers and any parameter as a value or a "
+                        "list (e.g. OUT/config.toml); the command line wins")  # fmt: skip
     seen: set[str] = set()
     for cls in (*task_params.values(), *groups):
         names = {f.name for f in dataclasses.fields(cls)}
@@ -42,9 +45,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=int, default=None, help="runs per configuration (thesis: 25). Default: 25."
     )
-    parser.add_argument("--out", type=Path, required=True, help="output folder (results.jsonl, summary.json)")
-    parser.add_argument("--backend", default="process", help="process (default), ray or inline")
-    parser.add_argument("--address", default=None, help="Ray cluster address (with --backend ray)")
+    parser.add_argument("--out", default=None, help="output folder (results.jsonl, summary.json; required)")
+    parser.add_argument("--backend", default=None, help="process (default), ray or inline")
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="join the running Ray cluster at this address (with --backend ray; the tasks then run "
+        "wherever that cluster's nodes are, and it exposes whatever it was started with). Without it "
+        "a local Ray instance listens on 127.0.0.1 only, no dashboard",
+    )
+    parser.add_argument("--no-progress", action="store_true", default=None, help="no progress bar")
     parser.add_argument(
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
@@ -63,25 +73,67 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _lists(args: argparse.Namespace) -> dict[str, list]:
-    """The swept values given on the command line (flags not given keep their defaults)."""
+TOP = {"task": (str, ...), "out": (str, ...), "seeds": (int, None), "backend": (str, "process"),
+       "address": (str, None), "workers": (int, None), "no_progress": (bool, False),
+       "dry_run": (bool, False)}  # fmt: skip
+
+
+def _lists(args: argparse.Namespace, config: dict | None = None) -> dict[str, list]:
+    """The swept values: command line, then the config (a value or a list), flags not given keep
+    their defaults."""
+    import typing
+
+    from turni_lab.cli.params import UsageError, check_config_value
+
     task_params, groups = _groups()
     lists: dict[str, list] = {}
     for cls in (*task_params.values(), *groups):
+        hints = typing.get_type_hints(cls)
         for f in dataclasses.fields(cls):
+            if f.name == "seeds" or f.name in lists:
+                continue
             value = getattr(args, f.name, None)
-            if f.name != "seeds" and value is not None and f.name not in lists:
+            if value is None and config and f.name in config:
+                raw = config[f.name]
+                items = raw if isinstance(raw, list) else [raw]
+                if not items:
+                    raise UsageError(f"config key {f.name!r}: got an empty list")
+                value = [check_config_value(f.name, v, hints[f.name]) for v in items]
+            if value is not None:
                 lists[f.name] = value
     if args.seeds is not None:
         lists["seeds"] = [args.seeds]
     return lists
 
 
+def _config(args: argparse.Namespace) -> dict:
+    """The --config TOML, checked: every key a sweep option or a parameter (did-you-mean otherwise)."""
+    import difflib
+
+    from turni_lab.cli.params import UsageError, apply_config, load_config
+
+    config = {k.replace("-", "_"): v for k, v in load_config(args.config).items()}
+    task_params, groups = _groups()
+    params = {f.name for cls in (*task_params.values(), *groups) for f in dataclasses.fields(cls)}
+    for key in config:
+        if key not in params and key not in TOP:
+            close = difflib.get_close_matches(key, sorted(params | set(TOP)), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise UsageError(f"config file {args.config!r}: unknown key {key!r}{hint}")
+    apply_config(args, TOP, {k: v for k, v in config.items() if k in TOP})
+    if args.task not in _TASKS:
+        raise UsageError(f"task must be one of {', '.join(_TASKS)}, got {args.task!r}")
+    return {k: v for k, v in config.items() if k in params}
+
+
 def main(args: argparse.Namespace) -> int:
+    from turni_lab.cli.params import check_output
     from turni_lab.experiments.runner import BACKENDS
 
+    params_config = _config(args)  # UsageError: one line, exit 2 (turni_lab.cli.cli)
+    args.out = check_output(args.out, "--out", "dir")
     task_params, _ = _groups()
-    lists = _lists(args)
+    lists = _lists(args, params_config)
     own = {f.name for f in dataclasses.fields(task_params[args.task])}
     foreign = sorted(
         {n for cls in task_params.values() for f in dataclasses.fields(cls) for n in [f.name]} - own
@@ -115,6 +167,11 @@ def main(args: argparse.Namespace) -> int:
     print(f"{args.task}: {len(tasks)} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
     if args.dry_run:
         return 0
+    from turni_lab.cli.params import write_config
+
+    top = {"task": args.task, "seeds": seeds, "backend": args.backend, "workers": args.workers,
+           "address": args.address}  # fmt: skip
+    write_config(args.out, {**top, **{k: v for k, v in lists.items() if k != "seeds"}}, "sweep")
     from turni_lab.experiments.runner import run_tasks
     from turni_lab.experiments.summary import write_summary
     from turni_lab.experiments.sweeps import run_config
@@ -128,6 +185,7 @@ def main(args: argparse.Namespace) -> int:
             workers=args.workers,
             address=args.address,
             desc=f"turni sweep {args.task}",
+            progress=not args.no_progress,
         )
     except ImportError as err:
         print(f"turni sweep: error: {err}", file=sys.stderr)
