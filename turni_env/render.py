@@ -17,6 +17,7 @@ BODY = (40, 90, 200)
 BODY_CONTACT = (210, 60, 40)  # body colour while touching a wall or obstacle
 WHEEL = (20, 20, 20)
 HEADING = (250, 250, 250)
+RAY = (230, 40, 40)  # infra-red rays (TurniIR-v0)
 
 
 class ArenaPainter:
@@ -28,10 +29,12 @@ class ArenaPainter:
         wall_thickness: float,
         obstacles: tuple[tuple[float, float, float], ...],
         size: int = 256,
+        boxes: tuple[tuple[float, float, float, float], ...] = (),
     ) -> None:
         self.size = size
         half = arena_size / 2 + wall_thickness
         self.scale = size / (2 * half)  # pixels per metre
+        self.half = half
         centres = (np.arange(size) + 0.5) / self.scale - half
         self.X = centres[None, :]  # (1, size) world x of pixel columns
         self.Y = -centres[:, None]  # (size, 1) world y of pixel rows (y up)
@@ -41,6 +44,8 @@ class ArenaPainter:
         background[inside] = FLOOR
         for ox, oy, r in obstacles:
             background[(self.X - ox) ** 2 + (self.Y - oy) ** 2 <= r * r] = OBSTACLE
+        for x0, y0, x1, y1 in boxes:
+            background[(self.X >= x0) & (self.X <= x1) & (self.Y >= y0) & (self.Y <= y1)] = OBSTACLE
         self.background = background
 
     def _disc(self, x: float, y: float, r: float) -> np.ndarray:
@@ -60,4 +65,15 @@ class ArenaPainter:
         for k in range(1, 8):  # heading line from the centre towards the front rim
             f = radius * 0.85 * k / 7
             img[self._disc(x + c * f, y + s * f, radius * 0.08)] = HEADING
+        return img
+
+    def draw_rays(self, img: np.ndarray, rays: list[tuple[tuple[float, float], tuple[float, float]]]) -> np.ndarray:
+        """Draw rays ``((x0, y0), (x1, y1))`` (metres) into ``img`` in place, one pixel wide."""
+        for (x0, y0), (x1, y1) in rays:
+            n = max(2, int(2 * math.hypot(x1 - x0, y1 - y0) * self.scale))
+            f = np.linspace(0.0, 1.0, n)
+            cols = ((x0 + (x1 - x0) * f + self.half) * self.scale).astype(int)
+            rows = ((self.half - (y0 + (y1 - y0) * f)) * self.scale).astype(int)
+            ok = (cols >= 0) & (cols < self.size) & (rows >= 0) & (rows < self.size)
+            img[rows[ok], cols[ok]] = RAY
         return img

@@ -21,6 +21,8 @@ import numpy as np
 import pymunk
 from gymnasium import spaces
 
+from turni_env.arenas import ArenaGeometry, arena_geometry, clearance
+from turni_env.ir import ROBOT_GROUP
 from turni_env.linear import MOTOR_LIMIT, make_params, motor_commands
 from turni_env.noise import NoiseParams, NoiseStream
 from turni_env.render import ArenaPainter
@@ -57,6 +59,20 @@ def _parse_obstacles(obstacles: Any) -> tuple[tuple[float, float, float], ...]:
             )
         out.append((float(ob[0]), float(ob[1]), float(ob[2])))
     return tuple(out)
+
+
+def _parse_gains(gains: Any) -> tuple[float, float]:
+    """``(gl, gr)`` from "gl,gr" or a pair; each in [0.1, 2]."""
+    raw = gains
+    if isinstance(gains, str):
+        gains = [part for part in gains.split(",") if part.strip()]
+    try:
+        out = tuple(float(g) for g in gains)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"wheel_gains must be 'gl,gr' (two numbers in [0.1, 2]), got {raw!r}") from err
+    if len(out) != 2 or not all(math.isfinite(g) and 0.1 <= g <= 2.0 for g in out):
+        raise ValueError(f"wheel_gains must be 'gl,gr' (two numbers in [0.1, 2]), got {raw!r}")
+    return out  # type: ignore[return-value]
 
 
 def _check(name: str, value: Any, low: float, high: float = math.inf, integer: bool = False) -> None:
@@ -108,9 +124,42 @@ class TurniParams(NoiseParams):
     render_size: int = field(
         default=256, metadata={"help": "rgb_array image side, pixels", "range": "[16, 4096]"}
     )
+    motor_tau: float = field(
+        default=0.0,
+        metadata={
+            "help": "time constant of the first-order motor lag, s (0: the wheels follow at once, the "
+            "thesis's robot; TurniIR-v0: 0.1)",
+            "range": "[0, 10]",
+        },
+    )
+    wheel_gains: Any = field(
+        default="1,1",
+        metadata={
+            "help": "gains gl,gr of the left and right motor (a miscalibrated wheel: A != I)",
+            "range": "[0.1, 2] each",
+        },
+    )
+    dead_band: float = field(
+        default=0.0,
+        metadata={"help": "motor dead band: |y| below it does not move the wheel", "range": "[0, 0.5]"},
+    )
+    arena: str = field(
+        default="empty",
+        metadata={
+            "help": "named arena: empty, obstacles (five pillars) or corridor (a 20 cm ring corridor); "
+            "'obstacles' are added to it",
+            "range": "{empty, obstacles, corridor}",
+        },
+    )
 
     def __post_init__(self) -> None:
         super().__post_init__()
+        from turni_env.arenas import check_arena
+
+        _check("motor_tau", self.motor_tau, 0.0, 10.0)
+        _check("dead_band", self.dead_band, 0.0, 0.5)
+        self.wheel_gains = _parse_gains(self.wheel_gains)
+        self.arena = check_arena(self.arena)
         _check("max_wheel_speed", self.max_wheel_speed, 0.001, 1.0)
         _check("motor_force", self.motor_force, 0.001, 100.0)
         _check("arena_size", self.arena_size, 0.1, 100.0)
@@ -150,8 +199,11 @@ def build_space(params: TurniParams, x: float, y: float, theta: float) -> World:
     shapes: list[pymunk.Shape] = []
     for i in range(4):
         shapes.append(pymunk.Segment(static, corners[i], corners[(i + 1) % 4], WALL_THICKNESS))
-    for ox, oy, r in params.obstacles:
+    geometry = arena_geometry(params.arena, params.arena_size, params.obstacles)
+    for ox, oy, r in geometry.circles:
         shapes.append(pymunk.Circle(static, r, (ox, oy)))
+    for x0, y0, x1, y1 in geometry.boxes:
+        shapes.append(pymunk.Poly(static, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)]))
     for s in shapes:
         s.friction = FRICTION
         s.elasticity = 0.0
@@ -165,6 +217,7 @@ def build_space(params: TurniParams, x: float, y: float, theta: float) -> World:
     body_shape.friction = FRICTION
     body_shape.elasticity = 0.0
     body_shape.collision_type = ROBOT
+    body_shape.filter = pymunk.ShapeFilter(group=ROBOT_GROUP)  # its own IR rays do not see it
     control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
     control.position = (x, y)
     pivot = pymunk.PivotJoint(control, robot, (0.0, 0.0), (0.0, 0.0))
@@ -258,6 +311,14 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         self._h = p.dt / p.substeps
         self._vmax = p.max_wheel_speed
         self._forward_task = p.task == "forward"
+        self._geometry: ArenaGeometry = arena_geometry(p.arena, p.arena_size, p.obstacles)
+        # motor model: gains, dead band and the first-order lag's factor per physics substep
+        self._gains = p.wheel_gains
+        self._dead = p.dead_band
+        self._plain_motors = p.wheel_gains == (1.0, 1.0) and p.dead_band == 0.0
+        self._lag = math.exp(-p.dt / p.motor_tau) if p.motor_tau > 0 else None  # over one step
+        self._lag_mean = p.motor_tau / p.dt * (1.0 - self._lag) if p.motor_tau > 0 else 1.0
+        self._motor = (0.0, 0.0)  # the motors' speeds at the start of the step, m/s
         self._world: World | None = None
         self._painter: ArenaPainter | None = None
         self._info: dict[str, Any] = {}
@@ -268,7 +329,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         reach = p.arena_size / 2 - BODY_RADIUS - START_MARGIN
         for _ in range(10000):
             x, y = rng.uniform(-reach, reach, size=2)
-            if all(math.hypot(x - ox, y - oy) >= r + BODY_RADIUS + START_MARGIN for ox, oy, r in p.obstacles):
+            if clearance(self._geometry, p.arena_size, x, y) >= BODY_RADIUS + START_MARGIN:
                 return float(x), float(y), float(rng.uniform(-math.pi, math.pi))
         raise ValueError("no free start position: the obstacles cover the arena")
 
@@ -312,6 +373,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         elif len(pose) != 3 or not all(math.isfinite(float(v)) for v in pose):
             raise ValueError(f"options['pose'] must be (x, y, theta) with finite values, got {pose!r}")
         self._world = build_space(self.params, float(pose[0]), float(pose[1]), float(pose[2]))
+        self._motor = (0.0, 0.0)
         eta = self._noise.reset(self.np_random, new_rng=seed is not None)  # at rest: x_0 = eta_0
         h = self._high
         obs = np.array((min(max(eta[0], -h), h), min(max(eta[1], -h), h)), dtype=np.float32)
@@ -323,8 +385,59 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("call reset() before step()")
         y1, y2 = motor_commands(action)  # validated and saturated
         vmax = self._vmax
-        vl = y1 * vmax  # m/s
+        if not self._plain_motors:
+            y1, y2 = self._motor_targets(y1, y2)
+        vl = y1 * vmax  # m/s: the motors' set speeds
         vr = y2 * vmax
+        world = self._world
+        if self._lag is None:
+            self._drive(vl, vr)
+            space_step, h = world.space.step, self._h
+            for _ in range(self.params.substeps):
+                space_step(h)
+        else:
+            self._lagged_step(vl, vr)
+        left, right, v_meas, w_meas = self._measure()
+        obs = self._observe(left, right)
+        info = self._make_info(v_meas, w_meas)
+        self._info = info
+        reward = 0.0
+        if self._forward_task:
+            reward = -1.0 if info["wall_contact"] else v_meas / vmax
+        return obs, reward, False, False, info
+
+    def _motor_targets(self, y1: float, y2: float) -> tuple[float, float]:
+        """Set speeds (in units of max_wheel_speed) of commands y1, y2 after dead band and gains:
+        ``g_i sign(y_i) max(|y_i| - d, 0) / (1 - d)`` (continuous; full command still gives g_i)."""
+        d, (gl, gr) = self._dead, self._gains
+        if d > 0.0:
+            k = 1.0 / (1.0 - d)
+            y1 = math.copysign(max(abs(y1) - d, 0.0) * k, y1)
+            y2 = math.copysign(max(abs(y2) - d, 0.0) * k, y2)
+        return gl * y1, gr * y2
+
+    def _lagged_step(self, vl: float, vr: float) -> None:
+        """First-order motor lag (time constant ``motor_tau``), exact over the control step.
+
+        Each motor's speed u moves towards its set speed v: ``u(s) = v + (u_0 - v) exp(-s / motor_tau)``.
+        The wheels travel the step's mean speed ``v + (u_0 - v) (motor_tau / dt)(1 - exp(-dt /
+        motor_tau))``, which the control body imposes for the whole step (one Python update per step,
+        so the lag costs nothing per substep); that mean is also what an encoder reports (ticks counted
+        over the period). The motor ends at ``v + (u_0 - v) exp(-dt / motor_tau)`` less what its wheel
+        could not travel (a wheel stalled by a wall: the motor restarts from the wheel's speed).
+        """
+        a, m = self._lag, self._lag_mean
+        ul, ur = self._motor
+        ml, mr = vl + (ul - vl) * m, vr + (ur - vr) * m
+        self._drive(ml, mr)
+        space_step, h = self._world.space.step, self._h
+        for _ in range(self.params.substeps):
+            space_step(h)
+        wl, wr, _, _ = self._measure()
+        self._motor = (vl + (ul - vl) * a - (ml - wl), vr + (ur - vr) * a - (mr - wr))
+
+    def _drive(self, vl: float, vr: float) -> None:
+        """Move the control body as wheel speeds ``vl, vr`` (m/s) want the robot to move."""
         world = self._world
         robot, control = world.robot, world.control
         v = 0.5 * (vl + vr)  # commanded forward speed, m/s
@@ -346,17 +459,6 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
             control.velocity = (v * c, v * s)
             world.pivot.anchor_a = (0.0, 0.0)
         control.angular_velocity = w
-        space_step, h = world.space.step, self._h
-        for _ in range(self.params.substeps):
-            space_step(h)
-        left, right, v_meas, w_meas = self._measure()
-        obs = self._observe(left, right)
-        info = self._make_info(v_meas, w_meas)
-        self._info = info
-        reward = 0.0
-        if self._forward_task:
-            reward = -1.0 if info["wall_contact"] else v_meas / vmax
-        return obs, reward, False, False, info
 
     def render(self) -> np.ndarray | None:
         """``rgb_array``: the arena seen from above, ``(render_size, render_size, 3) uint8``."""
@@ -369,6 +471,9 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
             raise RuntimeError("call reset() before render()")
         if self._painter is None:
             p = self.params
-            self._painter = ArenaPainter(p.arena_size, 2 * WALL_THICKNESS, p.obstacles, size=p.render_size)
+            g = self._geometry
+            self._painter = ArenaPainter(
+                p.arena_size, 2 * WALL_THICKNESS, g.circles, size=p.render_size, boxes=g.boxes
+            )
         i = self._info
         return self._painter.draw(i["x"], i["y"], i["theta"], BODY_RADIUS, WHEEL_BASE, i["wall_contact"])
