@@ -10,6 +10,8 @@ Figures (flat names):
 * ``envs/turni_linear/vector/N125/us_per_step``: the agents' batch size (R = 125).
 * ``envs/turni/single/steps_per_s`` (Turni-v0, default 5 substeps; target >= 30000) and its ratio to
   CartPole-v1.
+* ``envs/turni_ir/single/steps_per_s`` (TurniIR-v0: motor lag + 8 IR ray queries, obstacles arena;
+  target >= 20000), its ratio to CartPole-v1 and to Turni-v0.
 
 Every rate is the best of a few interleaved repeats (the machine is shared and noisy).
 """
@@ -74,6 +76,7 @@ def run(quick: bool = False) -> dict[str, float]:
         "envs/turni_linear/single/steps_per_s": _single_rate("TurniLinear-v0", n_single, box),
         "envs/cartpole/single/steps_per_s": _single_rate("CartPole-v1", n_single, discrete),
         "envs/turni/single/steps_per_s": _single_rate("Turni-v0", n_single // 2, box),
+        "envs/turni_ir/single/steps_per_s": _single_rate("TurniIR-v0", n_single // 2, box),
         "envs/turni_linear/vector/N1000/env_steps_per_s": _vector_rate(
             "TurniLinear-v0", 1000, n_vector, box_1000
         ),
@@ -103,6 +106,10 @@ def run(quick: bool = False) -> dict[str, float]:
     out["envs/turni/single/ratio_vs_cartpole"] = round(
         best["envs/turni/single/steps_per_s"] / best["envs/cartpole/single/steps_per_s"], 3
     )
+    ir = best["envs/turni_ir/single/steps_per_s"]
+    out["envs/turni_ir/single/ratio_vs_cartpole"] = round(ir / best["envs/cartpole/single/steps_per_s"], 3)
+    out["envs/turni_ir/single/ratio_vs_turni"] = round(ir / best["envs/turni/single/steps_per_s"], 3)
+    out["envs/turni_ir/single/ratio_vs_20k_target"] = round(ir / 20000.0, 3)
     out["envs/turni/single/ratio_vs_30k_target"] = round(best["envs/turni/single/steps_per_s"] / 30000.0, 3)
     return out
 

@@ -87,7 +87,9 @@ class IRArray:
         self._point_info = ffi.new("cpPointQueryInfo *")
         self.reach = body_radius + ir_range
 
-    def rays(self, x: float, y: float, c: float, s: float) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    def rays(
+        self, x: float, y: float, c: float, s: float
+    ) -> list[tuple[tuple[float, float], tuple[float, float]]]:
         """(start, end) world points of the eight rays at full range."""
         out = []
         r = self.range
@@ -121,4 +123,6 @@ class IRArray:
         """Noise-free ``s(d)`` of each distance (Python floats: the step is Python-speed)."""
         r, h, fr = self.range, self.half, self.f_range
         k = 1.0 / (1.0 - fr)
-        return [0.0 if d >= r else min(max((1.0 / (1.0 + (d / h) ** 2) - fr) * k, 0.0), 1.0) for d in distances]
+        return [
+            0.0 if d >= r else min(max((1.0 / (1.0 + (d / h) ** 2) - fr) * k, 0.0), 1.0) for d in distances
+        ]

@@ -45,7 +45,9 @@ class ArenaPainter:
         for ox, oy, r in obstacles:
             background[(self.X - ox) ** 2 + (self.Y - oy) ** 2 <= r * r] = OBSTACLE
         for x0, y0, x1, y1 in boxes:
-            background[(self.X >= x0) & (self.X <= x1) & (self.Y >= y0) & (self.Y <= y1)] = OBSTACLE
+            in_x = np.abs(self.X - 0.5 * (x0 + x1)) <= 0.5 * (x1 - x0)
+            in_y = np.abs(self.Y - 0.5 * (y0 + y1)) <= 0.5 * (y1 - y0)
+            background[in_x & in_y] = OBSTACLE
         self.background = background
 
     def _disc(self, x: float, y: float, r: float) -> np.ndarray:
@@ -67,7 +69,9 @@ class ArenaPainter:
             img[self._disc(x + c * f, y + s * f, radius * 0.08)] = HEADING
         return img
 
-    def draw_rays(self, img: np.ndarray, rays: list[tuple[tuple[float, float], tuple[float, float]]]) -> np.ndarray:
+    def draw_rays(
+        self, img: np.ndarray, rays: list[tuple[tuple[float, float], tuple[float, float]]]
+    ) -> np.ndarray:
         """Draw rays ``((x0, y0), (x1, y1))`` (metres) into ``img`` in place, one pixel wide."""
         for (x0, y0), (x1, y1) in rays:
             n = max(2, int(2 * math.hypot(x1 - x0, y1 - y0) * self.scale))

@@ -31,7 +31,10 @@ class TurniIRParams(TurniParams):
     )
     wheel_gains: Any = field(
         default="1,0.85",
-        metadata={"help": "gains gl,gr of the left and right motor (right wheel 15 percent slow)", "range": "[0.1, 2] each"},
+        metadata={
+            "help": "gains gl,gr of the left and right motor (right wheel 15 percent slow)",
+            "range": "[0.1, 2] each",
+        },
     )
     dead_band: float = field(
         default=0.05,
@@ -39,7 +42,10 @@ class TurniIRParams(TurniParams):
     )
     arena: str = field(
         default="obstacles",
-        metadata={"help": "named arena: empty, obstacles or corridor", "range": "{empty, obstacles, corridor}"},
+        metadata={
+            "help": "named arena: empty, obstacles or corridor",
+            "range": "{empty, obstacles, corridor}",
+        },
     )
     ir_range: float = field(
         default=0.05, metadata={"help": "IR sensor range, m (Khepera: ~5 cm)", "range": "[0.005, 0.5]"}

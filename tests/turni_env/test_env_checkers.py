@@ -10,7 +10,7 @@ from gymnasium.utils.env_checker import check_env
 
 import turni_env  # noqa: F401  (registers the envs)
 
-ENV_IDS = ["TurniLinear-v0", "Turni-v0"]
+ENV_IDS = ["TurniLinear-v0", "Turni-v0", "TurniIR-v0"]
 VARIANTS = [{}, {"noise": "uniform", "tau": 5.0}]
 
 
