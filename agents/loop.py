@@ -11,6 +11,10 @@ R replicas (seeds x configurations) run in one batched loop over a vectorised wo
 4. The strategy mixes: ``y_t, active_t = strategy.mix(y_K,t, y_virtual, |v_t|)`` (§5.2.2, §6.2.1).
 5. The world steps with y_t and returns x_{t+1}.
 
+With ``model_inputs = 'action+obs'`` (§6.1) the pattern is (input u_{t-1} = (y_{t-1}, x_{t-1}), target x_t),
+the shift is ``v = (v_y, v_x)`` and the strategy sees the controller part: ``y_virtual = y_{t-1} + v_y``,
+compared by its norm ``|v_y|`` (docs/interpretation/robot.md).
+
 At t = 0 there is no previous pattern: nothing is learnt, the shift is 0 and ``y_0 = y_K,0``.
 A replica depends only on its own seed, rule and parameters, so its trace equals the same seed run
 alone (tests/agents/test_loop.py). Everything is preallocated; the per-step work is a fixed handful of
@@ -67,6 +71,7 @@ class SensorimotorLoop:
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
+        self.x_prev = np.zeros_like(self.obs)  # x_{t-1} (the model's input for 'action+obs')
 
     def run(
         self,
@@ -84,13 +89,14 @@ class SensorimotorLoop:
         """
         R = self.R
         if trace is None:
-            trace = Trace.empty(steps, R, pose=self.world.has_pose)
+            trace = Trace.empty(steps, R, pose=self.world.has_pose, contact=self.world.has_pose)
             offset = 0
         from agents import fast as fast_path
 
+        plain = self.model.inputs == "action"  # the fast path knows eq. 6.3's model only
         if fast is None:
-            fast = fast_path.eligible(self) and fast_path.usable()
-        elif fast and not fast_path.eligible(self):
+            fast = plain and fast_path.eligible(self) and fast_path.usable()
+        elif fast and not (plain and fast_path.eligible(self)):
             raise ValueError("the fast path needs TurniLinear-v0, a sine controller and the linear model")
         elif fast and not fast_path.usable():
             raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
@@ -102,8 +108,10 @@ class SensorimotorLoop:
         yk_seq = self.controller.sequence(self.t, steps) if sine else None
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
-        obs_tr = np.empty((steps, R, 2), np.float32)  # x_{t+1}; speeds are computed after the loop
-        x, y_prev = self.obs, self.y_prev
+        contact_tr = trace.contact
+        obs_tr = np.empty((steps, R, 2), np.float32)  # wheels of x_{t+1}; speeds computed after the loop
+        x, y_prev, x_prev = self.obs, self.y_prev, self.x_prev
+        model_input = model.model_input
         for k in range(steps):
             t = self.t
             i = offset + k
@@ -115,18 +123,21 @@ class SensorimotorLoop:
                 act[i] = False
                 err[i] = np.nan
             else:
-                v, e = model.learn(y_prev, x)  # the pattern (y_{t-1}, x_t), step 2
-                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
-                y, active = strategy.mix(y_K, y_prev + v, norm)  # step 4
+                v, e = model.learn(model_input(y_prev, x_prev), x)  # the pattern (u_{t-1}, x_t), step 2
+                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # |v_y|: the controller part
+                y, active = strategy.mix(y_K, y_prev + v[:, :2], norm)  # step 4
                 shift[i] = norm
                 act[i] = active
                 err[i] = e
-            det[i] = model.det(y)
+            det[i] = model.det(model_input(y, x))
             ys[i] = y
             obs, pose = world.step(y)
-            obs_tr[k] = obs
+            obs_tr[k] = obs[:, :2]
             if pose_tr is not None:
                 pose_tr[i] = pose
+            if contact_tr is not None:
+                contact_tr[i] = world.contact
+            x_prev = x
             x = obs.astype(np.float64)
             y_prev = y
             self.t = t + 1
@@ -134,7 +145,7 @@ class SensorimotorLoop:
                 progress(1000)
         if progress is not None and steps % 1000:
             progress(steps % 1000)
-        self.obs, self.y_prev = x, np.array(y_prev, dtype=np.float64)
+        self.obs, self.y_prev, self.x_prev = x, np.array(y_prev, dtype=np.float64), x_prev
         rows = slice(offset, offset + steps)
         trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
         trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
@@ -146,6 +157,7 @@ class SensorimotorLoop:
         and observation, model weights and learner state, strategy state, the world's RNG states."""
         return {
             "t": self.t, "seeds": list(self.seeds), "obs": self.obs.copy(), "y_prev": self.y_prev.copy(),
+            "x_prev": self.x_prev.copy(),
             "model": self.model.state_dict(), "strategy": self.strategy.state_dict(),
             "world": self.world.state_dict(),
         }  # fmt: skip
@@ -156,6 +168,8 @@ class SensorimotorLoop:
         self.t = int(state["t"])
         self.obs = np.asarray(state["obs"], dtype=np.float64).copy()
         self.y_prev = np.asarray(state["y_prev"], dtype=np.float64).copy()
+        if "x_prev" in state:  # checkpoints before model_inputs had none (their models used y only)
+            self.x_prev = np.asarray(state["x_prev"], dtype=np.float64).copy()
         self.model.load_state_dict(state["model"])
         self.strategy.load_state_dict(state["strategy"])
         self.world.load_state_dict(state["world"])
@@ -185,8 +199,8 @@ def build_loop(
     if len(sp) != R:
         raise ValueError(f"need one StrategyParams per replica ({R}), got {len(sp)}")
     strategy = combine([make_strategy(name, p, 1) for name, p in zip(strategies, sp, strict=True)])
-    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds))
     world = make_world(env_id, R, world_params, **env_kwargs)
+    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds), n_obs=world.n_obs)
     loop = SensorimotorLoop(world, controller, model, strategy, seeds)
     sine = controller if isinstance(controller, SineController) else None
     loop.config = {  # what agents.checkpoint needs to rebuild this loop (JSON-able)

@@ -12,6 +12,14 @@ Generator, so a replica's run does not depend on the batch it is in.
 The virtual controller value is the model's shifted input ``y + v`` (§4.2, eq. 4.3); ``learn`` returns
 the shift ``v`` found for the pair (y, x) before the weights change, and the error E at the real input.
 For a single-layer net the layer-wise BACKMODEL shift is the whole-network shift.
+
+Model inputs (``ModelParams.model_inputs``): ``action`` is eq. 6.3's ``x_{t+1} = psi(y_t)``; ``action+obs``
+is §6.1's "the inputs for the world model are the controller and sensor values", ``x_{t+1} = psi(y_t,
+x_t)``, input ``u_t = (y_t, x_t)`` (controller values first). Backward modelling then shifts both parts
+(Fig. 6.2): ``v = (v_y, v_x)``, the virtual controller value ``y + v_y`` and the virtual sensor value
+``x + v_x``; the strategies act on the controller part. The det metric becomes the determinant of the
+model's motor Jacobian ``d x_hat_wheels / d y`` (the 2x2 block of d psi / d u of the two wheel-speed
+outputs by the two controller inputs), which is det W of eq. 6.3 for the 2x2 model.
 """
 
 from __future__ import annotations
@@ -80,7 +88,11 @@ class WorldModel:
     """R replicas of the world model; ``rules[r]`` is replica r's learning rule, ``rngs[r]`` its init RNG."""
 
     def __init__(
-        self, rules: Sequence[str], params: ModelParams, rngs: Sequence[np.random.Generator]
+        self,
+        rules: Sequence[str],
+        params: ModelParams,
+        rngs: Sequence[np.random.Generator],
+        n_obs: int = 2,
     ) -> None:
         make_learner = _wm().make_learner
         if len(rules) != len(rngs):
@@ -90,7 +102,10 @@ class WorldModel:
         self.params = params
         self.rules = [check_rule(r) for r in rules]
         self.R = len(self.rules)
-        self.spec = network_spec(params)
+        self.n_obs = n_obs
+        self.inputs = params.model_inputs
+        self.n_in = 2 + (n_obs if self.inputs == "action+obs" else 0)
+        self.spec = network_spec(params, self.n_in, n_obs)
         self.linear = params.hidden == 0
         learn = learn_params(params)
         self.groups: list[
@@ -107,15 +122,36 @@ class WorldModel:
             for _, idx, _, _ in self.groups
         ]
 
+    def model_input(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
+        """The model input u (R, n_in) of commands y (R, 2) and sensor values x (R, n_obs)."""
+        if self.inputs == "action":
+            return y
+        return np.concatenate((y, x), axis=1)
+
+    def predict(self, u: np.ndarray) -> np.ndarray:
+        """x_hat = psi(u): u (R, n_in) -> (R, n_obs), or u (R, N, n_in) -> (R, N, n_obs) (N patterns per
+        replica, e.g. a probe set)."""
+        u = np.asarray(u, dtype=np.float64)
+        if u.ndim == 2:
+            return self.predict(u[:, None])[:, 0]
+        R, N = u.shape[:2]
+        out = np.empty((R, N, self.n_obs))
+        for (_, _, net, _), sel in zip(self.groups, self._contiguous, strict=True):
+            sub = u[sel]  # (R_g, N, n_in)
+            for n in range(N):
+                out[sel, n] = net.forward(np.ascontiguousarray(sub[:, n]))
+        return out
+
     def learn(self, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """One online step on the pattern (input y_{t-1}, target x_t) for every replica.
 
-        y, x: (R, 2). Returns the shift ``v (R, 2)`` found before learning and the error ``E (R,)``.
+        y: (R, n_in) the model input u_{t-1} (the command y_{t-1} for ``action`` inputs), x: (R, n_obs).
+        Returns the shift ``v (R, n_in)`` found before learning and the error ``E (R,)``.
         """
         if len(self.groups) == 1:
             info = self.groups[0][3].learn(y, x)
             return info.v, info.error
-        v = np.empty((self.R, 2))
+        v = np.empty((self.R, self.n_in))
         err = np.empty(self.R)
         for (_, _, _, learner), sel in zip(self.groups, self._contiguous, strict=True):
             info = learner.learn(y[sel], x[sel])
@@ -124,12 +160,14 @@ class WorldModel:
         return v, err
 
     def det(self, y: np.ndarray) -> np.ndarray:
-        """(R,) det W (linear model), or det of the input-output Jacobian at the commands y (R, 2) (MLP)."""
+        """(R,) det of the motor Jacobian d x_hat_wheels / d y: det W (linear model), or at the model
+        input y (R, n_in) (MLP)."""
         out = np.empty(self.R)
+        n = self.n_obs
         for (_, _, net, _), sel in zip(self.groups, self._contiguous, strict=True):
             if self.linear:
-                W = net.W  # (R_g, 4): block (n_in, n_out) row-major; det W^T = det W
-                out[sel] = W[:, 0] * W[:, 3] - W[:, 1] * W[:, 2]
+                W = net.W  # (R_g, n_in * n_out): block (n_in, n_out) row-major, J[o, i] = W[i * n + o]
+                out[sel] = W[:, 0] * W[:, n + 1] - W[:, 1] * W[:, n]
             else:
                 J = net.jacobian(np.ascontiguousarray(y[sel]))
                 out[sel] = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
@@ -144,8 +182,8 @@ class WorldModel:
 
     def matrix(self) -> np.ndarray:
         """(R, 2, 2) the matrix W of eq. 6.3 (x = W y) of the linear model."""
-        if not self.linear:
-            raise ValueError("matrix() is defined for the linear model only (hidden = 0)")
+        if not self.linear or self.n_in != 2 or self.n_obs != 2:
+            raise ValueError("matrix() is defined for the linear 2x2 model only (hidden = 0, action inputs)")
         return self.weights().reshape(self.R, 2, 2).transpose(0, 2, 1)
 
     def finite(self) -> np.ndarray:

@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 
 NOISE_COLOURS = ("white", "coloured")
+MODEL_INPUTS = ("action", "action+obs")
 
 
 @dataclass(frozen=True)
@@ -49,9 +50,25 @@ class ModelParams:
     max_iter: int = field(
         default=100, metadata={"help": "maximal shift iterations per step (Alg. 3).", "range": ">= 1"}
     )
+    model_inputs: str = field(
+        default="action",
+        metadata={
+            "help": "model inputs: 'action' (eq. 6.3, x_{t+1} = psi(y_t)) or 'action+obs' (§6.1, "
+            "x_{t+1} = psi(y_t, x_t): 'the controller and sensor values').",
+            "range": "action, action+obs",
+        },
+    )
 
     def __post_init__(self) -> None:
         init_scale(self.init)  # validates
+        if self.model_inputs not in MODEL_INPUTS:
+            import difflib
+
+            close = difflib.get_close_matches(str(self.model_inputs), MODEL_INPUTS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(
+                f"model_inputs must be one of action, action+obs, got {self.model_inputs!r}{hint}"
+            )
         if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or not 0 <= self.hidden <= 1000:
             raise ValueError(f"hidden must be an integer in [0, 1000], got {self.hidden}")
         if not _finite(self.eta) or self.eta < 0:

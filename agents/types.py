@@ -28,6 +28,8 @@ class Trace:
     error      prediction error E = |x_t - W y[t-1]|^2 before learning (NaN at t = 0).
     y          ``(S, R, 2)`` the motor commands sent.
     pose       ``(S, R, 3)`` robot pose (x, y, theta) after the step, for Turni-v0; None otherwise.
+    contact    ``(S, R)`` whether the robot touched a wall or obstacle after the step (physical envs);
+               None otherwise.
     """
 
     det: np.ndarray
@@ -39,9 +41,10 @@ class Trace:
     error: np.ndarray
     y: np.ndarray
     pose: np.ndarray | None = None
+    contact: np.ndarray | None = None
 
     @classmethod
-    def empty(cls, steps: int, replicas: int, pose: bool = False) -> Trace:
+    def empty(cls, steps: int, replicas: int, pose: bool = False, contact: bool = False) -> Trace:
         """Preallocated arrays for ``steps`` steps of ``replicas`` replicas."""
         f = np.float32
         S, R = steps, replicas
@@ -50,6 +53,7 @@ class Trace:
             shift_norm=np.empty((S, R), f), active=np.empty((S, R), bool), threshold=np.empty((S, R), f),
             error=np.empty((S, R), f), y=np.empty((S, R, 2), f),
             pose=np.empty((S, R, 3), f) if pose else None,
+            contact=np.empty((S, R), bool) if contact else None,
         )  # fmt: skip
 
     @property

@@ -2,8 +2,9 @@
 
 ``TurniLinear-v0`` uses the env's native numpy vector env (``TurniLinearVectorEnv``: one ``step`` for all
 replicas, each with its own noise Generator). ``Turni-v0`` (pymunk) runs R single envs side by side and
-also reports the robot poses. Neither has an episode limit here: the loop's runs are as long as asked
-(the registrations' ``max_episode_steps`` belong to ``gym.make`` users).
+also reports the robot poses; ``TurniIR-v0`` likewise, with 10 sensor values (2 wheel speeds, 8 IR).
+Neither has an episode limit here: the loop's runs are as long as asked (the registrations'
+``max_episode_steps`` belong to ``gym.make`` users).
 
 Seeds: replica r's env is reset with ``seeds[r]`` (its noise stream and, for Turni-v0, its start pose).
 """
@@ -18,7 +19,7 @@ import numpy as np
 
 from agents.params import WorldParams
 
-ENVS: tuple[str, ...] = ("TurniLinear-v0", "Turni-v0")
+ENVS: tuple[str, ...] = ("TurniLinear-v0", "Turni-v0", "TurniIR-v0")
 
 
 def check_env_id(env_id: str) -> str:
@@ -34,6 +35,7 @@ class LinearWorld:
     """R TurniLinear-v0 envs (eq. 6.1) in the native vector env."""
 
     has_pose = False
+    n_obs = 2
 
     def __init__(self, replicas: int, world: WorldParams, **env_kwargs: Any) -> None:
         from turni_env import TurniLinearVectorEnv
@@ -74,31 +76,39 @@ class LinearWorld:
 
 
 class PhysicalWorld:
-    """R Turni-v0 envs (pymunk) stepped one after the other; poses (x, y, theta) come from ``info``."""
+    """R Turni-v0 (or TurniIR-v0) envs (pymunk) stepped one after the other; poses (x, y, theta) and
+    wall contacts come from ``info``."""
 
     has_pose = True
 
-    def __init__(self, replicas: int, world: WorldParams, **env_kwargs: Any) -> None:
-        from turni_env import TurniEnv
+    def __init__(
+        self, replicas: int, world: WorldParams, env_id: str = "Turni-v0", **env_kwargs: Any
+    ) -> None:
+        from turni_env import TurniEnv, TurniIREnv
 
-        self.envs = [TurniEnv(**world.env_kwargs(), **env_kwargs) for _ in range(replicas)]
+        cls = TurniIREnv if env_id == "TurniIR-v0" else TurniEnv
+        self.envs = [cls(**world.env_kwargs(), **env_kwargs) for _ in range(replicas)]
         self.R = replicas
+        self.n_obs = int(self.envs[0].observation_space.shape[0])
         self.arena_size = self.envs[0].params.arena_size
         self.pose = np.zeros((replicas, 3))
+        self.contact = np.zeros(replicas, bool)
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
-        obs = np.empty((self.R, 2), np.float32)
+        obs = np.empty((self.R, self.n_obs), np.float32)
         for r, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
             obs[r], info = env.reset(seed=int(seed))
             self.pose[r] = info["x"], info["y"], info["theta"]
+            self.contact[r] = info["wall_contact"]
         return obs
 
     def step(self, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """y: (R, 2) -> observations (R, 2) float32 and poses (R, 3)."""
-        obs = np.empty((self.R, 2), np.float32)
+        """y: (R, 2) -> observations (R, n_obs) float32 and poses (R, 3); ``contact`` (R,) is updated."""
+        obs = np.empty((self.R, self.n_obs), np.float32)
         for r, env in enumerate(self.envs):
             obs[r], _, _, _, info = env.step(y[r])
             self.pose[r] = info["x"], info["y"], info["theta"]
+            self.contact[r] = info["wall_contact"]
         return obs, self.pose
 
     def state_dict(self) -> dict[str, Any]:
@@ -113,4 +123,4 @@ def make_world(env_id: str, replicas: int, world: WorldParams | None = None, **e
     world = WorldParams() if world is None else world
     if check_env_id(env_id) == "TurniLinear-v0":
         return LinearWorld(replicas, world, **env_kwargs)
-    return PhysicalWorld(replicas, world, **env_kwargs)
+    return PhysicalWorld(replicas, world, env_id, **env_kwargs)
