@@ -7,6 +7,10 @@ The thesis's restricted controllers are open-loop sines:
 * the sine family they belong to: ``y_i = a_i sin(2 pi t / T_i + phi_i)`` per wheel (amplitude a_i,
   period T_i in control steps, phase phi_i);
 
+a closed-loop controller for TurniIR-v0 (Fig. 6.1's robot):
+
+* Braitenberg, an obstacle-avoiding wanderer on the eight IR values (:class:`BraitenbergController`);
+
 and any callable or policy object (``obs -> action``; a stable-baselines3 policy's ``predict``) plugs in
 through :func:`make_controller`.
 
@@ -31,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-CONTROLLERS: tuple[str, ...] = ("turni", "straight", "sine")
+CONTROLLERS: tuple[str, ...] = ("turni", "straight", "sine", "braitenberg")
 DEFAULT_OMEGA = 0.1  # rad per control step; the thesis gives no value (see module docstring)
 
 
@@ -58,6 +62,14 @@ class ControllerParams:
         default="0,0",
         metadata={"help": "sine controller: phases phi1,phi2 in rad.", "range": "finite"},
     )
+    cruise: float = field(
+        default=0.6,
+        metadata={"help": "braitenberg: forward command with nothing in sight.", "range": "[0, 1]"},
+    )
+    avoid: float = field(
+        default=1.5,
+        metadata={"help": "braitenberg: gain of the IR readings on the commands.", "range": "[0, 10]"},
+    )
 
     def __post_init__(self) -> None:
         if not isinstance(self.omega, (int, float)) or not math.isfinite(self.omega) or self.omega <= 0:
@@ -68,6 +80,10 @@ class ControllerParams:
         if not all(v > 0 for v in T):
             raise ValueError(f"period must be two values > 0 (control steps), got {self.period!r}")
         del phi
+        if not isinstance(self.cruise, (int, float)) or not 0.0 <= self.cruise <= 1.0:
+            raise ValueError(f"cruise must be a number in [0, 1], got {self.cruise!r}")
+        if not isinstance(self.avoid, (int, float)) or not 0.0 <= self.avoid <= 10.0:
+            raise ValueError(f"avoid must be a number in [0, 10], got {self.avoid!r}")
 
 
 def _pair(name: str, value: Any) -> tuple[float, float]:
@@ -122,6 +138,46 @@ def straight(omega: float = DEFAULT_OMEGA) -> SineController:
     return SineController((1.0, 1.0), (omega, omega), (0.0, 0.0), name="straight")
 
 
+# Braitenberg weights on the IR sensors 0..7 (left, front-left, front-l, front-r, front-right, right,
+# rear-right, rear-left; turni_env.ir): the turning signal w (positive: turn right, away from the left)
+# and the braking signal b (positive: slow down; rear sensors push forward).
+BRAITENBERG_TURN = (0.5, 1.0, 1.0, -0.6, -1.0, -0.5, 0.0, 0.0)
+BRAITENBERG_BRAKE = (0.0, 0.5, 1.0, 1.0, 0.5, 0.0, -0.5, -0.5)
+
+
+class BraitenbergController:
+    """An obstacle-avoiding wanderer on TurniIR-v0's IR values (a Braitenberg vehicle, linear map):
+
+    ``w = avoid * BRAITENBERG_TURN . s``, ``f = cruise - avoid * BRAITENBERG_BRAKE . s``,
+    ``y_left = clip(f + w)``, ``y_right = clip(f - w)``, with ``s = obs[:, 2:10]`` the IR readings.
+
+    Nothing in sight: straight ahead at ``cruise``. An obstacle on the left (sensors 0-2) speeds up the
+    left wheel and slows the right one: it turns right, away; on the right, the mirror image. The front
+    sensors brake (and, at high readings, back off); the turn weights of sensors 2 and 3 are unequal
+    (1.0 vs -0.6) so a head-on obstacle, which reads alike on both, makes it turn right instead of
+    stalling. Rear readings push forward.
+    """
+
+    name = "braitenberg"
+
+    def __init__(self, cruise: float = 0.6, avoid: float = 1.5) -> None:
+        self.cruise = float(cruise)
+        self.avoid = float(avoid)
+        self._turn = self.avoid * np.asarray(BRAITENBERG_TURN)
+        self._brake = self.avoid * np.asarray(BRAITENBERG_BRAKE)
+
+    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
+        if obs.ndim != 2 or obs.shape[1] < 10:
+            raise ValueError(
+                f"the braitenberg controller needs TurniIR-v0's 10 sensor values (2 wheels, 8 IR), "
+                f"got observations of shape {obs.shape}"
+            )
+        s = np.asarray(obs[:, 2:10], dtype=np.float64)
+        w = s @ self._turn
+        f = self.cruise - s @ self._brake
+        return np.clip(np.stack((f + w, f - w), axis=1), -1.0, 1.0)
+
+
 class PolicyController:
     """Any ``obs -> action`` callable, or an object with ``predict(obs, deterministic=True)``
     (stable-baselines3 policies and models), as a controller: ``y_K = policy(x_t)`` for R replicas.
@@ -157,6 +213,8 @@ def make_controller(name: Any, params: ControllerParams | None = None) -> Any:
         return turni(params.omega)
     if key == "straight":
         return straight(params.omega)
+    if key == "braitenberg":
+        return BraitenbergController(params.cruise, params.avoid)
     if key == "sine":
         a = _pair("amplitude", params.amplitude)
         T = _pair("period", params.period)
