@@ -18,11 +18,18 @@ CHAPTERS = {
     4: "turni_lab.experiments.chapter4",
     5: "turni_lab.experiments.chapter5",
     6: "turni_lab.experiments.chapter6",
+    "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
 }
 
 
+def _chapter(text: str) -> int | str:
+    return int(text) if text.strip().isdigit() else text.strip()
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--chapter", type=int, required=True, help="4, 5 or 6")
+    parser.add_argument(
+        "--chapter", type=_chapter, required=True, help="4, 5, 6 or robot (TurniIR-v0, Fig. 6.1's robot)"
+    )
     parser.add_argument("--out", type=Path, required=True, help="output folder (PNGs, report.md, runs/)")
     parser.add_argument("--quick", action="store_true", help="tiny grids, caps and seeds: a smoke run")
     parser.add_argument("--seeds", type=int, default=25, help="runs per configuration. Default: 25 (thesis).")
@@ -45,7 +52,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     if args.chapter not in CHAPTERS:
-        print(f"turni figures: error: --chapter must be one of 4, 5, 6, got {args.chapter}", file=sys.stderr)
+        print(
+            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, got {args.chapter}",
+            file=sys.stderr,
+        )
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -87,7 +97,7 @@ def main(args: argparse.Namespace) -> int:
     kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)
-    else:
+    elif args.chapter == 6:
         kwargs.update(sb3=args.sb3)
     try:
         report = module.main(args.out, **kwargs)

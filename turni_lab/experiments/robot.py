@@ -1,0 +1,294 @@
+"""Fig. 6.1's robot: world-model quality against behaviour kept on TurniIR-v0 (``--chapter robot``).
+
+The loop of §6.1 on the robot with motor dynamics and eight IR sensors: a Braitenberg wanderer
+(agents.controllers.BraitenbergController) drives; the world model ``x_{t+1} = psi(y_t, x_t)`` (an MLP
+12-``HIDDEN``-10, ``model_inputs = action+obs``, learning rule BACKMODEL for every method, so only the
+data differ) learns online; a strategy may replace the controller's command by the virtual controller
+value. Methods, the same steps and seeds for each:
+
+* the thesis's strategies: passive, middle, far, farlimit, faradapt (StrategyParams defaults);
+* ``random-uniform``: commands uniform in [-1, 1]^2; ``random-gauss``: ``clip(N(0, 1))`` (PPO's
+  initial policy); both replace the controller on every step.
+
+PPO on the shift and on the error reward is not run here (docs/interpretation/robot.md).
+
+Measures per seed, at the end of the run:
+
+* held-out MSE: the model's mean squared error over the 10 sensor values on the seed's probe set
+  (:func:`probe_set`), overall and on its near-obstacle and open halves;
+* behaviour kept: the fraction of steps whose executed command is the controller's own (not active;
+  0 for the random methods), the distance travelled without contact (m per 1000 steps: the
+  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps.
+
+Results go to ``OUT/runs/results.jsonl`` per method as they finish (resumable); ``OUT/report.md`` holds
+the table and the Pareto figure ``OUT/figures/pareto.png``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform", "random-gauss")
+RANDOM = ("random-uniform", "random-gauss")
+HIDDEN = 8  # hidden units of the world model (fixed before any run, not tuned)
+LEARNER = "backmodel"
+ENV = "TurniIR-v0"
+N_PROBE = 1000  # probes per seed (half near an obstacle, half in the open)
+NEAR_MIN = 0.002  # m: closest start gap between the rim and a wall/obstacle for "near" probes
+
+
+class ProbeSet(NamedTuple):
+    """Held-out transitions: model inputs ``u = (y_t, x_t)`` (N, 12), true ``x_{t+1}`` (N, 10) and
+    whether the start pose is near a wall or obstacle (N,) bool."""
+
+    u: np.ndarray
+    x_next: np.ndarray
+    near: np.ndarray
+
+
+def probe_set(seed: int, n: int = N_PROBE, **env_kwargs: Any) -> ProbeSet:
+    """The probe set of ``seed``: ``n`` transitions of TurniIR-v0 without sensor noise (the true values).
+
+    Each probe: a start pose drawn uniformly in the arena's free space, in two strata of ``n / 2``:
+    *near* (the rim between ``NEAR_MIN`` and ``ir_range`` from the nearest wall or obstacle, so some IR
+    sensor may see it) and *open* (farther); a uniform heading; from rest, one warm-up step with a
+    uniform command ``y_{t-1}`` (the wheels are moving, as in a run) gives ``x_t``; then a uniform
+    command ``y_t`` gives ``x_{t+1}``. Generator ``SeedSequence((seed, 3))``: independent of the run's
+    env noise (``seed``) and model init (``(seed, 1)``).
+    """
+    from turni_env import TurniIREnv
+    from turni_env.arenas import clearance
+    from turni_env.turni import BODY_RADIUS
+
+    if not isinstance(n, int) or n < 2:
+        raise ValueError(f"n must be an integer >= 2, got {n!r}")
+    env = TurniIREnv(**{**env_kwargs, "sigma": 0.0, "ir_sigma": 0.0})
+    p, geometry = env.params, env._geometry
+    rng = np.random.default_rng([int(seed), 3])
+    half = p.arena_size / 2 - BODY_RADIUS - NEAR_MIN
+    U = np.empty((n, 12))
+    X = np.empty((n, 10))
+    near = np.zeros(n, bool)
+    for i in range(n):
+        want_near = i < n // 2
+        for _ in range(100000):
+            x, y = rng.uniform(-half, half, 2)
+            gap = clearance(geometry, p.arena_size, x, y) - BODY_RADIUS
+            if gap >= NEAR_MIN and (gap < p.ir_range) == want_near:
+                break
+        else:  # pragma: no cover - only for arenas without free space of one kind
+            raise ValueError(f"no {'near' if want_near else 'open'} start pose found in arena {p.arena!r}")
+        env.reset(seed=0, options={"pose": (x, y, rng.uniform(-math.pi, math.pi))})
+        x_t, *_ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
+        y_t = rng.uniform(-1, 1, 2)
+        x_next, *_ = env.step(y_t.astype(np.float32))
+        U[i, :2], U[i, 2:] = y_t, x_t
+        X[i] = x_next
+        near[i] = want_near
+    return ProbeSet(U, X, near)
+
+
+class RandomController:
+    """Random commands, one Generator per replica (``SeedSequence((seed, 2))``): ``uniform`` in
+    [-1, 1]^2, or ``gauss``: clip(N(0, 1)) per wheel."""
+
+    def __init__(self, seeds: list[int], gauss: bool) -> None:
+        self.rngs = [np.random.default_rng([int(s), 2]) for s in seeds]
+        self.gauss = gauss
+        self.name = "random-gauss" if gauss else "random-uniform"
+
+    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
+        if self.gauss:
+            return np.clip(np.array([rng.standard_normal(2) for rng in self.rngs]), -1.0, 1.0)
+        return np.array([rng.uniform(-1.0, 1.0, 2) for rng in self.rngs])
+
+
+def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
+    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps)."""
+    S = trace.steps
+    contact = np.asarray(trace.contact, bool)
+    xy = np.asarray(trace.pose[:, :, :2], dtype=np.float64)
+    step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))  # (S - 1, R)
+    free = ~contact[1:] & ~contact[:-1]
+    onsets = (contact[1:] & ~contact[:-1]).sum(axis=0) + contact[0]
+    kept = np.zeros(trace.replicas) if random else 1.0 - np.asarray(trace.active, bool).mean(axis=0)
+    return {
+        "kept": kept,
+        "distance_free_per_1000": (step * free).sum(axis=0) * 1000.0 / S,
+        "contacts_per_1000": onsets * 1000.0 / S,
+    }
+
+
+def held_out(model: Any, probes: list[ProbeSet]) -> dict[str, np.ndarray]:
+    """Per replica r: the model's MSE on ``probes[r]``, overall, near and open."""
+    U = np.stack([p.u for p in probes])  # (R, N, 12)
+    err = (model.predict(U) - np.stack([p.x_next for p in probes])) ** 2  # (R, N, 10)
+    per = err.mean(axis=2)  # (R, N)
+    near = np.stack([p.near for p in probes])
+    return {
+        "mse": per.mean(axis=1),
+        "mse_near": np.array([per[r, near[r]].mean() for r in range(len(probes))]),
+        "mse_open": np.array([per[r, ~near[r]].mean() for r in range(len(probes))]),
+    }
+
+
+def run_method(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """One method over ``task['seeds']`` in one batched loop; one result row per seed."""
+    from agents.controllers import make_controller
+    from agents.loop import build_loop
+    from agents.params import ModelParams
+
+    method, seeds, steps = task["method"], list(task["seeds"]), int(task["steps"])
+    random = method in RANDOM
+    controller = (
+        RandomController(seeds, method == "random-gauss") if random else make_controller("braitenberg")
+    )
+    strategy = "passive" if random else method
+    mp = ModelParams(hidden=int(task["hidden"]), model_inputs="action+obs")
+    loop = build_loop(
+        ENV, controller, [strategy] * len(seeds), [LEARNER] * len(seeds), seeds, model_params=mp
+    )
+    trace = loop.run(steps)
+    probes = [probe_set(s, int(task["n_probe"])) for s in seeds]
+    quality = held_out(loop.model, probes)
+    kept = behaviour(trace, random)
+    half = steps // 2
+    rows = []
+    for r, seed in enumerate(seeds):
+        row = {"seed": seed, "det_end": float(np.mean(trace.det[half:, r])),
+               "online_error": float(np.nanmean(trace.error[half:, r])),
+               "finite": bool(loop.model.finite()[r])}  # fmt: skip
+        row.update({k: float(v[r]) for k, v in {**quality, **kept}.items()})
+        rows.append(row)
+    return rows
+
+
+def plan(seeds: int, steps: int, n_probe: int) -> list[dict[str, Any]]:
+    return [
+        {"experiment": "robot", "method": m, "seeds": list(range(seeds)), "steps": steps,
+         "hidden": HIDDEN, "n_probe": n_probe}
+        for m in METHODS
+    ]  # fmt: skip
+
+
+def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, float]]]:
+    """method -> measure -> (mean, std over seeds)."""
+    out: dict[str, dict[str, tuple[float, float]]] = {}
+    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end")
+    for m in METHODS:
+        sel = [r for r in rows if r["method"] == m]
+        if sel:
+            out[m] = {
+                k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys
+            }
+    return out
+
+
+def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) -> Path:
+    from turni_lab.experiments.plotting import new_figure, save
+
+    fig, axes = new_figure(1, 1, width=5.0, height=3.6)
+    ax = axes[0, 0]
+    for m, s in stats.items():
+        colour = "tab:grey" if m in RANDOM else ("tab:blue" if m == "passive" else "tab:red")
+        ax.errorbar(s["kept"][0], s["mse"][0], xerr=s["kept"][1], yerr=s["mse"][1], fmt="o", color=colour,
+                    capsize=2)  # fmt: skip
+        ax.annotate(m, (s["kept"][0], s["mse"][0]), fontsize=7, xytext=(4, 3), textcoords="offset points")
+    if "passive" in stats:
+        ax.axhline(0.5 * stats["passive"]["mse"][0], color="tab:blue", ls=":", lw=0.8, label="0.5 x passive")
+        ax.axvline(0.8, color="black", ls=":", lw=0.8, label="80 % kept")
+    ax.set_xlabel("behaviour kept: fraction of steps with the controller's own command", fontsize=7)
+    ax.set_ylabel("held-out MSE (probe set)", fontsize=7)
+    ax.set_yscale("log")
+    ax.legend(fontsize=6)
+    ax.set_title(f"{ENV}: world-model quality against behaviour kept", fontsize=8)
+    return save(fig, path)
+
+
+TARGET = "an active strategy with held-out MSE <= 0.5 x passive, >= 80 % own steps, contacts <= 1.2 x passive"
+
+
+def target_check(stats: dict[str, dict[str, tuple[float, float]]]) -> list[str]:
+    """One line per active strategy: does it meet the issue's target (not tuned to it)?"""
+    p = stats.get("passive")
+    if p is None:
+        return []
+    lines = []
+    for m in ("middle", "far", "farlimit", "faradapt"):
+        if m not in stats:
+            continue
+        s = stats[m]
+        ratio = s["mse"][0] / p["mse"][0]
+        contacts_ok = s["contacts_per_1000"][0] <= 1.2 * p["contacts_per_1000"][0] + 1e-12
+        ok = ratio <= 0.5 and s["kept"][0] >= 0.8 and contacts_ok
+        lines.append(
+            f"- {m}: MSE {ratio:.2f} x passive, {100 * s['kept'][0]:.0f} % own steps, contacts "
+            f"{s['contacts_per_1000'][0]:.2f} vs passive {p['contacts_per_1000'][0]:.2f} per 1000 steps: "
+            f"**{'meets' if ok else 'misses'}** the target"
+        )
+    return lines
+
+
+def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], seeds: int, steps: int,
+                 n_probe: int, figure: Path, wall: float, quick: bool) -> Path:  # fmt: skip
+    def cell(m: str, k: str, d: int = 4) -> str:
+        mean, std = stats[m][k]
+        return f"{mean:.{d}g} ± {std:.2g}"
+
+    lines = [
+        f"# Fig. 6.1's robot: world-model quality against behaviour kept ({ENV})",
+        "",
+        f"{seeds} seeds x {steps} steps per method{' (quick smoke run)' if quick else ''}; Braitenberg "
+        f"controller; world model (y_t, x_t) -> x_(t+1), MLP 12-{HIDDEN}-10, {LEARNER} for every method; "
+        f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
+        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time {wall:.0f} s.",
+        "",
+        "| method | held-out MSE | near | open | kept | free distance m/1000 steps "
+        "| contacts/1000 steps | motor det |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for m in stats:
+        lines.append(
+            f"| {m} | {cell(m, 'mse')} | {cell(m, 'mse_near')} | {cell(m, 'mse_open')} "
+            f"| {cell(m, 'kept', 3)} "
+            f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
+            f"| {cell(m, 'det_end', 3)} |"
+        )
+    lines += ["", f"![Pareto: held-out MSE against behaviour kept]({figure.relative_to(out)})", "",
+              f"Target ({TARGET}), measured:", ""] + target_check(stats)  # fmt: skip
+    best = min(stats, key=lambda m: stats[m]["mse"][0])
+    lines += [
+        "",
+        f"Best held-out MSE: **{best}** ({stats[best]['mse'][0]:.4g}). The probe set's commands are uniform "
+        "over [-1, 1]^2, the distribution the random methods train on; the controller's own commands "
+        "cover only a band of it (cruise ± the avoidance turns), so a method that gives up the behaviour "
+        "entirely is expected to win on this measure. The question the table answers is what each "
+        "strategy buys per share of the behaviour it gives up.",
+    ]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "process",
+         workers: int | None = None, **_: Any) -> Path:  # fmt: skip
+    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``."""
+    import time
+
+    from turni_lab.experiments.runner import run_tasks
+
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    out = Path(out_dir)
+    steps, seeds, n_probe = (1000, min(seeds, 2), 200) if quick else (5000, min(seeds, 10), N_PROBE)
+    start = time.perf_counter()
+    rows = run_tasks(run_method, plan(seeds, steps, n_probe), out / "runs", backend=backend,
+                     workers=workers, desc="robot methods")  # fmt: skip
+    wall = time.perf_counter() - start
+    stats = summarise(rows)
+    figure = pareto_figure(stats, out / "figures" / "pareto.png")
+    return write_report(out, stats, seeds, steps, n_probe, figure, wall, quick)
