@@ -143,17 +143,19 @@ def straight(omega: float = DEFAULT_OMEGA) -> SineController:
 # and the braking signal b (positive: slow down; rear sensors push forward).
 BRAITENBERG_TURN = (0.5, 1.0, 1.0, -0.6, -1.0, -0.5, 0.0, 0.0)
 BRAITENBERG_BRAKE = (0.0, 0.5, 1.0, 1.0, 0.5, 0.0, -0.5, -0.5)
+BRAITENBERG_REVERSE = -0.5  # the braked forward command stops here, so the turn is not lost to saturation
 
 
 class BraitenbergController:
     """An obstacle-avoiding wanderer on TurniIR-v0's IR values (a Braitenberg vehicle, linear map):
 
-    ``w = avoid * BRAITENBERG_TURN . s``, ``f = cruise - avoid * BRAITENBERG_BRAKE . s``,
+    ``w = avoid * BRAITENBERG_TURN . s``, ``f = max(cruise - avoid * BRAITENBERG_BRAKE . s, -0.5)``,
     ``y_left = clip(f + w)``, ``y_right = clip(f - w)``, with ``s = obs[:, 2:10]`` the IR readings.
 
     Nothing in sight: straight ahead at ``cruise``. An obstacle on the left (sensors 0-2) speeds up the
     left wheel and slows the right one: it turns right, away; on the right, the mirror image. The front
-    sensors brake (and, at high readings, back off); the turn weights of sensors 2 and 3 are unequal
+    sensors brake (and, at high readings, back off at up to half speed, never so fast that both wheels
+    saturate and the turn is lost); the turn weights of sensors 2 and 3 are unequal
     (1.0 vs -0.6) so a head-on obstacle, which reads alike on both, makes it turn right instead of
     stalling. Rear readings push forward.
     """
@@ -174,7 +176,7 @@ class BraitenbergController:
             )
         s = np.asarray(obs[:, 2:10], dtype=np.float64)
         w = s @ self._turn
-        f = self.cruise - s @ self._brake
+        f = np.maximum(self.cruise - s @ self._brake, BRAITENBERG_REVERSE)
         return np.clip(np.stack((f + w, f - w), axis=1), -1.0, 1.0)
 
 
