@@ -17,11 +17,21 @@ CHAPTERS = {
     4: "turni_lab.experiments.chapter4",
     5: "turni_lab.experiments.chapter5",
     6: "turni_lab.experiments.chapter6",
+    "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
 }
 
 
+def _chapter(text: str) -> int | str:
+    return int(text) if text.strip().isdigit() else text.strip()
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--chapter", type=int, default=None, help="4, 5 or 6 (required)")
+    parser.add_argument(
+        "--chapter",
+        type=_chapter,
+        default=None,
+        help="4, 5, 6 or robot (TurniIR-v0, Fig. 6.1's robot; required)",
+    )
     parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
     parser.add_argument(
         "--quick", action="store_true", default=None, help="tiny grids, caps and seeds: a smoke run"
@@ -54,7 +64,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
-OPTIONS = {"chapter": (int, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
+OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
            "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
            "sb3": (bool, False)}  # fmt: skip
 
@@ -64,8 +74,12 @@ def main(args: argparse.Namespace) -> int:
 
     apply_config(args, OPTIONS)  # UsageError: one line, exit 2 (turni_lab.cli.cli)
     args.out = check_output(args.out, "--out", "dir")
+    args.chapter = _chapter(str(args.chapter))
     if args.chapter not in CHAPTERS:
-        print(f"turni figures: error: --chapter must be one of 4, 5, 6, got {args.chapter}", file=sys.stderr)
+        print(
+            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, got {args.chapter}",
+            file=sys.stderr,
+        )
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
@@ -121,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
     kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)
-    else:
+    elif args.chapter == 6:
         kwargs.update(sb3=args.sb3)
     try:
         report = module.main(args.out, **kwargs)
