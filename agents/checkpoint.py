@@ -110,7 +110,12 @@ def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
         c = config.get("controller")
         if not c:
             raise ValueError("the checkpoint's loop ran a policy controller: pass controller=")
-        controller = SineController(c["amplitude"], c["omega"], c["phase"], name=c["name"])
+        if "learning" in c:  # a learnt controller: its C, h come from the state (issue 11)
+            from agents.learning import LearningController, LearningParams
+
+            controller = LearningController(c["name"], LearningParams(**c["learning"]))
+        else:
+            controller = SineController(c["amplitude"], c["omega"], c["phase"], name=c["name"])
     return build_loop(
         config["env_id"],
         controller,

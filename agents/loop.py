@@ -67,6 +67,8 @@ class SensorimotorLoop:
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
+        if callable(getattr(controller, "reset", None)):  # a learning controller: tabula rasa per replica
+            controller.reset(self.seeds, self.obs)
 
     def run(
         self,
@@ -100,6 +102,7 @@ class SensorimotorLoop:
         model, strategy, world = self.model, self.strategy, self.world
         sine = isinstance(self.controller, SineController)
         yk_seq = self.controller.sequence(self.t, steps) if sine else None
+        learns = callable(getattr(self.controller, "learn", None))
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
         obs_tr = np.empty((steps, R, 2), np.float32)  # x_{t+1}; speeds are computed after the loop
@@ -107,15 +110,18 @@ class SensorimotorLoop:
         for k in range(steps):
             t = self.t
             i = offset + k
-            y_K = np.broadcast_to(yk_seq[k], (R, 2)) if sine else self.controller(t, x.astype(np.float32))
             thr[i] = strategy.threshold
             if t == 0:
+                y_K = self._command(k, t, x, yk_seq)
                 y = np.clip(y_K, -1.0, 1.0)
                 shift[i] = 0.0
                 act[i] = False
                 err[i] = np.nan
             else:
                 v, e = model.learn(y_prev, x)  # the pattern (y_{t-1}, x_t), step 2
+                if learns:  # a learning controller's step on its last command, with the model after its step
+                    self.controller.learn(model, x)
+                y_K = self._command(k, t, x, yk_seq)  # step 3
                 norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
                 y, active = strategy.mix(y_K, y_prev + v, norm)  # step 4
                 shift[i] = norm
@@ -140,6 +146,14 @@ class SensorimotorLoop:
         trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
         return trace
 
+    def _command(self, k: int, t: int, x: np.ndarray, yk_seq: np.ndarray | None) -> np.ndarray:
+        """y_K,t: row k of a sine controller's sequence, else ``controller(t, x_t)``."""
+        if yk_seq is not None:
+            return np.broadcast_to(yk_seq[k], (self.R, 2))
+        if callable(getattr(self.controller, "learn", None)):
+            return self.controller(t, x)  # float64: the learnt controller's gradients need no rounding
+        return self.controller(t, x.astype(np.float32))
+
     # -- checkpoint -------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
         """Everything needed to continue identically: step t (the controller's phase), the last command
@@ -148,6 +162,7 @@ class SensorimotorLoop:
             "t": self.t, "seeds": list(self.seeds), "obs": self.obs.copy(), "y_prev": self.y_prev.copy(),
             "model": self.model.state_dict(), "strategy": self.strategy.state_dict(),
             "world": self.world.state_dict(),
+            **({"controller": self.controller.state_dict()} if hasattr(self.controller, "state_dict") else {}),
         }  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -159,6 +174,10 @@ class SensorimotorLoop:
         self.model.load_state_dict(state["model"])
         self.strategy.load_state_dict(state["strategy"])
         self.world.load_state_dict(state["world"])
+        if hasattr(self.controller, "load_state_dict"):
+            if "controller" not in state:
+                raise ValueError("checkpoint holds no controller state, but this loop's controller learns")
+            self.controller.load_state_dict(state["controller"])
 
 
 def build_loop(
@@ -194,7 +213,8 @@ def build_loop(
         "seeds": [int(s) for s in seeds], "strategy_params": [asdict(p or StrategyParams()) for p in sp],
         "model_params": asdict(model.params), "world_params": asdict(world_params or WorldParams()),
         "env_kwargs": dict(env_kwargs),
-        "controller": None if sine is None else {
+        "controller": controller.config() if callable(getattr(controller, "config", None)) else None
+        if sine is None else {
             "name": sine.name, "amplitude": sine.amplitude.tolist(), "omega": sine.omega.tolist(),
             "phase": sine.phase.tolist(),
         },
