@@ -14,7 +14,8 @@ from typing import Any
 
 import numpy as np
 
-from agents.controllers import ControllerParams, make_controller
+from agents.controllers import ControllerParams
+from agents.learning import LearningParams, make_any_controller
 from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
 from agents.strategies import StrategyParams, check_strategy_name
@@ -57,9 +58,16 @@ def make_task(
     controller_params: ControllerParams,
     traces: str | Path | None,
     label: str = "",
+    learning_params: Any = None,
 ) -> dict[str, Any]:
-    """The JSON-able task of one pair (its key covers every parameter)."""
-    return {
+    """The JSON-able task of one pair (its key covers every parameter; ``learning_params`` only for a
+    learnt controller, so the keys of the fixed controllers' tasks stay as they were)."""
+    from agents.learning import LEARNING_RULES
+
+    extra = {}
+    if str(controller).strip().lower() in LEARNING_RULES:
+        extra["learning_params"] = asdict(learning_params or LearningParams())
+    return {**extra,
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
         "strategy_params": asdict(strategy_params), "model_params": asdict(model_params),
@@ -80,7 +88,11 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     seeds = list(range(int(task["seeds"])))
     loop = build_loop(
         task["env"],
-        make_controller(task["controller"], ControllerParams(**task["controller_params"])),
+        make_any_controller(
+            task["controller"],
+            ControllerParams(**task["controller_params"]),
+            LearningParams(**task.get("learning_params", {})),
+        ),  # fmt: skip
         [task["strategy"]] * len(seeds),
         [task["learner"]] * len(seeds),
         seeds,

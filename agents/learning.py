@@ -54,9 +54,20 @@ class LearningParams:
             "range": "(0, inf)",
         },
     )
+    ctrl_gradient: str = field(
+        default="der",
+        metadata={
+            "help": "homeokinesis: der (the gradient through L, xi held fixed, as Der and Martius) or "
+            "exact (also through xi = x - psi(y)).",
+            "range": "der, exact",
+        },
+    )
     ctrl_init: float = field(
         default=0.1,
-        metadata={"help": "learnt controller: C uniform in [-s, s] at start (tabula rasa).", "range": "[0, 10]"},
+        metadata={
+            "help": "learnt controller: C uniform in [-s, s] at start (tabula rasa).",
+            "range": "[0, 10]",
+        },
     )
     ctrl_delay: int = field(
         default=1,
@@ -67,7 +78,10 @@ class LearningParams:
     )
     ctrl_clip: float = field(
         default=0.01,
-        metadata={"help": "learnt controller: largest change of an entry of C or h per step.", "range": "(0, inf)"},
+        metadata={
+            "help": "learnt controller: largest change of an entry of C or h per step.",
+            "range": "(0, inf)",
+        },
     )
     ctrl_record: int = field(
         default=100,
@@ -83,9 +97,15 @@ class LearningParams:
             value = getattr(self, name)
             if not _number(value) or value <= 0:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        if self.ctrl_gradient not in ("der", "exact"):
+            raise ValueError(f"ctrl_gradient must be der or exact, got {self.ctrl_gradient!r}")
         if self.ctrl_delay not in (0, 1) or isinstance(self.ctrl_delay, bool):
             raise ValueError(f"ctrl_delay must be 0 or 1, got {self.ctrl_delay!r}")
-        if isinstance(self.ctrl_record, bool) or not isinstance(self.ctrl_record, int) or self.ctrl_record < 1:
+        if (
+            isinstance(self.ctrl_record, bool)
+            or not isinstance(self.ctrl_record, int)
+            or self.ctrl_record < 1
+        ):
             raise ValueError(f"ctrl_record must be an integer >= 1, got {self.ctrl_record!r}")
 
 
@@ -149,13 +169,20 @@ def prediction_gradient(
 
 
 def homeokinesis_gradient(
-    C: np.ndarray, h: np.ndarray, u: np.ndarray, x: np.ndarray, model: Any, reg: float
+    C: np.ndarray,
+    h: np.ndarray,
+    u: np.ndarray,
+    x: np.ndarray,
+    model: Any,
+    reg: float,
+    xi_fixed: bool = False,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The time-loop error ``E = xi^T Q^-1 xi``, ``Q = L L^T + reg I``, ``L = M G' C`` and its gradient.
 
     u: (R, n) controller inputs; x: (R, n) the sensor values that followed. Returns
     ``(E (R,), dE/dC (R, 2, n), dE/dh (R, 2), L (R, n, n))``. Derivation (exact, also the MLP model's
-    curvature): docs/interpretation/controller.md, "homeokinesis".
+    curvature): docs/interpretation/controller.md, "homeokinesis". ``xi_fixed``: the gradient through
+    L only, xi held as a given error (Der and Martius' update, "der"), not through psi(y).
     """
     R, n = u.shape
     y = np.tanh(np.einsum("rij,rj->ri", C, u) + h)
@@ -168,7 +195,7 @@ def homeokinesis_gradient(
     w = np.einsum("rji,rj->ri", L, v)  # L^T v
     a = np.einsum("rji,rj->ri", m.M, v)  # M^T v (R, 2)
     cw = np.einsum("rij,rj->ri", C, w)  # C w (R, 2)
-    inner = a - 2.0 * y * a * cw
+    inner = -2.0 * y * a * cw if xi_fixed else a - 2.0 * y * a * cw  # xi_fixed: Der's gradient
     if m.W1 is not None:  # d M / d y (the MLP's curvature), contracted: W1 p
         q = gp * cw
         p = (
@@ -194,8 +221,8 @@ class ControllerRecord(NamedTuple):
     steps: np.ndarray
     C: np.ndarray
     h: np.ndarray
-    gain_L: np.ndarray
-    gain_C: np.ndarray
+    loop_gain: np.ndarray
+    c_gain: np.ndarray
     error: np.ndarray
 
 
@@ -225,6 +252,7 @@ class LearningController:
         self.last_error = np.full(self.R, np.nan)
         self.L = np.full((self.R, self.n, self.n), np.nan)  # the last loop Jacobian (homeokinesis)
         self._rec: dict[str, list[np.ndarray]] = {k: [] for k in ControllerRecord._fields}
+        self._model: Any = None  # the world model of the last learn() (for the recorded loop gain)
 
     def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
         if self.R == 0:
@@ -240,10 +268,13 @@ class LearningController:
         """One gradient step on the last command's pattern (u_{t-1}, x_t), with the model after its step."""
         p = self.params
         x = np.asarray(x, dtype=np.float64)
+        self._model = model
         if self.rule == "prediction":
             E, gC, gh = prediction_gradient(self.C, self.h, self.u, x, model)
         else:
-            E, gC, gh, L = homeokinesis_gradient(self.C, self.h, self.u, x, model, p.ctrl_reg)
+            E, gC, gh, L = homeokinesis_gradient(
+                self.C, self.h, self.u, x, model, p.ctrl_reg, p.ctrl_gradient == "der"
+            )
             self.L = L
         self.C -= np.clip(p.ctrl_eps * gC, -p.ctrl_clip, p.ctrl_clip)
         self.h -= np.clip(p.ctrl_eps_h * gh, -p.ctrl_clip, p.ctrl_clip)
@@ -261,12 +292,13 @@ class LearningController:
         r["steps"].append(np.array(t))
         r["C"].append(self.C.copy())
         r["h"].append(self.h.copy())
-        finite = np.isfinite(self.L).all(axis=(1, 2))
-        gain = np.full(self.R, np.nan)
-        if finite.any():
-            gain[finite] = largest_singular(self.L[finite])
-        r["gain_L"].append(gain)
-        r["gain_C"].append(largest_singular(self.C))
+        gain = np.full(self.R, np.nan)  # |L| at the new command (NaN before the model's first step)
+        if self._model is not None:
+            L = self.loop_jacobian(self._model)
+            finite = np.isfinite(L).all(axis=(1, 2))
+            gain[finite] = largest_singular(L[finite])
+        r["loop_gain"].append(gain)
+        r["c_gain"].append(largest_singular(self.C))
         r["error"].append(np.array(self.last_error, dtype=np.float64))
 
     def record(self) -> ControllerRecord:
@@ -297,3 +329,18 @@ class LearningController:
 def make_learning_controller(name: str, params: LearningParams | None = None) -> LearningController:
     """``prediction`` or ``homeokinesis`` (ValueError with a did-you-mean otherwise)."""
     return LearningController(name, params)
+
+
+def make_any_controller(name: Any, params: Any = None, learning: LearningParams | None = None) -> Any:
+    """A learnt controller (``prediction``, ``homeokinesis``) or any controller of
+    :func:`agents.controllers.make_controller` (``params``: its ControllerParams)."""
+    from agents.controllers import make_controller
+
+    if isinstance(name, str) and name.strip().lower() in LEARNING_RULES:
+        return LearningController(name, learning)
+    try:
+        return make_controller(name, params)
+    except ValueError as err:
+        close = difflib.get_close_matches(str(name).strip().lower(), LEARNING_RULES, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ValueError(f"{err} (or a learnt controller: {', '.join(LEARNING_RULES)}){hint}") from None

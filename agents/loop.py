@@ -162,7 +162,8 @@ class SensorimotorLoop:
             "t": self.t, "seeds": list(self.seeds), "obs": self.obs.copy(), "y_prev": self.y_prev.copy(),
             "model": self.model.state_dict(), "strategy": self.strategy.state_dict(),
             "world": self.world.state_dict(),
-            **({"controller": self.controller.state_dict()} if hasattr(self.controller, "state_dict") else {}),
+            **({"controller": self.controller.state_dict()} if hasattr(self.controller, "state_dict")
+               else {}),  # a learning controller's C, h and delayed input
         }  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:

@@ -78,8 +78,12 @@ def test_prediction_gradient_matches_finite_differences(hidden: int, n: int) -> 
     model = _model(hidden, n)
     C, h, u, x = _problem(n)
     _, gC, gh = prediction_gradient(C, h, u, x, model)
-    np.testing.assert_allclose(gC, _fd(lambda P: prediction_gradient(P, h, u, x, model)[0], C), rtol=1e-5, atol=1e-8)
-    np.testing.assert_allclose(gh, _fd(lambda P: prediction_gradient(C, P, u, x, model)[0], h), rtol=1e-5, atol=1e-8)
+    np.testing.assert_allclose(
+        gC, _fd(lambda P: prediction_gradient(P, h, u, x, model)[0], C), rtol=1e-5, atol=1e-8
+    )
+    np.testing.assert_allclose(
+        gh, _fd(lambda P: prediction_gradient(C, P, u, x, model)[0], h), rtol=1e-5, atol=1e-8
+    )
 
 
 @pytest.mark.parametrize("hidden", [0, 5])

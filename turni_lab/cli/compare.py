@@ -21,7 +21,15 @@ import sys
 import time
 from pathlib import Path
 
-from turni_lab.cli.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
+from turni_lab.cli.run import (
+    TOP_LEVEL,
+    add_common_arguments,
+    learning_parameters,
+    option,
+    parameters,
+    positive_int,
+    read_config,
+)
 
 HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
 DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel"
@@ -49,7 +57,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from agents.compare import make_task, parse_pairs
-    from agents.controllers import make_controller
+    from agents.learning import make_any_controller
     from agents.world import check_env_id
 
     try:
@@ -58,7 +66,8 @@ def main(args: argparse.Namespace) -> int:
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
-        make_controller(controller, cp)  # validates the name
+        lp = learning_parameters(args, config)
+        make_any_controller(controller, cp, lp)  # validates the name
         pairs = parse_pairs(option(args, config, "runs", DEFAULT_RUNS))
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
@@ -84,7 +93,8 @@ def main(args: argparse.Namespace) -> int:
     from turni_lab.experiments.summary import finite_or_none
 
     tasks = [
-        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp)
+        for s, lr in pairs
     ]
     start = time.perf_counter()
     try:

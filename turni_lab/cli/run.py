@@ -37,8 +37,9 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1) or Turni-v0 (pymunk). "
                         "Default: TurniLinear-v0.")  # fmt: skip
     parser.add_argument("--controller", default=None, help="turni (y1 = -y2 = sin(omega t)), straight "
-                        "(y1 = y2 = sin(omega t)) or sine (--amplitude/--period/--phase). "
-                        "Default: turni.")  # fmt: skip
+                        "(y1 = y2 = sin(omega t)), sine (--amplitude/--period/--phase), or a controller "
+                        "y = tanh(C x + h) learnt with the world model: prediction or homeokinesis "
+                        "(--ctrl-*). Default: turni.")  # fmt: skip
     parser.add_argument("--steps", type=int, default=None, help="control steps per run. Default: 20000.")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML file whose keys are these options' names "
@@ -47,6 +48,10 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     titles = ("strategy (§5.2.2, §6.2.1)", "world model (eq. 6.3)", "noise xi (eq. 6.1)", "controller")
     for cls, title in zip(_param_classes(), titles, strict=True):
         add_dataclass_arguments(parser.add_argument_group(title), cls)
+    from agents.learning import LearningParams
+
+    group = parser.add_argument_group("learnt controller (--controller prediction|homeokinesis)")
+    add_dataclass_arguments(group, LearningParams)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -75,7 +80,10 @@ def read_config(args: argparse.Namespace, allowed: dict[str, Any]) -> dict[str, 
     import dataclasses
 
     config = load_config(args.config)
-    known = set(allowed) | {f.name for cls in _param_classes() for f in dataclasses.fields(cls)}
+    from agents.learning import LearningParams
+
+    classes = [*_param_classes(), LearningParams]
+    known = set(allowed) | {f.name for cls in classes for f in dataclasses.fields(cls)}
     for key in config:
         if key.replace("-", "_") not in known:
             close = difflib.get_close_matches(key, sorted(known), n=1)
@@ -97,6 +105,13 @@ def parameters(args: argparse.Namespace, config: dict[str, Any]) -> tuple[Any, A
     return tuple(dataclass_from_args(cls, args, config) for cls in _param_classes())  # type: ignore[return-value]
 
 
+def learning_parameters(args: argparse.Namespace, config: dict[str, Any]) -> Any:
+    """The LearningParams of a learnt controller (--ctrl-* flags); ValueError on invalid values."""
+    from agents.learning import LearningParams
+
+    return dataclass_from_args(LearningParams, args, config)
+
+
 def positive_int(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, int) or value < 1:
         raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
@@ -111,7 +126,7 @@ def progress_bar(total: int, disable: bool, desc: str) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
-    from agents.controllers import make_controller
+    from agents.learning import make_any_controller
     from agents.model import check_rule
     from agents.strategies import check_strategy_name
     from agents.world import check_env_id
@@ -126,7 +141,8 @@ def main(args: argparse.Namespace) -> int:
         seed = option(args, config, "seed", 0)
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
-        controller = make_controller(option(args, config, "controller", TOP_LEVEL["controller"]), cp)
+        lp = learning_parameters(args, config)
+        controller = make_any_controller(option(args, config, "controller", TOP_LEVEL["controller"]), cp, lp)
         if args.resume is not None and not Path(args.resume).is_file():
             raise ValueError(f"--resume: no such checkpoint file {args.resume!r}")
     except ValueError as err:
