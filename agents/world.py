@@ -85,6 +85,8 @@ class PhysicalWorld:
         self.R = replicas
         self.arena_size = self.envs[0].params.arena_size
         self.pose = np.zeros((replicas, 3))
+        self.contact = np.zeros(replicas, bool)  # touching a wall or an obstacle after the last step
+        self.contacts = np.zeros(replicas, np.int64)  # wall contacts begun since reset
 
     def reset(self, seeds: Sequence[int]) -> np.ndarray:
         obs = np.empty((self.R, 2), np.float32)
@@ -99,6 +101,9 @@ class PhysicalWorld:
         for r, env in enumerate(self.envs):
             obs[r], _, _, _, info = env.step(y[r])
             self.pose[r] = info["x"], info["y"], info["theta"]
+            touching = bool(info["wall_contact"])
+            self.contacts[r] += touching and not self.contact[r]
+            self.contact[r] = touching
         return obs, self.pose
 
     def state_dict(self) -> dict[str, Any]:

@@ -18,11 +18,18 @@ CHAPTERS = {
     4: "turni_lab.experiments.chapter4",
     5: "turni_lab.experiments.chapter5",
     6: "turni_lab.experiments.chapter6",
+    "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
 }
 
 
+def _chapter(text: str) -> int | str:
+    """4, 5, 6 as numbers, any other name as given (checked in main)."""
+    return int(text) if text.strip().isdigit() else text.strip().lower()
+
+
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--chapter", type=int, required=True, help="4, 5 or 6")
+    parser.add_argument("--chapter", type=_chapter, required=True,
+                        help="4, 5, 6 or bootstrap (the learnt controllers, issue 11)")  # fmt: skip
     parser.add_argument("--out", type=Path, required=True, help="output folder (PNGs, report.md, runs/)")
     parser.add_argument("--quick", action="store_true", help="tiny grids, caps and seeds: a smoke run")
     parser.add_argument("--seeds", type=int, default=25, help="runs per configuration. Default: 25 (thesis).")
@@ -45,7 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     if args.chapter not in CHAPTERS:
-        print(f"turni figures: error: --chapter must be one of 4, 5, 6, got {args.chapter}", file=sys.stderr)
+        print(f"turni figures: error: --chapter must be one of 4, 5, 6, bootstrap, got {args.chapter}",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
