@@ -250,7 +250,6 @@ class LearningController:
         self.x_prev = obs.copy()  # x_{t-1} for delay 1 (x_0 at t = 0: there is no x_{-1})
         self.u = np.zeros((self.R, self.n))  # the input of the last command
         self.last_error = np.full(self.R, np.nan)
-        self.L = np.full((self.R, self.n, self.n), np.nan)  # the last loop Jacobian (homeokinesis)
         self._rec: dict[str, list[np.ndarray]] = {k: [] for k in ControllerRecord._fields}
         self._model: Any = None  # the world model of the last learn() (for the recorded loop gain)
 
@@ -262,20 +261,38 @@ class LearningController:
         self.x_prev = x
         if t % self.params.ctrl_record == 0:
             self._record(t)
-        return np.tanh(np.einsum("rij,rj->ri", self.C, self.u) + self.h)
+        from agents.learning_kernel import command
+
+        y = np.empty((self.R, 2))
+        command(self.C, self.h, np.ascontiguousarray(self.u), y)  # tanh(C u + h), compiled
+        return y
 
     def learn(self, model: Any, x: np.ndarray) -> None:
         """One gradient step on the last command's pattern (u_{t-1}, x_t), with the model after its step."""
         p = self.params
         x = np.asarray(x, dtype=np.float64)
         self._model = model
+        if self.n == 2 and model.linear:  # the compiled step (agents/learning_kernel.py), same formulas
+            from agents.learning_kernel import step_linear2
+
+            E = np.empty(self.R)
+            step_linear2(self.rule == "homeokinesis", p.ctrl_gradient == "der", self.C, self.h, self.u, x,
+                         model.weights(), p.ctrl_reg, p.ctrl_eps, p.ctrl_eps_h, p.ctrl_clip, E)  # fmt: skip
+            self.last_error = E
+            return
+        self.learn_numpy(model, x)
+
+    def learn_numpy(self, model: Any, x: np.ndarray) -> None:
+        """The same step with the numpy gradient functions (any sensor dimension, the MLP model)."""
+        p = self.params
+        x = np.asarray(x, dtype=np.float64)
+        self._model = model
         if self.rule == "prediction":
             E, gC, gh = prediction_gradient(self.C, self.h, self.u, x, model)
         else:
-            E, gC, gh, L = homeokinesis_gradient(
+            E, gC, gh, _ = homeokinesis_gradient(
                 self.C, self.h, self.u, x, model, p.ctrl_reg, p.ctrl_gradient == "der"
             )
-            self.L = L
         self.C -= np.clip(p.ctrl_eps * gC, -p.ctrl_clip, p.ctrl_clip)
         self.h -= np.clip(p.ctrl_eps_h * gh, -p.ctrl_clip, p.ctrl_clip)
         self.last_error = E

@@ -155,3 +155,22 @@ def test_checkpoint_carries_the_controller(tmp_path) -> None:  # noqa: ANN001
     assert isinstance(again.controller, LearningController) and again.controller.rule == "homeokinesis"
     np.testing.assert_array_equal(again.run(150, fast=False).y, rest.y)
     np.testing.assert_array_equal(again.controller.C, loop.controller.C)
+
+
+@pytest.mark.parametrize("rule", ["prediction", "homeokinesis"])
+@pytest.mark.parametrize("gradient", ["der", "exact"])
+def test_compiled_step_equals_the_numpy_step(rule: str, gradient: str) -> None:
+    """agents/learning_kernel.py (two sensors, linear model) agrees with the numpy gradients."""
+    model = _model(0, 2)
+    C, h, u, x = _problem(2)
+    p = LearningParams(ctrl_gradient=gradient, ctrl_eps=0.5, ctrl_eps_h=0.3, ctrl_clip=1.0)
+    a, b = LearningController(rule, p), LearningController(rule, p)
+    for c in (a, b):
+        c.reset(range(R), x)
+        c.C, c.h, c.u = C.copy(), h.copy(), u.copy()
+    a.learn(model, x)
+    b.learn_numpy(model, x)
+    assert not np.allclose(a.C, C), "the step must change C"
+    np.testing.assert_allclose(a.C, b.C, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(a.h, b.h, rtol=1e-11, atol=1e-12)
+    np.testing.assert_allclose(a.last_error, b.last_error, rtol=1e-10)

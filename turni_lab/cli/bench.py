@@ -19,6 +19,7 @@ SECTIONS: dict[str, str] = {
     "worldmodels": "worldmodels.benchmark",
     "envs": "turni_env.benchmark",
     "loop": "agents.benchmark",
+    "controller": "agents.learning_benchmark",
     "sweeps": "turni_lab.experiments.benchmark",
     "rl": "agents.rl_benchmark",
 }
