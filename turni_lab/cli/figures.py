@@ -18,11 +18,13 @@ CHAPTERS = {
     5: "turni_lab.experiments.chapter5",
     6: "turni_lab.experiments.chapter6",
     "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
+    "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
 }
 
 
 def _chapter(text: str) -> int | str:
-    return int(text) if text.strip().isdigit() else text.strip()
+    """4, 5, 6 as numbers, any other name as given (checked in main)."""
+    return int(text) if text.strip().isdigit() else text.strip().lower()
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -30,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chapter",
         type=_chapter,
         default=None,
-        help="4, 5, 6 or robot (TurniIR-v0, Fig. 6.1's robot; required)",
+        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot) or bootstrap (learnt controllers); required",
     )
     parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
     parser.add_argument(
@@ -77,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     args.chapter = _chapter(str(args.chapter))
     if args.chapter not in CHAPTERS:
         print(
-            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, got {args.chapter}",
+            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, got {args.chapter}",
             file=sys.stderr,
         )
         return 2
