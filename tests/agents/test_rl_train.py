@@ -11,7 +11,8 @@ import pytest
 
 import turni_env  # noqa: F401
 from agents.rl.playback import rollout
-from agents.rl.training import TrainParams, algo_kwargs, load_run, train
+from agents.rl.policy_file import load_run
+from agents.rl.training import TrainParams, algo_kwargs, train
 
 pytestmark = pytest.mark.rl
 
@@ -28,10 +29,16 @@ def ppo_run(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
 
 def test_ppo_2048_steps_on_turni_writes_model_curve_and_png(ppo_run) -> None:  # noqa: ANN001
     result, out = ppo_run
-    assert result.agent.num_timesteps == 2048
-    for name in ("model.zip", "run.json", "curve.json", "curve.png"):
+    assert result.agent.num_timesteps == result.timesteps == 2048
+    for name in ("model.zip", "policy.pt", "policy.json", "run.json", "curve.json", "curve.png"):
         assert (out / name).stat().st_size > 0, name
     curve = json.loads((out / "curve.json").read_text())
+    # the reward-per-step curve: windows of 20 steps (1 % of the run), the last one partial
+    assert curve["window_steps"][-1] == 2048 and len(curve["window_steps"]) == -(-2048 // (2048 // 100))
+    # SB3's Monitor CSV (two finished episodes) and logger
+    monitor = (out / "monitor" / "0.monitor.csv").read_text().splitlines()
+    assert monitor[1] == "r,l,t" and len(monitor) == 4 and monitor[2].split(",")[1] == "1000"
+    assert "time/total_timesteps" in (out / "logs" / "progress.csv").read_text().splitlines()[0]
     # Turni-v0 episodes are 1,000 steps (registration): two finished episodes in 2,048 steps.
     assert curve["steps"] == [1000, 2000]
     assert len(curve["returns"]) == len(curve["task_returns"]) == 2
@@ -41,14 +48,16 @@ def test_ppo_2048_steps_on_turni_writes_model_curve_and_png(ppo_run) -> None:  #
     assert run["train"]["intrinsic"] == "shift" and run["env_kwargs"] == {"task": "forward"}
 
 
-def test_saved_model_reloads_and_gives_the_same_actions(ppo_run) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("trust_pickle", [False, True])
+def test_saved_model_reloads_and_gives_the_same_actions(ppo_run, trust_pickle: bool) -> None:  # noqa: ANN001
+    """The weights-only policy.pt (default) and SB3's zip (--trust-pickle) act like the trained model."""
     result, out = ppo_run
-    loaded, run = load_run(out / "model.zip")
+    loaded, run = load_run(out / "model.zip", trust_pickle=trust_pickle)
     obs = np.random.default_rng(0).uniform(-2, 2, size=(50, 2)).astype(np.float32)
     a_mem, _ = result.agent.predict(obs, deterministic=True)
     a_disk, _ = loaded.predict(obs, deterministic=True)
     assert np.array_equal(a_mem, a_disk)
-    assert run["train"]["algo"] == "ppo"
+    assert run["train"]["algo"] == "ppo" and run["timesteps"] == 2048
 
 
 def test_rollout_of_the_saved_model_is_deterministic(ppo_run) -> None:  # noqa: ANN001
@@ -90,6 +99,7 @@ def test_several_envs_per_process_each_with_its_own_world_model(tmp_path) -> Non
     result = train(params, tmp_path)
     assert result.agent.num_timesteps == 512
     vec = result.agent.get_env()
+    assert {p.name for p in (tmp_path / "monitor").iterdir()} == {"0.monitor.csv", "1.monitor.csv"}
     models = vec.get_attr("world_model")
     assert len(models) == 2 and models[0] is not models[1]
     assert not np.array_equal(models[0].net.W, models[1].net.W)  # different seeds, different data
@@ -100,6 +110,11 @@ def test_off_policy_algorithms_run(tmp_path, algo: str) -> None:  # noqa: ANN001
     params = TrainParams(env="TurniLinear-v0", algo=algo, steps=150, progress=False)
     result = train(params, tmp_path, hyperparams={"learning_starts": 100, "batch_size": 32})
     assert result.agent.num_timesteps == 150 and result.model_path.exists()
+    policy, _ = load_run(tmp_path)
+    obs = np.zeros((3, 2), dtype=np.float32)
+    assert np.array_equal(
+        policy.predict(obs, deterministic=True)[0], result.agent.predict(obs, deterministic=True)[0]
+    )
 
 
 def test_flags_map_onto_sb3_kwargs() -> None:
@@ -153,3 +168,71 @@ def test_missing_extra_names_the_pinned_install(monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec", lambda name: None)
     message = agents.rl.missing_extra()
     assert message is not None and "pip install -e '.[rl]' torch==2.13.0" in message
+
+
+def test_the_real_step_count_is_reported_when_rollouts_round_steps_up(tmp_path) -> None:  # noqa: ANN001
+    """--steps 300 on 4 native envs with 64-step rollouts trains two whole rollouts: 512 steps."""
+    params = TrainParams(
+        env="TurniLinear-v0", steps=300, n_envs=4, n_steps=64, batch_size=64, n_epochs=1, progress=False
+    )
+    result = train(params, tmp_path)
+    assert result.agent.num_timesteps == result.timesteps == 512 and result.rollout == 256
+    run = json.loads((tmp_path / "run.json").read_text())
+    assert (run["steps_requested"], run["timesteps"], run["vec"]) == (300, 512, "native")
+    assert run["steps_per_s"] == pytest.approx(512 / run["seconds"])
+    curve = json.loads((tmp_path / "curve.json").read_text())
+    assert curve["window_steps"][-1] == 512 and sum(np.diff([0, *curve["window_steps"]])) == 512
+
+
+def test_zero_reward_is_warned_and_recorded_and_the_curve_is_not_empty(tmp_path) -> None:  # noqa: ANN001
+    """TurniLinear-v0 is task-free (reward 0) and its episodes (20,000 steps) outlast the run."""
+    params = TrainParams(env="TurniLinear-v0", steps=256, n_steps=128, batch_size=64, progress=False)
+    with pytest.warns(UserWarning, match="the reward was 0 on every step so far"):
+        result = train(params, tmp_path)
+    assert result.zero_reward and json.loads((tmp_path / "run.json").read_text())["zero_reward"]
+    curve = json.loads((tmp_path / "curve.json").read_text())
+    assert curve["steps"] == [] and len(curve["reward_per_step"]) > 0
+    assert set(curve["reward_per_step"]) == {0.0}
+
+
+def test_a_task_reward_gives_no_zero_reward_warning(tmp_path) -> None:  # noqa: ANN001
+    import warnings
+
+    params = TrainParams(env="Turni-v0", steps=128, n_steps=128, batch_size=64, progress=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        result = train(params, tmp_path, env_kwargs={"task": "forward"})
+    assert not result.zero_reward
+
+
+def test_eval_callback_evaluates_and_checkpoints_and_keeps_the_best_policy_weights_only(tmp_path) -> None:  # noqa: ANN001
+    params = TrainParams(
+        env="Turni-v0", steps=256, n_steps=64, batch_size=64, n_epochs=1, eval_freq=128, eval_episodes=1,
+        eval_max_steps=20, progress=False,
+    )  # fmt: skip
+    train(params, tmp_path, env_kwargs={"task": "forward"})
+    evals = np.load(tmp_path / "eval" / "evaluations.npz")
+    assert list(evals["timesteps"]) == [128, 256] and evals["results"].shape == (2, 1)
+    assert (evals["ep_lengths"] == 20).all()  # eval_max_steps caps an evaluation episode
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == [
+        "model_128_steps.zip", "model_256_steps.zip",
+    ]  # fmt: skip
+    policy, run = load_run(tmp_path / "eval")  # the best policy, run.json from the parent
+    assert run["train"]["eval_freq"] == 128
+    assert policy.predict(np.zeros(2, dtype=np.float32), deterministic=True)[0].shape == (2,)
+
+
+@pytest.mark.parametrize(
+    "kwargs,message",
+    [
+        ({"seed": -1}, "seed must be an integer in [0, 2**32), got -1"),
+        ({"learning_rate": float("nan")}, "learning_rate must be a finite number >= 0"),
+        ({"discount": 1.5}, "discount must be in [0, 1] (0 = SB3's default), got 1.5"),
+        ({"learning_rate": "fast"}, "learning_rate must be a number, got 'fast'"),
+        ({"n_envs": 2.5}, "n_envs must be an integer, got 2.5"),
+        ({"vec": "nativ"}, "did you mean 'native'?"),
+    ],
+)
+def test_bad_train_params_name_the_parameter(kwargs: dict, message: str) -> None:
+    with pytest.raises((ValueError, TypeError), match=re.escape(message)):
+        TrainParams(**kwargs)

@@ -1,8 +1,14 @@
 """``turni enjoy``: run a policy trained by ``turni train`` (deterministic actions), optionally in Rerun.
 
-    turni enjoy --model runs/ppo/model.zip                      # print returns and model metrics
-    turni enjoy --model runs/ppo/model.zip --rerun spawn        # live viewer (needs a display)
-    turni enjoy --model runs/ppo/model.zip --rerun-save enjoy.rrd
+    turni enjoy --model runs/ppo                        # print returns and model metrics
+    turni enjoy --model runs/ppo --rerun spawn          # live viewer (needs a display)
+    turni enjoy --model runs/ppo/eval --rerun-save enjoy.rrd   # the best evaluated policy
+    turni enjoy --model runs/ppo/model.zip --trust-pickle     # SB3's zip: unpickles, only if you trust it
+
+``--model`` is the run folder of ``turni train`` or a file in it. By default the weights-only policy
+(``policy.pt``, read with ``torch.load(weights_only=True)``, and ``policy.json``) is loaded: no code from
+the file runs. An SB3 ``model.zip`` is unpickled by SB3 (cloudpickle), so a crafted one runs code on
+load: it is loaded only with ``--trust-pickle``.
 
 The env stack (env kwargs, curiosity, strategy, world model) is rebuilt from ``run.json`` next to the
 model; the world model continues from ``world_model.npz`` (the state training ended with) unless
@@ -13,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 import numpy as np
 
@@ -21,7 +26,19 @@ HELP = "run a trained stable-baselines3 policy, optionally live in Rerun"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--model", required=True, metavar="FILE", help="model.zip written by turni train")
+    parser.add_argument(
+        "--model",
+        required=True,
+        metavar="PATH",
+        help="the run folder of turni train (or its policy.pt / model.zip); its weights-only policy.pt "
+        "is loaded",
+    )
+    parser.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="load the SB3 zip (PATH or PATH/model.zip) with SB3's load, which unpickles it: a crafted file "
+        "runs code. Only for files you trust.",
+    )
     parser.add_argument("--steps", type=int, default=1000, help="env steps to run. Default: 1000.")
     parser.add_argument("--seed", type=int, default=0, help="seed of the env's reset. Default: 0.")
     parser.add_argument(
@@ -37,10 +54,17 @@ def main(args: argparse.Namespace) -> int:
     if args.steps < 1:
         print(f"turni enjoy: error: --steps must be >= 1, got {args.steps}", file=sys.stderr)
         return 2
-    from agents.rl.training import load_run
+    if not 0 <= args.seed < 2**32:
+        print(
+            f"turni enjoy: error: --seed must be an integer in [0, 2**32), got {args.seed}", file=sys.stderr
+        )
+        return 2
+    from agents.rl.policy_file import load_run, run_folder
+    from agents.rl.training import set_threads
 
+    set_threads(1)
     try:
-        model, run = load_run(args.model)
+        model, run = load_run(args.model, trust_pickle=args.trust_pickle)
     except ValueError as err:
         print(f"turni enjoy: error: {err}", file=sys.stderr)
         return 2
@@ -55,7 +79,8 @@ def main(args: argparse.Namespace) -> int:
         arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
         log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy")
     live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
-    wm_path = Path(args.model).parent / "world_model.npz"  # continue with the trained world model
+    folder = run_folder(args.model)  # continue with the trained world model (DIR/eval: DIR's)
+    wm_path = (folder if (folder / "run.json").exists() else folder.parent) / "world_model.npz"
     wm_state = (
         dict(np.load(wm_path, allow_pickle=False)) if wm_path.exists() and not args.fresh_model else None
     )

@@ -2,11 +2,17 @@
 
     turni train --env Turni-v0 --algo ppo --steps 100000 --seed 0 --out runs/ppo
     turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --task-reward false --out runs/cur
-    turni train --env Turni-v0 --n-envs 4 --env-kwargs noise:0.05 --hyperparams clip_range:0.1 --out runs/x
+    turni train --env Turni-v0 --n-envs 4 --env-kwargs sigma:0.1 --hyperparams clip_range:0.1 --out runs/x
+    turni train --env TurniLinear-v0 --n-envs 64 --n-steps 128 --steps 8192 --out runs/v  # native vector env
     turni train --config my.toml --out runs/y  # TOML keys: flag names; tables [env_kwargs], [hyperparams]
     turni train --env TurniLinear-v0 --intrinsic shift --rerun spawn --out runs/z  # watch env 0 learn
 
-Writes DIR/model.zip, DIR/run.json, DIR/curve.json (episode returns over env steps) and DIR/curve.png;
+Writes DIR/policy.pt + DIR/policy.json (the policy, weights only: what ``turni enjoy`` loads without
+unpickling), DIR/model.zip (SB3's zip), DIR/run.json (every parameter and the real step count),
+DIR/monitor/*.monitor.csv and DIR/logs/progress.csv (SB3's Monitor and logger), DIR/eval/ and
+DIR/checkpoints/ (every ``--eval-freq`` steps), DIR/curve.json and DIR/curve.png (reward per step and
+episode returns over env steps). ``--steps`` is a minimum: SB3 finishes the rollout it started (PPO:
+whole rollouts of ``n_steps x n_envs`` steps), and the printout says how many steps were trained;
 with ``--rerun spawn`` (live; without a display it saves instead, and says so) or ``--rerun-save FILE``
 env 0's steps (world-model det, shift, speeds, strategy activity, pose) go to Rerun.
 Flags override the TOML file, which overrides the defaults. ``--env-kwargs`` and ``--hyperparams`` take
@@ -17,7 +23,10 @@ from __future__ import annotations
 
 import argparse
 import ast
+import dataclasses
+import difflib
 import sys
+import typing
 from typing import Any
 
 from agents.rl.training import TrainParams
@@ -26,6 +35,7 @@ from agents.strategies import StrategyParams
 from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "train a stable-baselines3 agent on a Turni env"
+CLASSES = (TrainParams, WorldModelParams, StrategyParams)
 
 
 def parse_pairs(items: list[str] | None, flag: str) -> dict[str, Any]:
@@ -71,9 +81,41 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_dataclass_arguments(parser.add_argument_group("strategy (with --strategy)"), StrategyParams)
 
 
+TABLES = ("env_kwargs", "hyperparams")  # TOML tables besides the flag names
+
+
+def check_config(config: dict[str, Any], path: str | None) -> None:
+    """Unknown keys (with a did-you-mean) and values of the wrong kind, each naming the key."""
+    fields = {f.name: cls for cls in CLASSES for f in dataclasses.fields(cls)}
+    for key, value in config.items():
+        name = key.replace("-", "_")
+        if name in TABLES:
+            if not isinstance(value, dict):
+                raise ValueError(
+                    f"config file {path!r}: {key!r} must be a table of key = value, got {value!r}"
+                )
+            continue
+        if name not in fields:
+            close = difflib.get_close_matches(name, sorted([*fields, *TABLES]), n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ValueError(f"config file {path!r}: unknown key {key!r}{hint}")
+        tp = typing.get_type_hints(fields[name])[name]
+        ok = {
+            bool: isinstance(value, bool),
+            int: isinstance(value, int) and not isinstance(value, bool),
+            float: isinstance(value, (int, float)) and not isinstance(value, bool),
+            str: isinstance(value, str),
+        }.get(tp, True)
+        if not ok:
+            what = {bool: "a boolean", int: "an integer", float: "a number", str: "a string"}[tp]
+            raise ValueError(f"config file {path!r}: {key!r} must be {what}, got {value!r}")
+
+
 def build(args: argparse.Namespace) -> tuple[TrainParams, WorldModelParams, StrategyParams, dict, dict]:
-    """Every parameter object from flags over TOML over defaults; ValueError on bad input."""
+    """Every parameter object from flags over TOML over defaults, the env stack built once and the
+    hyperparameter names checked; ValueError on bad input, before any work."""
     config = load_config(args.config)
+    check_config(config, args.config)
     params = dataclass_from_args(TrainParams, args, config)
     model = dataclass_from_args(WorldModelParams, args, config)
     strategy = dataclass_from_args(StrategyParams, args, config)
@@ -83,15 +125,14 @@ def build(args: argparse.Namespace) -> tuple[TrainParams, WorldModelParams, Stra
         from agents.strategies import check_strategy_name
 
         params.strategy = check_strategy_name(params.strategy)
-    import gymnasium as gym
+    from agents.rl.training import check_setup
 
-    import turni_env  # noqa: F401  (registers the Turni envs)
-
-    try:
-        gym.spec(params.env)
-    except gym.error.Error as err:
-        raise ValueError(f"--env: {err}") from err
+    check_setup(params, env_kwargs, hyperparams, model, strategy)
     return params, model, strategy, env_kwargs, hyperparams
+
+
+def _warn(message: str) -> None:
+    print(f"turni train: warning: {message}", file=sys.stderr)
 
 
 def main(args: argparse.Namespace) -> int:
@@ -102,6 +143,14 @@ def main(args: argparse.Namespace) -> int:
         return 2
     from agents.rl.training import train
 
+    n_steps = int(hyperparams.get("n_steps", params.n_steps or 2048))
+    if params.algo == "ppo" and params.steps < n_steps * params.n_envs / 2:
+        _warn(
+            f"--steps {params.steps} trains {n_steps * params.n_envs} steps: one PPO rollout is "
+            f"n_steps {n_steps} x {params.n_envs} envs; pass a smaller --n-steps "
+            f"(e.g. {max(params.steps // params.n_envs, 1)}) for fewer"
+        )
+
     log = None
     if args.rerun == "spawn" or args.rerun_save:
         from agents.rerun_log import RerunLog
@@ -111,15 +160,23 @@ def main(args: argparse.Namespace) -> int:
         arena = float(env_kwargs.get("arena_size", 1.0))
         log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-train")
     try:
-        result = train(params, args.out, env_kwargs, hyperparams, model, strategy, rerun=log)
+        result = train(params, args.out, env_kwargs, hyperparams, model, strategy, rerun=log, warn=_warn)
     finally:
         if log is not None:
             log.close()
-    print(
-        f"trained {params.algo.upper()} on {params.env} for {params.steps} steps in {result.seconds:.1f} s "
-        f"({result.steps_per_s:.0f} steps/s)"
+    rounded = (
+        f" (--steps {params.steps} rounded up to whole rollouts of {result.rollout} steps)"
+        if result.timesteps != params.steps
+        else ""
     )
-    print(f"wrote {result.model_path}, {result.curve_path}, {result.png_path}")
+    print(
+        f"trained {params.algo.upper()} on {params.env} for {result.timesteps} env steps{rounded} "
+        f"in {result.seconds:.1f} s ({result.steps_per_s:.0f} steps/s)"
+    )
+    print(
+        f"wrote {result.policy_path} (weights only), {result.model_path}, {result.curve_path}, "
+        f"{result.png_path}"
+    )
     if log is not None and log.path is not None:
         print(f"wrote {log.path}")
     return 0
