@@ -38,7 +38,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_train_writes_outputs_and_records_flags_over_toml(trained: Path) -> None:
-    for name in ("model.zip", "run.json", "curve.json", "curve.png"):
+    for name in ("policy.pt", "policy.json", "model.zip", "run.json", "curve.json", "curve.png"):
         assert (trained / name).stat().st_size > 0, name
     run = json.loads((trained / "run.json").read_text())
     assert run["train"]["steps"] == 512 and run["train"]["n_steps"] == 256  # from the TOML file
@@ -61,7 +61,7 @@ def test_train_records_env_0_for_rerun(trained: Path) -> None:
 
 def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Path) -> None:
     rrd = tmp_path / "enjoy.rrd"
-    res = _run(["enjoy", "--model", str(trained / "model.zip"), "--steps", "60", "--rerun-save", str(rrd)])
+    res = _run(["enjoy", "--model", str(trained), "--steps", "60", "--rerun-save", str(rrd)])
     assert res.returncode == 0, res.stderr
     assert "mean det" in res.stdout
     assert rrd.stat().st_size > 0
@@ -73,31 +73,166 @@ def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Pa
     assert np.all(scalars["shift/norm"][1] >= 0)
 
 
+BAD_TRAIN = [
+    (["--algo", "ppp"], "algo must be one of ('ppo', 'sac', 'td3'), got 'ppp' (did you mean 'ppo'?)"),
+    (["--env", "Turni-v1"], "--env:"),
+    (["--env", "CartPole-v1"], "turni train needs a 1-D Box action space, got Discrete(2)"),
+    (["--env-kwargs", "task"], "--env-kwargs takes key:value pairs, got 'task'"),
+    (["--env-kwargs", "foo:1"], "--env-kwargs {'foo': 1} for Turni-v0:"),
+    (["--env-kwargs", "noise:'loud'"], "noise must be one of"),
+    (["--hyperparams", "nonsense:1"], "--hyperparams: PPO has no parameter 'nonsense'"),
+    (["--hyperparams", "clip_rang:0.1"], "(did you mean 'clip_range'?)"),
+    (["--hyperparams", "seed:3"], "'seed' is set by turni train"),
+    (["--seed", "-1"], "seed must be an integer in [0, 2**32), got -1"),
+    (["--learning-rate", "nan"], "learning_rate must be a finite number >= 0 (0 = SB3's default), got nan"),
+    (["--discount", "1.5"], "discount must be in [0, 1] (0 = SB3's default), got 1.5"),
+    (["--intrinsic", "shift", "--rule", "backmodl"], "did you mean 'backmodel'?"),
+    (["--intrinsic", "shfit"], "did you mean 'shift'"),
+    (["--strategy", "midle"], "did you mean 'middle'"),
+    (
+        ["--vec", "native", "--env", "TurniLinear-v0", "--intrinsic", "shift"],
+        "cannot hold the per-env wrappers",
+    ),
+    (["--vec", "native"], "vec 'native': Turni-v0 has no vector entry point"),
+    (["--config", "/nonexistent.toml"], "does not exist"),
+]
+BAD_CONFIG = [
+    ('learning_rate = "fast"\n', "'learning_rate' must be a number, got 'fast'"),
+    ("stpes = 100\n", "unknown key 'stpes' (did you mean 'steps'?)"),
+    ("steps = 1.5\n", "'steps' must be an integer, got 1.5"),
+    ("task_reward = 1\n", "'task_reward' must be a boolean, got 1"),
+    ('env_kwargs = "task:forward"\n', "'env_kwargs' must be a table of key = value"),
+    ("[hyperparams]\nnonsense = 1\n", "PPO has no parameter 'nonsense'"),
+]
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture) -> tuple[int, str]:
+    from turni_lab.cli.cli import main
+
+    try:
+        code = main(argv)
+    except SystemExit as stop:  # argparse's own usage errors
+        code = int(stop.code or 0)
+    return code, capsys.readouterr().err
+
+
+def _assert_usage_error(code: int, err: str, message: str, out: Path) -> None:
+    assert code == 2, err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("turni train: error: "), err  # one line, no traceback
+    assert message in lines[0]
+    assert not out.exists()  # nothing ran, no folder left
+
+
+@pytest.mark.parametrize("args,message", BAD_TRAIN)
+def test_bad_train_input_is_one_line_exit_2_before_any_work(
+    args: list[str], message: str, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    code, err = _cli(["train", "--out", str(tmp_path / "never"), *args], capsys)
+    _assert_usage_error(code, err, message, tmp_path / "never")
+
+
+@pytest.mark.parametrize("text,message", BAD_CONFIG)
+def test_bad_train_config_names_the_key(
+    text: str, message: str, tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    config = tmp_path / "bad.toml"
+    config.write_text(text)
+    code, err = _cli(["train", "--config", str(config), "--out", str(tmp_path / "never")], capsys)
+    _assert_usage_error(code, err, message, tmp_path / "never")
+
+
+def test_the_help_examples_parse_and_pass_the_checks(tmp_path: Path) -> None:
+    """Every example line of ``turni train --help`` builds its parameters without an error."""
+    import shlex
+
+    from turni_lab.cli import train
+
+    examples = [line.strip() for line in train.__doc__.splitlines() if line.strip().startswith("turni train")]
+    assert len(examples) >= 4
+    for line in examples:
+        argv = shlex.split(line.split("#")[0])[2:]
+        if "--config" in argv:
+            continue  # needs a file
+        parser = argparse.ArgumentParser()
+        train.add_arguments(parser)
+        train.build(parser.parse_args(argv))  # raises on a bad example
+
+
 @pytest.mark.parametrize(
     "args,message",
     [
-        (["--algo", "ppp"], "algo must be one of ('ppo', 'sac', 'td3'), got 'ppp' (did you mean 'ppo'?)"),
-        (["--env", "Turni-v1"], "--env:"),
-        (["--env-kwargs", "task"], "--env-kwargs takes key:value pairs, got 'task'"),
-        (["--intrinsic", "shfit"], "did you mean 'shift'"),
-        (["--strategy", "midle"], "did you mean 'middle'"),
-        (["--config", "/nonexistent.toml"], "does not exist"),
+        (["--seed", "-1"], "--seed must be an integer in [0, 2**32), got -1"),
+        (["--steps", "0"], "--steps must be >= 1, got 0"),
     ],
 )
-def test_bad_input_exits_2_with_a_message(args: list[str], message: str, tmp_path: Path) -> None:
-    from turni_lab.cli import train
+def test_bad_enjoy_input_is_one_line_exit_2(
+    args: list[str], message: str, trained: Path, capsys: pytest.CaptureFixture
+) -> None:
+    code, err = _cli(["enjoy", "--model", str(trained), *args], capsys)
+    assert code == 2 and err.strip() == f"turni enjoy: error: {message}"
 
-    parser = argparse.ArgumentParser()
-    train.add_arguments(parser)
-    ns = parser.parse_args(["--out", str(tmp_path / "never"), *args])
-    import contextlib
-    import io
 
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err):
-        assert train.main(ns) == 2
-    assert message in err.getvalue()
-    assert not (tmp_path / "never").exists()  # nothing ran
+class _Payload:
+    """Pickles to ``exec(code)``: what a crafted file would run on unpickling."""
+
+    def __init__(self, code: str) -> None:
+        self.code = code
+
+    def __reduce__(self) -> tuple:
+        return (exec, (self.code,))
+
+
+def _crafted_zip(model_zip: Path, target: Path, marker: Path) -> None:
+    """A copy of a real SB3 model.zip whose ``policy_class`` unpickles to code that writes ``marker``."""
+    import base64
+    import pickle
+    import zipfile
+
+    with zipfile.ZipFile(model_zip) as src:
+        files = {name: src.read(name) for name in src.namelist()}
+    data = json.loads(files["data"])
+    payload = pickle.dumps(_Payload(f"open({str(marker)!r}, 'w').write('ran')"))
+    data["policy_class"][":serialized:"] = base64.b64encode(payload).decode()
+    files["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(target, "w") as dst:
+        for name, content in files.items():
+            dst.writestr(name, content)
+
+
+def test_enjoy_refuses_a_crafted_pickle_by_default_and_it_would_run_code(
+    trained: Path, tmp_path: Path
+) -> None:
+    """A crafted model.zip (no policy.pt beside it): refused without --trust-pickle, nothing runs; with
+    --trust-pickle SB3's load runs the file's code (the risk the flag names)."""
+    import shutil
+
+    folder = tmp_path / "crafted"
+    folder.mkdir()
+    shutil.copy(trained / "run.json", folder / "run.json")
+    marker = tmp_path / "code-ran"
+    _crafted_zip(trained / "model.zip", folder / "model.zip", marker)
+    res = _run(["enjoy", "--model", str(folder / "model.zip"), "--steps", "5"])
+    assert res.returncode == 2 and "--trust-pickle" in res.stderr and "Traceback" not in res.stderr
+    assert not marker.exists()
+    res = _run(["enjoy", "--model", str(folder), "--steps", "5"])  # the folder: policy.pt is missing
+    assert res.returncode == 2 and "policy.pt" in res.stderr and not marker.exists()
+    _run(["enjoy", "--model", str(folder / "model.zip"), "--steps", "5", "--trust-pickle"])
+    assert marker.read_text() == "ran"  # the crafted file is real: unpickling it runs its code
+
+
+def test_enjoy_refuses_a_pickle_posing_as_policy_weights(trained: Path, tmp_path: Path) -> None:
+    import shutil
+
+    import torch
+
+    folder = tmp_path / "crafted"
+    shutil.copytree(trained, folder)
+    marker = tmp_path / "code-ran"
+    torch.save(_Payload(f"open({str(marker)!r}, 'w').write('ran')"), folder / "policy.pt")
+    res = _run(["enjoy", "--model", str(folder), "--steps", "5"])
+    assert res.returncode == 2 and "is not a weights-only state_dict" in res.stderr
+    assert "Traceback" not in res.stderr and not marker.exists()
 
 
 def test_enjoy_spawn_without_a_display_saves_the_recording_and_says_so(
