@@ -218,7 +218,7 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
             trace.y[rows, sel] = ys
             obs[:, sel] = ob
         trace.forward[rows] = 0.5 * (obs[:, :, 0] + obs[:, :, 1])
-        trace.turn[rows] = 0.5 * (obs[:, :, 0] - obs[:, :, 1])
+        trace.turn[rows] = 0.5 * (obs[:, :, 1] - obs[:, :, 0])  # (x2 - x1) / 2, as agents.loop
         loop.t += C
         done += C
         if progress is not None:

@@ -137,7 +137,7 @@ class SensorimotorLoop:
         self.obs, self.y_prev = x, np.array(y_prev, dtype=np.float64)
         rows = slice(offset, offset + steps)
         trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
-        trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
+        trace.turn[rows] = 0.5 * (obs_tr[:, :, 1] - obs_tr[:, :, 0])  # (x2 - x1) / 2: + = left, as the env
         return trace
 
     # -- checkpoint -------------------------------------------------------------------------------------

@@ -4,7 +4,7 @@ Entity paths (one replica per recording)::
 
     model/det          det W, or det of the model's Jacobian (MLP)
     speed/forward      (x1 + x2) / 2
-    speed/turn         (x1 - x2) / 2
+    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
     shift/norm         |v|
     shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
     strategy/active    1 while the virtual value drives the robot, else 0

@@ -21,7 +21,8 @@ class Trace:
     det        det W of the model after learning at step t (linear model, eq. 6.3), or det of the
                model's input-output Jacobian at the command y[t] (MLP).
     forward    forward speed ``(x1 + x2) / 2`` of the observation x_{t+1} that y[t] produced.
-    turn       turning speed ``(x1 - x2) / 2`` of x_{t+1}.
+    turn       turning speed ``(x2 - x1) / 2`` of x_{t+1} (positive: turning left, counter-clockwise,
+               the sign of Turni-v0's ``info["turning_speed"]``).
     shift_norm |v_t|, the shift found for the pair (y[t-1], x_t) (0 at t = 0).
     active     whether the strategy used the virtual value at step t.
     threshold  the threshold |v_t| was compared with (NaN for passive and middle).

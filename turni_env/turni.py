@@ -218,7 +218,9 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
     | 1     | measured right wheel speed    | ``max_wheel_speed`` (m/s) | [-2, 2] |
 
     ``info``: ``x``, ``y`` (m), ``theta`` (rad, in [-pi, pi]), ``forward_speed`` (m/s),
-    ``turning_speed`` (rad/s), ``wall_contact`` (bool: touching a wall or an obstacle).
+    ``turning_speed`` (rad/s, positive counter-clockwise: right wheel faster; the loop's ``turn`` and
+    Rerun's ``speed/turn``, ``(x2 - x1) / 2``, have the same sign), ``wall_contact`` (bool: touching a
+    wall or an obstacle).
 
     ## Rewards
     ``task="none"`` (default): 0, the loop is task-free. ``task="forward"``: ``forward_speed /

@@ -56,7 +56,7 @@ class Rollout:
     def trace(self) -> Any:
         """The rollout as a one-replica :class:`agents.types.Trace` (what agents.rerun_log logs).
 
-        forward / turn are ``(x1 + x2) / 2`` and ``(x1 - x2) / 2`` of the observation (two wheel speeds).
+        forward / turn are ``(x1 + x2) / 2`` and ``(x2 - x1) / 2`` of the observation (two wheel speeds).
         """
         from agents.types import Trace
 
@@ -65,7 +65,7 @@ class Rollout:
         tr.det[:, 0], tr.shift_norm[:, 0], tr.error[:, 0] = self.det, self.shift, self.error
         tr.active[:, 0], tr.threshold[:, 0] = self.active, self.threshold
         tr.forward[:, 0] = 0.5 * (self.obs[:, 0] + self.obs[:, 1])
-        tr.turn[:, 0] = 0.5 * (self.obs[:, 0] - self.obs[:, 1])
+        tr.turn[:, 0] = 0.5 * (self.obs[:, 1] - self.obs[:, 0])
         tr.y[:, 0] = self.sent[:, :2]
         if tr.pose is not None:
             tr.pose[:, 0] = self.pose
@@ -142,7 +142,7 @@ class Recorder:
             values = {
                 "det": row["det"], "shift_norm": row["shift"], "error": row["error"],
                 "active": float(row["active"]), "threshold": row["threshold"],
-                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[0] - obs[1]),
+                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[1] - obs[0]),
             }  # fmt: skip
             self.on_step(t, values, pose if "x" in info else None)
         self._episode += float(reward)
