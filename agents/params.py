@@ -6,10 +6,13 @@ Strategy parameters live in :mod:`agents.strategies` (``StrategyParams``), contr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
-NOISE_COLOURS = ("white", "coloured")
+from turni_env.noise import NoiseParams
+
 MODEL_INPUTS = ("action", "action+obs")
 
 
@@ -94,51 +97,31 @@ def init_scale(init: str | float) -> float | None:
     return scale
 
 
+def _noise_field(name: str) -> Any:
+    """The field ``name`` of :class:`turni_env.noise.NoiseParams`, default and help as declared there."""
+    f = next(f for f in dataclasses.fields(NoiseParams) if f.name == name)
+    return field(default=f.default, metadata=f.metadata)
+
+
 @dataclass(frozen=True)
 class WorldParams:
-    """The sensor noise xi of eq. 6.1 as the loop's CLI names it (mapped onto the env's parameters)."""
+    """The sensor noise xi of eq. 6.1, in the envs' own vocabulary and defaults (declared once, in
+    :class:`turni_env.noise.NoiseParams`): ``noise`` the distribution of the innovations (gaussian,
+    uniform), ``sigma`` the standard deviation, ``tau`` the low-pass time constant (1 = white noise,
+    > 1 coloured). The CLI's ``--noise --sigma --tau`` are these fields."""
 
-    noise: str = field(
-        default="white",
-        metadata={
-            "help": "white noise, or coloured (first-order low-pass with time constant tau).",
-            "range": "white, coloured",
-        },
-    )
-    sigma: float = field(default=0.05, metadata={"help": "noise standard deviation.", "range": "[0, inf)"})
-    tau: float = field(
-        default=10.0,
-        metadata={
-            "help": "time constant of coloured noise in control steps (ignored for white).",
-            "range": "(1, inf)",
-        },
-    )
-    distribution: str = field(
-        default="gaussian",
-        metadata={"help": "noise innovations: gaussian or uniform.", "range": "gaussian, uniform"},
-    )
+    noise: str = _noise_field("noise")
+    sigma: float = _noise_field("sigma")
+    tau: float = _noise_field("tau")
 
     def __post_init__(self) -> None:
-        if self.noise not in NOISE_COLOURS:
-            import difflib
-
-            close = difflib.get_close_matches(str(self.noise), NOISE_COLOURS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"noise must be one of white, coloured, got {self.noise!r}{hint}")
-        if not _finite(self.sigma) or self.sigma < 0:
-            raise ValueError(f"sigma must be a finite number >= 0, got {self.sigma}")
-        if not _finite(self.tau) or self.tau <= 1:
-            raise ValueError(f"tau must be a finite number > 1, got {self.tau}")
-        if self.distribution not in ("gaussian", "uniform"):
-            raise ValueError(f"distribution must be gaussian or uniform, got {self.distribution!r}")
+        NoiseParams(noise=self.noise, sigma=self.sigma, tau=self.tau)  # validates, messages name the field
+        object.__setattr__(self, "sigma", float(self.sigma))
+        object.__setattr__(self, "tau", float(self.tau))
 
     def env_kwargs(self) -> dict[str, object]:
         """Keyword arguments of the Turni envs' noise (turni_env.NoiseParams: noise, sigma, tau)."""
-        return {
-            "noise": self.distribution,
-            "sigma": float(self.sigma),
-            "tau": 1.0 if self.noise == "white" else float(self.tau),
-        }
+        return {"noise": self.noise, "sigma": self.sigma, "tau": self.tau}
 
 
 def _finite(value: object) -> bool:

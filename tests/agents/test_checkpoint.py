@@ -17,7 +17,7 @@ def _loop(world=None):
     learners = ["backprop", "backmodel", "backmodel", "backmodel-fullbp", "backmodelgiant", "backmodel"]
     return build_loop("TurniLinear-v0", turni(0.07), strategies, learners, [0, 1, 2, 3, 4, 5],
                       StrategyParams(limit=4, beta=0.05), ModelParams(init="0.2", damping=0.002),
-                      world or WorldParams(noise="coloured", tau=3.0))  # fmt: skip
+                      world or WorldParams(tau=3.0))  # fmt: skip
 
 
 @pytest.mark.parametrize("fast", [True, False])

@@ -45,7 +45,7 @@ def test_a_replica_equals_its_seed_run_alone(fast):
             _equal(trace.select([c * len(seeds) + j]), alone)
 
 
-@pytest.mark.parametrize("world", [WorldParams(), WorldParams(noise="coloured", tau=5.0, sigma=0.1)])
+@pytest.mark.parametrize("world", [WorldParams(), WorldParams(tau=5.0, sigma=0.1)])
 def test_fast_path_is_bit_identical_to_the_reference_loop(world):
     a, b = _batch([0, 1], world_params=world), _batch([0, 1], world_params=world)
     _equal(a.run(500, fast=True), b.run(500, fast=False))

@@ -55,7 +55,7 @@ def test_run_invalid_parameter_exits_2_in_a_subprocess():
         (["--learner", "backmodell"], "did you mean 'backmodel'?"),
         (["--config", "missing.toml"], "does not exist"),
         (["--env", "TurniLinear-v1"], "did you mean 'TurniLinear-v0'?"),
-        (["--noise", "pink"], "noise must be one of white, coloured, got 'pink'"),
+        (["--noise", "pink"], "noise must be one of ['gaussian', 'uniform'], got 'pink'"),
     ],
 )
 def test_run_invalid_input_exits_2_before_running(args, message, capsys):

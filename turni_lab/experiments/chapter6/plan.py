@@ -52,7 +52,7 @@ def plan(runs: Path, seeds: int, steps: int) -> dict[str, dict[str, Any]]:
     for name, strategy in (("bm", "passive"), ("middle", "middle"), ("farlimit", "farlimit")):
         t[f"{name}_d0"] = _task(strategy, "backmodel", runs, seeds, steps, damping=0.0)
         t[f"{name}_dhigh"] = _task(strategy, "backmodel", runs, seeds, steps, damping=HIGH_DAMPING)
-        t[f"{name}_coloured"] = _task(strategy, "backmodel", runs, seeds, steps, noise="coloured", tau=10.0)
+        t[f"{name}_coloured"] = _task(strategy, "backmodel", runs, seeds, steps, tau=10.0)
     for sigma in SIGMAS:
         t[f"middle_s{sigma}"] = _task("middle", "backmodel", runs, seeds, steps, sigma=sigma)
         t[f"farlimit_s{sigma}"] = _task("farlimit", "backmodel", runs, seeds, steps, sigma=sigma)
