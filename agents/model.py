@@ -29,19 +29,11 @@ from collections.abc import Sequence
 import numpy as np
 
 from agents.params import ModelParams, init_scale
-
-
-def _wm():  # noqa: ANN202
-    """The worldmodels package (imported on first use, so importing agents stays light)."""
-    import worldmodels
-
-    return worldmodels
+from worldmodels import RULES, LearnParams, Network, NetworkSpec, make_learner
 
 
 def check_rule(name: str) -> str:
     """The canonical learning-rule name, or a ValueError with a did-you-mean."""
-    RULES = _wm().RULES
-
     key = str(name).strip().lower()
     if key not in RULES:
         import difflib
@@ -52,26 +44,22 @@ def check_rule(name: str) -> str:
     return key
 
 
-def network_spec(params: ModelParams, n_in: int = 2, n_out: int = 2):  # noqa: ANN201 (worldmodels.NetworkSpec)
+def network_spec(params: ModelParams, n_in: int = 2, n_out: int = 2) -> NetworkSpec:
     """The NetworkSpec: linear n_in x n_out without bias (eq. 6.3: 2x2), or n_in-n-n_out with a tanh
     hidden layer (with bias) and linear outputs."""
-    NetworkSpec = _wm().NetworkSpec
     if params.hidden == 0:
         return NetworkSpec(sizes=(n_in, n_out), activations=("linear",), bias=(False,))
     return NetworkSpec(sizes=(n_in, params.hidden, n_out), activations=("tanh", "linear"), bias=(True, True))
 
 
-def learn_params(params: ModelParams):  # noqa: ANN201 (worldmodels.LearnParams)
+def learn_params(params: ModelParams) -> LearnParams:
     """The learning rule's parameters (worldmodels.LearnParams) of the model parameters."""
-    return _wm().LearnParams(
-        eta=params.eta, gamma=params.gamma, damping=params.damping, max_iter=params.max_iter
-    )
+    return params.learn_params()
 
 
-def initial_network(params: ModelParams, spec, rngs: Sequence[np.random.Generator]):  # noqa: ANN001, ANN201
+def initial_network(params: ModelParams, spec: NetworkSpec, rngs: Sequence[np.random.Generator]) -> Network:
     """R = len(rngs) networks: uniform in [-init, init] from each replica's Generator (tabula rasa), or
     W = I for ``init = 'identity'`` (the correct model of the identity world; linear square models only)."""
-    Network = _wm().Network
     scale = init_scale(params.init)
     if scale is not None:
         return Network.init(spec, list(rngs), init=scale)
@@ -94,7 +82,6 @@ class WorldModel:
         rngs: Sequence[np.random.Generator],
         n_obs: int = 2,
     ) -> None:
-        make_learner = _wm().make_learner
         if len(rules) != len(rngs):
             raise ValueError(
                 f"need one rule per replica and one rng per replica, got {len(rules)} and {len(rngs)}"

@@ -12,8 +12,16 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from turni_env.noise import NoiseParams
+from worldmodels.params import LearnParams
 
 MODEL_INPUTS = ("action", "action+obs")
+
+
+def _learn_field(name: str, default: Any = None) -> Any:
+    """The field ``name`` of :class:`worldmodels.LearnParams` (its help and range; the loop's default
+    where given, else LearnParams')."""
+    f = next(f for f in dataclasses.fields(LearnParams) if f.name == name)
+    return field(default=f.default if default is None else default, metadata=dict(f.metadata))
 
 
 @dataclass(frozen=True)
@@ -36,23 +44,11 @@ class ModelParams:
             "range": "[0, 1000]",
         },
     )
-    eta: float = field(
-        default=0.1, metadata={"help": "learning rate of the world model.", "range": "[0, inf)"}
-    )
-    gamma: float = field(
-        default=0.5,
-        metadata={"help": "partial shift ratio of the shift calculation (eq. 4.7).", "range": "(0, 1]"},
-    )
-    damping: float = field(
-        default=0.001,
-        metadata={
-            "help": "weight damping per step, w *= 1 - damping (§6.2.1, Fig. 6.3: 0.001).",
-            "range": "[0, 1)",
-        },
-    )
-    max_iter: int = field(
-        default=100, metadata={"help": "maximal shift iterations per step (Alg. 3).", "range": ">= 1"}
-    )
+    # the learning rule's parameters: declared (help, range, checks) once, in worldmodels.LearnParams
+    eta: float = _learn_field("eta")
+    gamma: float = _learn_field("gamma")
+    damping: float = _learn_field("damping", default=0.001)  # §6.2.1, Fig. 6.3: 0.001
+    max_iter: int = _learn_field("max_iter")
     model_inputs: str = field(
         default="action",
         metadata={
@@ -74,14 +70,14 @@ class ModelParams:
             )
         if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or not 0 <= self.hidden <= 1000:
             raise ValueError(f"hidden must be an integer in [0, 1000], got {self.hidden}")
-        if not _finite(self.eta) or self.eta < 0:
-            raise ValueError(f"eta must be a finite number >= 0, got {self.eta}")
-        if not _finite(self.gamma) or not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
-        if not _finite(self.damping) or not 0 <= self.damping < 1:
-            raise ValueError(f"damping must be in [0, 1), got {self.damping}")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise ValueError(f"max_iter must be an integer >= 1, got {self.max_iter}")
+        for name in ("eta", "gamma", "damping"):
+            if not _finite(getattr(self, name)):  # a scalar here; LearnParams also takes (R,) arrays
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        self.learn_params()  # validates eta, gamma, damping, max_iter with LearnParams' own messages
+
+    def learn_params(self) -> LearnParams:
+        """The learning rule's parameters (worldmodels.LearnParams) of these model parameters."""
+        return LearnParams(eta=self.eta, gamma=self.gamma, damping=self.damping, max_iter=self.max_iter)
 
 
 def init_scale(init: str | float) -> float | None:
