@@ -2,6 +2,6 @@
 
 import sys
 
-from turni_lab.cli.cli import main
+from turni_lab import main
 
 sys.exit(main())
