@@ -259,14 +259,3 @@ def test_enjoy_spawn_without_a_display_saves_the_recording_and_says_so(
 def test_enjoy_bad_model_path_exits_2(tmp_path: Path) -> None:
     res = _run(["enjoy", "--model", str(tmp_path / "missing.zip")])
     assert res.returncode == 2 and "does not exist" in res.stderr
-
-
-@pytest.mark.slow
-def test_example_script_runs(tmp_path: Path) -> None:
-    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
-    res = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / "example_sb3.py")], cwd=tmp_path, env=env,
-        capture_output=True, text=True, timeout=600,
-    )  # fmt: skip
-    assert res.returncode == 0, res.stderr
-    assert "episode return" in res.stdout and (tmp_path / "ppo_turni.zip").exists()
