@@ -154,7 +154,7 @@ class SensorimotorLoop:
         self.obs, self.y_prev, self.x_prev = x, np.array(y_prev, dtype=np.float64), x_prev
         rows = slice(offset, offset + steps)
         trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
-        trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
+        trace.turn[rows] = 0.5 * (obs_tr[:, :, 1] - obs_tr[:, :, 0])  # (x2 - x1) / 2: + = left, as the env
         return trace
 
     def _command(self, k: int, t: int, x: np.ndarray, yk_seq: np.ndarray | None) -> np.ndarray:
