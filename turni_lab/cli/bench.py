@@ -20,6 +20,7 @@ SECTIONS: dict[str, str] = {
     "envs": "turni_env.benchmark",
     "loop": "agents.benchmark",
     "sweeps": "turni_lab.experiments.benchmark",
+    "basins": "turni_lab.experiments.chapter6.benchmark",
     "rl": "agents.rl_benchmark",
 }
 HELP = "benchmarks: print figures and write them as JSON"

@@ -30,7 +30,7 @@ def sb3_section(out: Path) -> list[str]:
 
 def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, Any]],
                  figures: dict[str, Path], seeds: int, steps: int, quick: bool,
-                 wall: float) -> Path:  # fmt: skip
+                 wall: float, basin_lines: list[str] | None = None) -> Path:  # fmt: skip
     found = claims(t, rows)
     n_ok = sum(v == "reproduces" for c in found.values() for _, _, v in c)
     n_all = sum(len(c) for c in found.values())
@@ -69,7 +69,7 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
                   "| thesis claim | measured | verdict |", "|---|---|---|"]  # fmt: skip
         lines += [f"| {_cell(claim)} | {_cell(measured)} | {verdict} |" for claim, measured, verdict in items]
         lines.append("")
-    lines += ["## Investigations", ""] + investigations(t, rows, seeds)
+    lines += ["## Investigations", ""] + investigations(t, rows, seeds) + (basin_lines or [])
     lines += sb3_section(out)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
@@ -107,4 +107,23 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
         from turni_lab.experiments import rl_compare
 
         rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
-    return write_report(out, t, rows, figures, seeds, steps, quick, wall)
+    return write_report(out, t, rows, figures, seeds, steps, quick, wall,
+                        basin_map(out, quick, backend, workers))  # fmt: skip
+
+
+def basin_map(out: Path, quick: bool, backend: str, workers: int | None) -> list[str]:
+    """The basin map (chapter6.basins) into ``out/basins``: its figure and the report's section."""
+    from turni_lab.experiments.chapter6 import basins
+
+    seeds, steps = (5, 2000) if quick else (100, 20000)
+    v0_seeds, v0_steps = (2, 300) if quick else (20, 10000)  # pymunk: ~50x the linear world's cost
+    rows = basins.run(out / "basins", seeds, steps, backend, workers)
+    rows += basins.run(out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0")
+    tab = basins.table(rows)
+    image = basins.figure(tab, out / "figures" / "basin_map.png")
+    v0 = basins.table(rows, env="Turni-v0").get("default")
+    lines = basins.report_lines(tab, str(image.relative_to(out)), seeds, steps, v0)
+    if v0:
+        lines.insert(-1, f"(Turni-v0 row: {v0_seeds} seeds x {v0_steps} steps; the pymunk loop is the "
+                     "reference path, ~50x slower than the compiled linear world.)")  # fmt: skip
+    return lines
