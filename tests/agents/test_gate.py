@@ -81,3 +81,46 @@ def test_fast_path_equals_reference_with_and_without_gate(gate):
     )
     for k, v in ref.arrays().items():
         assert np.array_equal(fast.arrays()[k], v, equal_nan=True), k
+
+
+def test_runs_suffix_gate_sets_the_parameter_and_keeps_the_label():
+    from agents.compare import make_task, parse_pairs
+    from agents.controllers import ControllerParams
+    from agents.params import ModelParams, WorldParams
+
+    pairs = parse_pairs("middle/backmodel, Middle+gate/backmodel")
+    assert pairs == [("middle", "backmodel"), ("middle+gate", "backmodel")]
+    parts = (StrategyParams(), ModelParams(), WorldParams(), ControllerParams())
+    tasks = [make_task("TurniLinear-v0", "turni", s, lr, 2, 10, *parts, None) for s, lr in pairs]
+    assert [t["strategy"] for t in tasks] == ["middle", "middle"]
+    assert [t["strategy_params"]["gate"] for t in tasks] == [False, True]
+    assert [t["label"] for t in tasks] == ["middle/backmodel", "middle+gate/backmodel"]
+    with pytest.raises(ValueError, match="did you mean 'middle'"):
+        parse_pairs("midle+gate/backmodel")
+
+
+def test_basin_counts_and_line():
+    from agents.summary import basin_line, basins
+
+    rows = [{"det_mean": d, "det0": d0} for d, d0 in ((0.6, 0.01), (-0.1, -0.02), (0.2, -0.01), (0.7, -0.03))]
+    b = basins(rows)
+    assert b == {"det_good": 2, "det_wrong": 1, "start_negative": 3, "start_negative_good": 1}
+    line = basin_line({"label": "middle/backmodel", "seeds": 4, "diverged": 0, **b})
+    assert line == ("middle/backmodel: 2 of 4 seeds ended with det > 0.5, 1 wrong-signed (det < 0), 1 in "
+                    "between; of the 3 seeds that started with det < 0, 1 ended with det > 0.5.")  # fmt: skip
+
+
+def test_basin_map_cell_shares_initial_models_across_strategies():
+    from turni_lab.experiments.chapter6 import basins
+
+    rows = basins.run_cell({"env": "TurniLinear-v0", "seeds": 3, "steps": 50, **basins.DEFAULT})
+    assert len(rows) == 3 * len(basins.STRATEGIES)
+    by_seed = {}
+    for r in rows:
+        by_seed.setdefault(r["seed"], set()).add(r["det0"])
+    assert all(len(v) == 1 for v in by_seed.values()), "the same seed must start from the same W"
+    tab = basins.table(
+        [{**r, "env": "TurniLinear-v0", "seeds": 3, "steps": 50, **basins.DEFAULT} for r in rows]
+    )
+    assert set(tab["default"]) == {lab for lab, _, _ in basins.STRATEGIES}
+    assert all(0.0 <= e["wrong"] <= 1.0 for e in tab["default"].values())
