@@ -2,21 +2,24 @@
 
 One task is one ``strategy/learner`` pair over ``seeds`` seeds (replicas of one batched loop); it
 writes its per-step traces to ``<traces>/<strategy>_<learner>.npz`` and returns one result row per seed
-(:func:`agents.summary.rows`), so the sweep runner (``turni_lab.experiments.runner.run_tasks``) keeps every
-finished pair when a comparison is interrupted.
+(:func:`agents.summary.rows`), so a sweep runner (``turni_lab.experiments.runner.run_tasks``)
+keeps every finished pair when a comparison is interrupted.
 """
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from agents.controllers import ControllerParams, make_controller
+from agents.controllers import ControllerParams
+from agents.learning import LearningParams, make_any_controller
 from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
+from agents.storage import savez, task_key
 from agents.strategies import StrategyParams, check_strategy_name
 from agents.summary import aggregate, rows, summarize
 
@@ -69,15 +72,23 @@ def make_task(
     controller_params: ControllerParams,
     traces: str | Path | None,
     label: str = "",
+    learning_params: Any = None,
 ) -> dict[str, Any]:
     """The JSON-able task of one pair (its key covers every parameter). ``strategy`` may end in
-    ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``."""
+    ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``.
+    ``learning_params`` only for a learnt controller, so the keys of the fixed controllers' tasks stay
+    as they were."""
+    from agents.learning import LEARNING_RULES
+
     base, gate = split_strategy(strategy)
     if gate:
         strategy_params = replace(strategy_params, gate=True)
     label = label or f"{strategy}/{learner}"
     strategy = base
-    return {
+    extra = {}
+    if str(controller).strip().lower() in LEARNING_RULES:
+        extra["learning_params"] = asdict(learning_params or LearningParams())
+    return {**extra,
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
         "strategy_params": asdict(strategy_params), "model_params": asdict(model_params),
@@ -98,7 +109,11 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     seeds = list(range(int(task["seeds"])))
     loop = build_loop(
         task["env"],
-        make_controller(task["controller"], ControllerParams(**task["controller_params"])),
+        make_any_controller(
+            task["controller"],
+            ControllerParams(**task["controller_params"]),
+            LearningParams(**task.get("learning_params", {})),
+        ),  # fmt: skip
         [task["strategy"]] * len(seeds),
         [task["learner"]] * len(seeds),
         seeds,
@@ -111,7 +126,9 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     summary = summarize(trace, loop.model.finite())
     path = trace_file(task)
     if path is not None:
-        save_traces(path, trace, seeds, int(task.get("trace_block", 1)), extra={"det0": det0})
+        save_traces(
+            path, trace, seeds, int(task.get("trace_block", 1)), key=task_key(task), extra={"det0": det0}
+        )
     out = rows(summary, seeds)
     for row, d in zip(out, det0, strict=True):
         row["det0"] = float(d)
@@ -122,16 +139,25 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
 
 
 def save_traces(
-    path: Path, trace: Any, seeds: list[int], block: int = 1, window: int = 2000, extra: dict | None = None
+    path: Path,
+    trace: Any,
+    seeds: list[int],
+    block: int = 1,
+    window: int = 2000,
+    key: str = "",
+    extra: dict | None = None,
 ) -> None:
     """Write a pair's traces: each field (S // block, seeds) as block means (block = 1: every step;
     ``active`` becomes the active fraction per block; ``abs_forward``, ``abs_turn`` are block means of
     the speeds' magnitudes), plus the last ``window`` raw steps of every
-    field as ``window_<field>`` and the arrays of ``extra`` (e.g. ``det0``, (seeds,) the initial det).
-    Written to a temporary name first, so the file is complete or absent."""
+    field as ``window_<field>``, the arrays of ``extra`` (e.g. ``det0``, (seeds,) the initial det) and
+    ``task_key`` (the key of the task that wrote it, so a resumed comparison knows whether the file still
+    belongs to it). Stored zip-compressed, in the trace's own dtypes (lossless), written atomically: the
+    file is complete or absent."""
     path.parent.mkdir(parents=True, exist_ok=True)
     S = trace.steps
-    arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block)}
+    arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block),
+                                     "task_key": np.array(key)}  # fmt: skip
     arrays.update({k: np.asarray(v) for k, v in (extra or {}).items()})
     n = S // block
     for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
@@ -143,9 +169,20 @@ def save_traces(
             arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    savez(path, **arrays)
+
+
+def traces_current(task: dict[str, Any]) -> bool:
+    """Whether the task's trace file exists and was written by this very task (same key): False when it
+    is missing, unreadable or holds another configuration's traces (same pair, other steps)."""
+    path = trace_file(task)
+    if path is None:
+        return True
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return "task_key" in data.files and str(data["task_key"]) == task_key(task)
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+        return False
 
 
 def load_traces(path: str | Path) -> dict[str, np.ndarray]:
@@ -156,8 +193,6 @@ def load_traces(path: str | Path) -> dict[str, np.ndarray]:
 
 def summarize_pairs(tasks: list[dict[str, Any]], result_rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """One entry per task: its parameters and the aggregate over its seeds (``"runs"`` of summary.json)."""
-    from turni_lab.experiments.runner import task_key
-
     out = []
     for task in tasks:
         key = task_key(task)
