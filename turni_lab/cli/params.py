@@ -18,6 +18,7 @@ import dataclasses
 import math
 import os
 import sys
+import types
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -50,7 +51,7 @@ def finite_float(text: str) -> float:
 def _scalar_type(tp: Any) -> Any:
     """The converter for a field type: int, float, str or bool; Optional[X] -> X."""
     origin = typing.get_origin(tp)
-    if origin is typing.Union or str(origin) == "types.UnionType":
+    if origin in (typing.Union, types.UnionType):  # Optional[X] and X | None
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         return _scalar_type(args[0]) if len(args) == 1 else str
     if tp is bool:
@@ -147,7 +148,7 @@ def check_config_value(key: str, value: Any, tp: Any) -> Any:
     the key otherwise, e.g. ``config key 'learning_rate': expected a finite number, got 'fast'``.
     """
     origin = typing.get_origin(tp)
-    if origin is typing.Union or str(origin) == "types.UnionType":
+    if origin in (typing.Union, types.UnionType):  # Optional[X] and X | None
         args = [a for a in typing.get_args(tp) if a is not type(None)]
         tp = args[0] if len(args) == 1 else Any
     if tp not in _KINDS:
