@@ -115,7 +115,7 @@ def test_sigterm_of_run_keeps_the_trace_and_checkpoint_so_far(tmp_path):
 def test_sigterm_of_run_keeps_a_checkpoint_that_resumes_exactly(tmp_path):
     """Linear env: interrupted run + resume = an uninterrupted run of the same steps, bit for bit."""
     ck = str(tmp_path / "c.npz")
-    argv = ["run", "--steps", "4000000", "--checkpoint", ck, "--out", str(tmp_path / "a"), "--no-progress"]
+    argv = ["run", "--steps", "10000000", "--checkpoint", ck, "--out", str(tmp_path / "a"), "--no-progress"]
     proc = subprocess.Popen([sys.executable, "-m", "turni_lab", *argv], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     time.sleep(4)
