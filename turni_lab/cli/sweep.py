@@ -52,7 +52,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="join the running Ray cluster at this address (with --backend ray; the tasks then run "
         "wherever that cluster's nodes are, and it exposes whatever it was started with). Without it "
-        "a local Ray instance listens on 127.0.0.1 only, no dashboard",
+        "--backend ray starts a local Ray without the dashboard, but Ray 2.60's own services still "
+        "listen on all network interfaces (~15 TCP ports): on an untrusted network use the process backend",
     )
     parser.add_argument("--no-progress", action="store_true", default=None, help="no progress bar")
     parser.add_argument(

@@ -17,8 +17,12 @@ workers and collects the results), on real engines:
 - Ctrl-C (and SIGTERM, which the ``turni`` command turns into the same KeyboardInterrupt) stops the
   pool, ends its workers, keeps every finished task and says where they are. Pool workers also end
   with their parent if it is killed (kill -9): each sets Linux's ``PR_SET_PDEATHSIG`` at start.
-- The Ray backend starts its local instance on the loopback address (127.0.0.1) without the
-  dashboard; ``address=`` joins a running cluster instead (whatever that cluster exposes).
+- The Ray backend starts a local instance without the dashboard; ``address=`` joins a running
+  cluster instead (whatever that cluster exposes). Measured with Ray 2.60.1: even so, the local
+  instance's GCS, raylet and worker gRPC servers listen on all interfaces (``[::]``), its dashboard
+  agent and runtime-env agent on the node's address; ``ray.init(_node_ip_address="127.0.0.1")`` does
+  not help (Ray maps a loopback node address to the node's network address). Ray offers no
+  loopback-only mode here, so on an untrusted network use the process backend (no sockets).
 
 Only the main process writes the file, so lines of different tasks never interleave. Two runs writing
 to the same ``out_dir`` at the same time are not supported.
@@ -271,9 +275,8 @@ def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN
         if address:
             ray.init(address=address)
         else:
-            # a local instance: services on the loopback address only, no dashboard
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False,
-                     _node_ip_address="127.0.0.1")  # fmt: skip
+            # a local instance without the dashboard (its services still listen on all interfaces)
+            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
         started = True
     try:
         remote = ray.remote(_call)
