@@ -109,8 +109,10 @@ def save_traces(
     ``active`` becomes the active fraction per block; ``abs_forward``, ``abs_turn`` are block means of
     the speeds' magnitudes), plus the last ``window`` raw steps of every
     field as ``window_<field>``, and ``task_key`` (the key of the task that wrote it, so a resumed
-    comparison knows whether the file still belongs to it). Stored zip-compressed, in the trace's own
-    dtypes (lossless), written atomically: the file is complete or absent."""
+    comparison knows whether the file still belongs to it). Written atomically (complete or absent),
+    in the trace's own dtypes: float32 (bool for ``active``), which loses nothing the loop computed.
+    Not compressed: measured on 25 seeds x 20,000 steps, deflate saves 27-42 % of the 12.5 MB but
+    takes 0.85-1.3 s instead of 0.03-0.06 s (level 1-6), as long as computing the pair itself."""
     path.parent.mkdir(parents=True, exist_ok=True)
     S = trace.steps
     arrays: dict[str, np.ndarray] = {"seeds": np.array(seeds), "block": np.array(block),
@@ -125,7 +127,7 @@ def save_traces(
             arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
-    savez(path, **arrays)
+    savez(path, compress=False, **arrays)
 
 
 def traces_current(task: dict[str, Any]) -> bool:

@@ -306,13 +306,13 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
         params = run_parameters(loop, values)
-        savez(out / "trace.npz", **trace.arrays())
+        savez(out / "trace.npz", compress=False, **trace.arrays())  # float32; see agents.compare.save_traces
         label = f"{values['strategy']}/{values['learner']} seed {values['seed']}"
         doc = {"label": label, **summary, "first_step": start, "last_step": loop.t - 1,
                "resumed_from": args.resume, "parameters": params, **provenance()}  # fmt: skip
         write_json(out / "summary.json", doc)
         write_config(out, params, "run")
-        print(f"wrote {out / 'trace.npz'} (compressed), {out / 'summary.json'} and {out / 'config.toml'}")
+        print(f"wrote {out / 'trace.npz'}, {out / 'summary.json'} and {out / 'config.toml'}")
     if args.checkpoint:
         print(f"checkpoint: {checkpoint.save(loop, args.checkpoint)}")
     return 0
