@@ -10,10 +10,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import json
 import platform
 import time
-from pathlib import Path
 
 SECTIONS: dict[str, str] = {
     "worldmodels": "worldmodels.benchmark",
@@ -40,13 +38,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    from agents.storage import write_json
+
     wanted = [s for s in args.only.split(",") if s]
     unknown = [s for s in wanted if s not in SECTIONS]
     if unknown:
         import difflib
 
-        hints = [difflib.get_close_matches(s, list(SECTIONS), n=1) for s in unknown]
-        raise SystemExit(f"turni bench: error: --only: unknown sections {unknown} (did you mean {hints}?)")
+        hints = [m for s in unknown for m in difflib.get_close_matches(s, list(SECTIONS), n=1)]
+        hint = f" (did you mean {', '.join(hints)}?)" if hints else ""
+        from turni_lab.cli.params import UsageError
+
+        raise UsageError(f"--only: unknown sections {', '.join(unknown)}; known: {', '.join(SECTIONS)}{hint}")
     figures: dict[str, object] = {
         "meta/python": platform.python_version(),
         "meta/machine": platform.machine(),
@@ -60,8 +63,10 @@ def main(args: argparse.Namespace) -> int:
         figures[f"meta/{section}/seconds"] = round(time.perf_counter() - start, 2)
         for key, value in result.items():
             print(f"{key:70s} {value:.4g}" if isinstance(value, float) else f"{key:70s} {value}")
-        if args.json:  # written after every section: a long run keeps what it measured
-            Path(args.json).write_text(json.dumps(figures, indent=1, sort_keys=True) + "\n")
+        if (
+            args.json
+        ):  # written after every section (atomically, strict JSON): a long run keeps what it measured
+            write_json(args.json, dict(sorted(figures.items())))
     if args.json:
         print(f"wrote {args.json}")
     return 0

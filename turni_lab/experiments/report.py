@@ -111,5 +111,7 @@ def write_report(
         "",
     ]
     path = Path(path)
-    path.write_text("\n".join(lines))
+    from agents.storage import write_text
+
+    write_text(path, "\n".join(lines))  # atomically
     return path
