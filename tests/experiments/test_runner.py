@@ -161,3 +161,25 @@ def test_code_warning_names_rows_of_other_code():
     assert code_warning([{"code": CODE}, {"code": CODE}]) is None
     text = code_warning([{"code": CODE}, {"code": "0123456789ab"}, {}])
     assert "1 rows by 0123456789ab" in text and "1 rows by an unrecorded version" in text and CODE in text
+
+
+def _nan_task(task):
+    return [{"seed": 0, "value": float("nan"), "W": [float("inf"), 1.0]}]
+
+
+def test_results_file_is_strict_json_and_reads_back_nan(tmp_path):
+    """Bare NaN in results.jsonl is refused by other languages' parsers: rows carry null instead."""
+    import json
+    import math
+
+    rows = run_tasks(_nan_task, [{"x": 1}], tmp_path, backend="inline", progress=False)
+    assert math.isnan(rows[0]["value"])
+
+    def refuse(token):
+        raise ValueError(token)
+
+    for line in (tmp_path / RESULTS).read_text().splitlines():
+        parsed = json.loads(line, parse_constant=refuse)
+        assert parsed["value"] is None and parsed["W"] == [None, 1.0]
+    (back,) = read_results(tmp_path).values()
+    assert math.isnan(back[0]["value"]) and back[0]["W"] == [float("inf"), 1.0]
