@@ -12,6 +12,9 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev,rl,ray]' $(TORCH)
+	@# compile the numba kernels once (cached on disk), so the first `make demo` does not wait ~20 s
+	$(VENV)/bin/turni compare --seeds 1 --steps 50 --no-figures --no-progress --out $(VENV)/warmup > /dev/null
+	rm -rf $(VENV)/warmup
 	touch $(STAMP)
 
 setup: $(STAMP)

@@ -99,10 +99,13 @@ def main(args: argparse.Namespace) -> int:
     finished = set(read_results(out, repair=False)) if (out / RESULTS).exists() else set()
     reused = [t["label"] for t in tasks if task_key(t) in finished and traces_current(t)]
     start = time.perf_counter()
+    from turni_lab.cli.notice import first_compile
+
     try:
-        result_rows = run_tasks(run_pair, tasks, out, backend=backend, workers=workers,
-                                desc=f"compare ({seeds} seeds x {steps} steps per pair)",
-                                progress=not args.no_progress, reuse=traces_current)  # fmt: skip
+        with first_compile():  # "compiling (once)" when the kernels compile in this process (inline)
+            result_rows = run_tasks(run_pair, tasks, out, backend=backend, workers=workers,
+                                    desc=f"compare ({seeds} seeds x {steps} steps per pair)",
+                                    progress=not args.no_progress, reuse=traces_current)  # fmt: skip
     except KeyboardInterrupt:
         print(f"turni compare: interrupted. Every finished pair is kept: rows in {out / RESULTS}, "
               f"traces in {out / 'traces'}; run the same command again to finish the rest.",
