@@ -11,6 +11,10 @@ R replicas (seeds x configurations) run in one batched loop over a vectorised wo
 4. The strategy mixes: ``y_t, active_t = strategy.mix(y_K,t, y_virtual, |v_t|)`` (§5.2.2, §6.2.1).
 5. The world steps with y_t and returns x_{t+1}.
 
+With ``model_inputs = 'action+obs'`` (§6.1) the pattern is (input u_{t-1} = (y_{t-1}, x_{t-1}), target x_t),
+the shift is ``v = (v_y, v_x)`` and the strategy sees the controller part: ``y_virtual = y_{t-1} + v_y``,
+compared by its norm ``|v_y|`` (docs/interpretation/robot.md).
+
 At t = 0 there is no previous pattern: nothing is learnt, the shift is 0 and ``y_0 = y_K,0``.
 A replica depends only on its own seed, rule and parameters, so its trace equals the same seed run
 alone (tests/agents/test_loop.py). Everything is preallocated; the per-step work is a fixed handful of
@@ -67,6 +71,9 @@ class SensorimotorLoop:
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
+        self.x_prev = np.zeros_like(self.obs)  # x_{t-1} (the model's input for 'action+obs')
+        if callable(getattr(controller, "reset", None)):  # a learning controller: tabula rasa per replica
+            controller.reset(self.seeds, self.obs)
 
     def run(
         self,
@@ -84,13 +91,14 @@ class SensorimotorLoop:
         """
         R = self.R
         if trace is None:
-            trace = Trace.empty(steps, R, pose=self.world.has_pose)
+            trace = Trace.empty(steps, R, pose=self.world.has_pose, contact=self.world.has_pose)
             offset = 0
         from agents import fast as fast_path
 
+        plain = self.model.inputs == "action"  # the fast path knows eq. 6.3's model only
         if fast is None:
-            fast = fast_path.eligible(self) and fast_path.usable()
-        elif fast and not fast_path.eligible(self):
+            fast = plain and fast_path.eligible(self) and fast_path.usable()
+        elif fast and not (plain and fast_path.eligible(self)):
             raise ValueError("the fast path needs TurniLinear-v0, a sine controller and the linear model")
         elif fast and not fast_path.usable():
             raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
@@ -100,33 +108,42 @@ class SensorimotorLoop:
         model, strategy, world = self.model, self.strategy, self.world
         sine = isinstance(self.controller, SineController)
         yk_seq = self.controller.sequence(self.t, steps) if sine else None
+        learns = callable(getattr(self.controller, "learn", None))
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
-        obs_tr = np.empty((steps, R, 2), np.float32)  # x_{t+1}; speeds are computed after the loop
-        x, y_prev = self.obs, self.y_prev
+        contact_tr = trace.contact
+        obs_tr = np.empty((steps, R, 2), np.float32)  # wheels of x_{t+1}; speeds computed after the loop
+        x, y_prev, x_prev = self.obs, self.y_prev, self.x_prev
+        model_input = model.model_input
         for k in range(steps):
             t = self.t
             i = offset + k
-            y_K = np.broadcast_to(yk_seq[k], (R, 2)) if sine else self.controller(t, x.astype(np.float32))
             thr[i] = strategy.threshold
             if t == 0:
+                y_K = self._command(k, t, x, yk_seq)
                 y = np.clip(y_K, -1.0, 1.0)
                 shift[i] = 0.0
                 act[i] = False
                 err[i] = np.nan
             else:
-                v, e = model.learn(y_prev, x)  # the pattern (y_{t-1}, x_t), step 2
-                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])
-                y, active = strategy.mix(y_K, y_prev + v, norm)  # step 4
+                v, e = model.learn(model_input(y_prev, x_prev), x)  # the pattern (u_{t-1}, x_t), step 2
+                if learns:  # a learning controller's step on its last command, with the model after its step
+                    self.controller.learn(model, x)
+                y_K = self._command(k, t, x, yk_seq)  # step 3
+                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # |v_y|: the controller part
+                y, active = strategy.mix(y_K, y_prev + v[:, :2], norm)  # step 4
                 shift[i] = norm
                 act[i] = active
                 err[i] = e
-            det[i] = model.det(y)
+            det[i] = model.det(model_input(y, x))
             ys[i] = y
             obs, pose = world.step(y)
-            obs_tr[k] = obs
+            obs_tr[k] = obs[:, :2]
             if pose_tr is not None:
                 pose_tr[i] = pose
+            if contact_tr is not None:
+                contact_tr[i] = world.contact
+            x_prev = x
             x = obs.astype(np.float64)
             y_prev = y
             self.t = t + 1
@@ -134,11 +151,19 @@ class SensorimotorLoop:
                 progress(1000)
         if progress is not None and steps % 1000:
             progress(steps % 1000)
-        self.obs, self.y_prev = x, np.array(y_prev, dtype=np.float64)
+        self.obs, self.y_prev, self.x_prev = x, np.array(y_prev, dtype=np.float64), x_prev
         rows = slice(offset, offset + steps)
         trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
         trace.turn[rows] = 0.5 * (obs_tr[:, :, 0] - obs_tr[:, :, 1])
         return trace
+
+    def _command(self, k: int, t: int, x: np.ndarray, yk_seq: np.ndarray | None) -> np.ndarray:
+        """y_K,t: row k of a sine controller's sequence, else ``controller(t, x_t)``."""
+        if yk_seq is not None:
+            return np.broadcast_to(yk_seq[k], (self.R, 2))
+        if callable(getattr(self.controller, "learn", None)):
+            return self.controller(t, x)  # float64: the learnt controller's gradients need no rounding
+        return self.controller(t, x.astype(np.float32))
 
     # -- checkpoint -------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -146,8 +171,11 @@ class SensorimotorLoop:
         and observation, model weights and learner state, strategy state, the world's RNG states."""
         return {
             "t": self.t, "seeds": list(self.seeds), "obs": self.obs.copy(), "y_prev": self.y_prev.copy(),
+            "x_prev": self.x_prev.copy(),
             "model": self.model.state_dict(), "strategy": self.strategy.state_dict(),
             "world": self.world.state_dict(),
+            **({"controller": self.controller.state_dict()} if hasattr(self.controller, "state_dict")
+               else {}),  # a learning controller's C, h and delayed input
         }  # fmt: skip
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -156,9 +184,15 @@ class SensorimotorLoop:
         self.t = int(state["t"])
         self.obs = np.asarray(state["obs"], dtype=np.float64).copy()
         self.y_prev = np.asarray(state["y_prev"], dtype=np.float64).copy()
+        if "x_prev" in state:  # checkpoints before model_inputs had none (their models used y only)
+            self.x_prev = np.asarray(state["x_prev"], dtype=np.float64).copy()
         self.model.load_state_dict(state["model"])
         self.strategy.load_state_dict(state["strategy"])
         self.world.load_state_dict(state["world"])
+        if hasattr(self.controller, "load_state_dict"):
+            if "controller" not in state:
+                raise ValueError("checkpoint holds no controller state, but this loop's controller learns")
+            self.controller.load_state_dict(state["controller"])
 
 
 def build_loop(
@@ -185,8 +219,8 @@ def build_loop(
     if len(sp) != R:
         raise ValueError(f"need one StrategyParams per replica ({R}), got {len(sp)}")
     strategy = combine([make_strategy(name, p, 1) for name, p in zip(strategies, sp, strict=True)])
-    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds))
     world = make_world(env_id, R, world_params, **env_kwargs)
+    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds), n_obs=world.n_obs)
     loop = SensorimotorLoop(world, controller, model, strategy, seeds)
     sine = controller if isinstance(controller, SineController) else None
     loop.config = {  # what agents.checkpoint needs to rebuild this loop (JSON-able)
@@ -194,7 +228,8 @@ def build_loop(
         "seeds": [int(s) for s in seeds], "strategy_params": [asdict(p or StrategyParams()) for p in sp],
         "model_params": asdict(model.params), "world_params": asdict(world_params or WorldParams()),
         "env_kwargs": dict(env_kwargs),
-        "controller": None if sine is None else {
+        "controller": controller.config() if callable(getattr(controller, "config", None)) else None
+        if sine is None else {
             "name": sine.name, "amplitude": sine.amplitude.tolist(), "omega": sine.omega.tolist(),
             "phase": sine.phase.tolist(),
         },

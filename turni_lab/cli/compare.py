@@ -20,7 +20,15 @@ import sys
 import time
 
 from turni_lab.cli.params import check_output, provenance, write_config
-from turni_lab.cli.run import TOP_LEVEL, add_common_arguments, option, parameters, positive_int, read_config
+from turni_lab.cli.run import (
+    TOP_LEVEL,
+    add_common_arguments,
+    learning_parameters,
+    option,
+    parameters,
+    positive_int,
+    read_config,
+)
 
 HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
 DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel"
@@ -29,7 +37,10 @@ DEFAULT_RUNS = "passive/backprop,passive/backmodel,middle/backmodel,farlimit/bac
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
     parser.add_argument(
-        "--runs", default=None, help=f"comma-separated strategy/learner pairs. Default: {DEFAULT_RUNS}."
+        "--runs",
+        default=None,
+        help="comma-separated strategy/learner pairs; a strategy with the suffix +gate "
+        f"runs with the remedy (--gate, e.g. middle+gate/backmodel). Default: {DEFAULT_RUNS}.",
     )
     parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (0 .. N-1). Default: 25.")
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
@@ -48,7 +59,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from agents.compare import make_task, parse_pairs
-    from agents.controllers import make_controller
+    from agents.learning import make_any_controller
     from agents.world import check_env_id
 
     try:
@@ -57,7 +68,8 @@ def main(args: argparse.Namespace) -> int:
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
-        make_controller(controller, cp)  # validates the name
+        lp = learning_parameters(args, config)
+        make_any_controller(controller, cp, lp)  # validates the name
         runs = option(args, config, "runs", DEFAULT_RUNS)
         if not isinstance(runs, str):
             raise ValueError(
@@ -87,10 +99,12 @@ def main(args: argparse.Namespace) -> int:
 
     from agents.compare import run_pair, summarize_pairs, table, traces_current
     from agents.storage import task_key, write_json
+    from agents.summary import basin_line
     from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
     tasks = [
-        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces") for s, lr in pairs
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp)
+        for s, lr in pairs
     ]
     params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
               "seeds": seeds, "steps": steps, "backend": backend, "workers": workers, "sb3_seeds": sb3_seeds,
@@ -124,6 +138,9 @@ def main(args: argparse.Namespace) -> int:
     print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
           f"(second-half averages, mean over seeds):\n")  # fmt: skip
     print(table(entries))
+    print("\nHow the seeds split (second-half det; the mean above averages over these groups):")
+    for e in entries:
+        print("  " + basin_line(e))
     ran = len(tasks) - len(reused)
     note = f" (reused {len(reused)} finished pairs: {', '.join(reused)})" if reused else ""
     print(f"\nwall time {wall:.1f} s for {ran} pairs{note}; wrote {out / 'summary.json'}, "
