@@ -139,6 +139,9 @@ def save(fig: Any, path: str | Path, title: str | None = None) -> Path:
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=150)
+    from agents.storage import atomic_write
+
+    with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
+        fig.savefig(fh, dpi=150, format=path.suffix.lstrip(".") or "png")
     pyplot().close(fig)
     return path
