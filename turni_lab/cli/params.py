@@ -153,6 +153,8 @@ def check_config_value(key: str, value: Any, tp: Any) -> Any:
         tp = args[0] if len(args) == 1 else Any
     if tp not in _KINDS:
         return value
+    if tp is str and isinstance(value, (int, float)) and not isinstance(value, bool):
+        return str(value)  # string fields of numbers ("0.1", "1,1"): 0.1 is written as the flag would be
     ok = (
         isinstance(value, bool)
         if tp is bool
