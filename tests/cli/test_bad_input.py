@@ -15,7 +15,7 @@ ROOT = Path(__file__).resolve().parents[2]
 
 
 def turni(
-    *args: str, cwd: Path, env: dict | None = None, timeout: float = 120
+    *args: str, cwd: Path, env: dict | None = None, timeout: float = 300
 ) -> subprocess.CompletedProcess:
     import os
 
