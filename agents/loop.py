@@ -68,6 +68,7 @@ class SensorimotorLoop:
         self.seeds = [int(s) for s in seeds]
         self.R = R
         self.config: dict[str, Any] = {}  # set by build_loop (agents.checkpoint rebuilds from it)
+        self.record_sensors = False  # also trace x_{t+1} and the model's prediction of it (Rerun)
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
@@ -89,7 +90,10 @@ class SensorimotorLoop:
         """
         R = self.R
         if trace is None:
-            trace = Trace.empty(steps, R, pose=self.world.has_pose, contact=self.world.has_pose)
+            n_rec = self.world.n_obs if self.record_sensors else 0
+            trace = Trace.empty(
+                steps, R, pose=self.world.has_pose, contact=self.world.has_pose, sensors=n_rec
+            )
             offset = 0
         from agents import fast as fast_path
 
@@ -108,7 +112,7 @@ class SensorimotorLoop:
         yk_seq = self.controller.sequence(self.t, steps) if sine else None
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
-        contact_tr = trace.contact
+        contact_tr, sensors_tr, predicted_tr = trace.contact, trace.sensors, trace.predicted
         obs_tr = np.empty((steps, R, 2), np.float32)  # wheels of x_{t+1}; speeds computed after the loop
         x, y_prev, x_prev = self.obs, self.y_prev, self.x_prev
         model_input = model.model_input
@@ -129,9 +133,14 @@ class SensorimotorLoop:
                 shift[i] = norm
                 act[i] = active
                 err[i] = e
-            det[i] = model.det(model_input(y, x))
+            u = model_input(y, x)
+            det[i] = model.det(u)
             ys[i] = y
+            if predicted_tr is not None:
+                predicted_tr[i] = model.predict(u)
             obs, pose = world.step(y)
+            if sensors_tr is not None:
+                sensors_tr[i] = obs
             obs_tr[k] = obs[:, :2]
             if pose_tr is not None:
                 pose_tr[i] = pose

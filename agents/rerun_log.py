@@ -10,6 +10,9 @@ Entity paths (one replica per recording)::
     strategy/active    1 while the virtual value drives the robot, else 0
     world/arena        the walls (Turni-v0, static)
     world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
+    world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
+    sensors/measured/<name>, sensors/predicted/<name>
+                       each sensor value x_{t+1} and the model's prediction of it (if traced)
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
@@ -53,7 +56,10 @@ def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def blueprint(world: bool = False) -> Any:
+SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
+
+
+def blueprint(world: bool = False, sensors: bool = False) -> Any:
     """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
     with the robot's trajectory and heading for Turni-v0."""
     import rerun.blueprint as rrb
@@ -64,12 +70,15 @@ def blueprint(world: bool = False) -> Any:
         rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
         rrb.TimeSeriesView(origin="/strategy", name="active learning"),
         rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
+        *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
         return rrb.Blueprint(plots, collapse_panels=True)
     history = rrb.VisibleTimeRange("step", start=rrb.TimeRangeBoundary.infinite(),
                                    end=rrb.TimeRangeBoundary.cursor_relative())  # fmt: skip
-    arena = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/robot"], name="arena")
+    arena = rrb.Spatial2DView(
+        origin="/world", contents=["/world/arena", "/world/robot", "/world/ir"], name="arena"
+    )
     trajectory = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/trajectory"],
                                    name="trajectory", time_ranges=history)  # fmt: skip
     return rrb.Blueprint(rrb.Horizontal(plots, rrb.Vertical(arena, trajectory)), collapse_panels=True)
@@ -90,6 +99,7 @@ class RerunLog:
         arena_size: float = 1.0,
         app_id: str = "turni",
         recording_id: str | None = None,
+        sensors: bool = False,
     ) -> None:
         import rerun as rr
 
@@ -99,7 +109,7 @@ class RerunLog:
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         self.world = world
         self.path: Path | None = None
-        bp = blueprint(world)
+        bp = blueprint(world, sensors)
         if mode == "spawn" and not has_display():
             self.path = Path(target or FALLBACK_FILE)
             print(
@@ -148,6 +158,31 @@ class RerunLog:
                                   columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
             dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
             self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+        if trace.sensors is not None:
+            self._log_sensors(trace, replica, rows, times, first)
+
+    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
+        """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one log per step)."""
+        rr = self.rr
+        measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
+        predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
+        for k in range(measured.shape[1]):
+            name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
+            for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
+                self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
+                                      columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+        if not (self.world and trace.pose is not None and measured.shape[1] == 10):
+            return
+        from turni_env.ir import IRArray
+        from turni_env.turni import BODY_RADIUS
+
+        ir = IRArray(BODY_RADIUS, 0.05, 0.01)
+        pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
+        for i, (x, y, theta) in enumerate(pose):
+            rays = ir.rays(x, y, np.cos(theta), np.sin(theta))
+            colours = [(int(80 + 175 * min(max(v, 0.0), 1.0)), 60, 60) for v in measured[i, 2:]]
+            self.rec.set_time("step", sequence=first + i)
+            self.rec.log("world/ir", rr.LineStrips2D([list(r) for r in rays], colors=colours))
 
     def log_step(
         self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None

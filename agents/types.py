@@ -30,6 +30,8 @@ class Trace:
     pose       ``(S, R, 3)`` robot pose (x, y, theta) after the step, for Turni-v0; None otherwise.
     contact    ``(S, R)`` whether the robot touched a wall or obstacle after the step (physical envs);
                None otherwise.
+    sensors    ``(S, R, n_obs)`` the sensor values x_{t+1} that y[t] produced, if recorded (Rerun).
+    predicted  ``(S, R, n_obs)`` the model's prediction of x_{t+1} made at step t, if recorded.
     """
 
     det: np.ndarray
@@ -42,9 +44,13 @@ class Trace:
     y: np.ndarray
     pose: np.ndarray | None = None
     contact: np.ndarray | None = None
+    sensors: np.ndarray | None = None
+    predicted: np.ndarray | None = None
 
     @classmethod
-    def empty(cls, steps: int, replicas: int, pose: bool = False, contact: bool = False) -> Trace:
+    def empty(
+        cls, steps: int, replicas: int, pose: bool = False, contact: bool = False, sensors: int = 0
+    ) -> Trace:
         """Preallocated arrays for ``steps`` steps of ``replicas`` replicas."""
         f = np.float32
         S, R = steps, replicas
@@ -54,6 +60,8 @@ class Trace:
             error=np.empty((S, R), f), y=np.empty((S, R, 2), f),
             pose=np.empty((S, R, 3), f) if pose else None,
             contact=np.empty((S, R), bool) if contact else None,
+            sensors=np.empty((S, R, sensors), f) if sensors else None,
+            predicted=np.empty((S, R, sensors), f) if sensors else None,
         )  # fmt: skip
 
     @property

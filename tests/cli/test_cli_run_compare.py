@@ -145,3 +145,28 @@ def test_compare_sb3_writes_the_rl_comparison_and_chapter6_reports_it(tmp_path):
     assert {"ppo-shift", "ppo-error", "random", "passive"} <= methods, methods
     assert report in res.stdout
     assert sb3_section(out) == ["", report]  # the chapter-6 report's last section
+
+
+def test_run_and_compare_on_turni_ir_with_state_inputs_and_braitenberg(tmp_path):
+    rrd = tmp_path / "ir.rrd"
+    common = ("--env", "TurniIR-v0", "--model-inputs", "action+obs", "--hidden", "4", "--controller",
+              "braitenberg", "--steps", "200", "--no-progress")  # fmt: skip
+    res = turni("run", *common, "--strategy", "farlimit", "--learner", "backmodel", "--seed", "1",
+                "--rerun-save", str(rrd), "--out", str(tmp_path / "out"))  # fmt: skip
+    assert res.returncode == 0, res.stderr
+    assert "TurniIR-v0, controller braitenberg" in res.stdout
+    trace = np.load(tmp_path / "out" / "trace.npz")
+    assert trace["sensors"].shape == (200, 1, 10) and trace["predicted"].shape == (200, 1, 10)
+    from agents.rerun_log import read_scalars
+
+    series = read_scalars(rrd)
+    for name in ("wheel_left", "ir2"):
+        steps, measured = series[f"sensors/measured/{name}"]
+        k = 0 if name == "wheel_left" else 4
+        np.testing.assert_array_equal(measured.astype(np.float32), trace["sensors"][:, 0, k])
+        assert len(series[f"sensors/predicted/{name}"][1]) == 200
+    cmp = turni("compare", *common, "--runs", "passive/backmodel,faradapt/backmodel", "--seeds", "2",
+                "--out", str(tmp_path / "cmp"))  # fmt: skip
+    assert cmp.returncode == 0, cmp.stderr
+    summary = json.loads((tmp_path / "cmp" / "summary.json").read_text())
+    assert summary["env"] == "TurniIR-v0" and summary["controller"] == "braitenberg"

@@ -155,8 +155,10 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
         from agents.rerun_log import RerunLog
 
         mode = "spawn" if args.rerun else "save" if args.rerun_save else "connect"
+        loop.record_sensors = loop.world.n_obs > 2  # TurniIR-v0: measured vs predicted sensors, IR rays
         log = RerunLog(mode, args.rerun_save or args.rerun_connect, world=loop.world.has_pose,
-                       arena_size=getattr(loop.world, "arena_size", 1.0))  # fmt: skip
+                       arena_size=getattr(loop.world, "arena_size", 1.0),
+                       sensors=loop.record_sensors)  # fmt: skip
     start = loop.t
     bar = progress_bar(steps, args.no_progress, f"{strategy}/{learner}")
     live = log is not None and log.mode != "save"
