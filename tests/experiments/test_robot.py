@@ -72,3 +72,12 @@ def test_tiny_run_rows_and_report(tmp_path) -> None:
     )
     text = path.read_text()
     assert "| farlimit |" in text and "farlimit: MSE 1.00 x passive" in text and (tmp_path / "p.png").exists()
+
+
+@pytest.mark.rl
+def test_ppo_rows_have_the_same_measures() -> None:
+    pytest.importorskip("stable_baselines3")
+    rows = robot.run_ppo({"method": "ppo-error", "seeds": [0], "steps": 300, "hidden": 4, "n_probe": 10})
+    (row,) = rows
+    assert row["finite"] and row["mse"] > 0 and row["kept"] == 0.0
+    assert set(row) >= {"mse_near", "mse_open", "distance_free_per_1000", "contacts_per_1000"}

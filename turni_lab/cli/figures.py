@@ -69,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"turni figures: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
-    if args.sb3 and args.chapter != 6:
+    if args.sb3 and args.chapter not in (6, "robot"):
         print(f"turni figures: error: --sb3 is for chapter 6, got --chapter {args.chapter}", file=sys.stderr)
         return 2
     if args.finished_only and args.chapter == 6:
@@ -97,7 +97,7 @@ def main(args: argparse.Namespace) -> int:
     kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)
-    elif args.chapter == 6:
+    else:
         kwargs.update(sb3=args.sb3)
     try:
         report = module.main(args.out, **kwargs)

@@ -10,7 +10,10 @@ value. Methods, the same steps and seeds for each:
 * ``random-uniform``: commands uniform in [-1, 1]^2; ``random-gauss``: ``clip(N(0, 1))`` (PPO's
   initial policy); both replace the controller on every step.
 
-PPO on the shift and on the error reward is not run here (docs/interpretation/robot.md).
+* with ``sb3=True`` (``turni figures --chapter robot --sb3``): ``ppo-shift`` and ``ppo-error``, PPO
+  (SB3, MlpPolicy, 1 torch thread) on the backward-modelling curiosity reward alone, ``|v|`` or the
+  error E of the same world model (agents.rl.wrappers, ``inputs = action+obs``); the policy replaces
+  the controller on every step; the env is reset every 1000 steps (its episode limit).
 
 Measures per seed, at the end of the run:
 
@@ -35,6 +38,8 @@ import numpy as np
 
 METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform", "random-gauss")
 RANDOM = ("random-uniform", "random-gauss")
+PPO = ("ppo-shift", "ppo-error")  # with ``sb3``: PPO on the intrinsic reward alone (the rl extra)
+PPO_N_STEPS = 512  # rollout length (as experiments.rl_compare)
 HIDDEN = 8  # hidden units of the world model (fixed before any run, not tuned)
 LEARNER = "backmodel"
 ENV = "TurniIR-v0"
@@ -168,11 +173,70 @@ def run_method(task: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def plan(seeds: int, steps: int, n_probe: int) -> list[dict[str, Any]]:
+def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """PPO on the curiosity reward (``ppo-shift``: |v|, ``ppo-error``: E), one seed after the other."""
+    from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.params import WorldParams
+    from agents.rl.training import TrainParams, make_vec, set_threads
+    from agents.rl.world_model import WorldModelParams
+
+    class Track(BaseCallback):
+        """Pose and contact of env 0 for the first ``steps`` steps."""
+
+        def __init__(self, track: dict[str, list], steps: int) -> None:
+            super().__init__()
+            self.track, self.limit = track, steps
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps <= self.limit:
+                info = self.locals["infos"][0]
+                self.track["xy"].append((info["x"], info["y"]))
+                self.track["contact"].append(bool(info["wall_contact"]))
+            return True
+
+    set_threads(1)
+    steps, rows = int(task["steps"]), []
+    for seed in task["seeds"]:
+        params = TrainParams(env=ENV, steps=steps, seed=int(seed), intrinsic=task["method"].split("-")[1],
+                             task_reward=False, progress=False)  # fmt: skip
+        mp = WorldModelParams(rule=LEARNER, inputs="action+obs", hidden=int(task["hidden"]))
+        vec = make_vec(params, WorldParams().env_kwargs(), mp)
+        track: dict[str, list] = {"xy": [], "contact": []}
+        agent = SB3PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=int(seed), device="cpu",
+                       verbose=0)  # fmt: skip
+        agent.learn(total_timesteps=steps, callback=Track(track, steps))
+        net = vec.envs[0].get_wrapper_attr("world_model").net
+        vec.close()
+        probe = probe_set(int(seed), int(task["n_probe"]))
+        pred = np.array([net.forward(u[None])[0] for u in probe.u])
+        per = ((pred - probe.x_next) ** 2).mean(axis=1)
+        xy, contact = np.array(track["xy"]), np.array(track["contact"])
+        step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))
+        step[step > 0.05] = 0.0  # an episode reset jumps to a new start pose: not travelled
+        free = ~contact[1:] & ~contact[:-1]
+        onsets = int((contact[1:] & ~contact[:-1]).sum() + contact[0])
+        rows.append({
+            "seed": int(seed), "mse": float(per.mean()), "mse_near": float(per[probe.near].mean()),
+            "mse_open": float(per[~probe.near].mean()), "kept": 0.0,
+            "distance_free_per_1000": float((step * free).sum() * 1000.0 / len(contact)),
+            "contacts_per_1000": onsets * 1000.0 / len(contact), "det_end": float("nan"),
+            "online_error": float("nan"), "finite": bool(np.isfinite(net.W).all()),
+        })  # fmt: skip
+    return rows
+
+
+def run_any(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """The runner's task function: PPO methods or the loop's."""
+    return run_ppo(task) if task["method"] in PPO else run_method(task)
+
+
+def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[str, Any]]:
     return [
         {"experiment": "robot", "method": m, "seeds": list(range(seeds)), "steps": steps,
          "hidden": HIDDEN, "n_probe": n_probe}
-        for m in METHODS
+        for m in METHODS + (PPO if sb3 else ())
     ]  # fmt: skip
 
 
@@ -180,7 +244,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, fl
     """method -> measure -> (mean, std over seeds)."""
     out: dict[str, dict[str, tuple[float, float]]] = {}
     keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end")
-    for m in METHODS:
+    for m in METHODS + PPO:
         sel = [r for r in rows if r["method"] == m]
         if sel:
             out[m] = {
@@ -195,7 +259,7 @@ def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) 
     fig, axes = new_figure(1, 1, width=5.0, height=3.6)
     ax = axes[0, 0]
     for m, s in stats.items():
-        colour = "tab:grey" if m in RANDOM else ("tab:blue" if m == "passive" else "tab:red")
+        colour = "tab:grey" if m in RANDOM + PPO else ("tab:blue" if m == "passive" else "tab:red")
         ax.errorbar(s["kept"][0], s["mse"][0], xerr=s["kept"][1], yerr=s["mse"][1], fmt="o", color=colour,
                     capsize=2)  # fmt: skip
         ax.annotate(m, (s["kept"][0], s["mse"][0]), fontsize=7, xytext=(4, 3), textcoords="offset points")
@@ -276,8 +340,10 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
 
 
 def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "process",
-         workers: int | None = None, **_: Any) -> Path:  # fmt: skip
-    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``."""
+         workers: int | None = None, sb3: bool = False, **_: Any) -> Path:  # fmt: skip
+    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``.
+
+    sb3: also PPO on the shift and on the error reward (the rl extra)."""
     import time
 
     from turni_lab.experiments.runner import run_tasks
@@ -286,7 +352,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "pr
     out = Path(out_dir)
     steps, seeds, n_probe = (1000, min(seeds, 2), 200) if quick else (5000, min(seeds, 10), N_PROBE)
     start = time.perf_counter()
-    rows = run_tasks(run_method, plan(seeds, steps, n_probe), out / "runs", backend=backend,
+    rows = run_tasks(run_any, plan(seeds, steps, n_probe, sb3), out / "runs", backend=backend,
                      workers=workers, desc="robot methods")  # fmt: skip
     wall = time.perf_counter() - start
     stats = summarise(rows)
