@@ -395,9 +395,9 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
             space_step, h = world.space.step, self._h
             for _ in range(self.params.substeps):
                 space_step(h)
+            left, right, v_meas, w_meas = self._measure()
         else:
-            self._lagged_step(vl, vr)
-        left, right, v_meas, w_meas = self._measure()
+            left, right, v_meas, w_meas = self._lagged_step(vl, vr)
         obs = self._observe(left, right)
         info = self._make_info(v_meas, w_meas)
         self._info = info
@@ -416,7 +416,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
             y2 = math.copysign(max(abs(y2) - d, 0.0) * k, y2)
         return gl * y1, gr * y2
 
-    def _lagged_step(self, vl: float, vr: float) -> None:
+    def _lagged_step(self, vl: float, vr: float) -> tuple[float, float, float, float]:
         """First-order motor lag (time constant ``motor_tau``), exact over the control step.
 
         Each motor's speed u moves towards its set speed v: ``u(s) = v + (u_0 - v) exp(-s / motor_tau)``.
@@ -425,6 +425,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         so the lag costs nothing per substep); that mean is also what an encoder reports (ticks counted
         over the period). The motor ends at ``v + (u_0 - v) exp(-dt / motor_tau)`` less what its wheel
         could not travel (a wheel stalled by a wall: the motor restarts from the wheel's speed).
+        Returns :meth:`_measure` after the step.
         """
         a, m = self._lag, self._lag_mean
         ul, ur = self._motor
@@ -433,8 +434,10 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         space_step, h = self._world.space.step, self._h
         for _ in range(self.params.substeps):
             space_step(h)
-        wl, wr, _, _ = self._measure()
+        measured = self._measure()
+        wl, wr = measured[0], measured[1]
         self._motor = (vl + (ul - vl) * a - (ml - wl), vr + (ur - vr) * a - (mr - wr))
+        return measured
 
     def _drive(self, vl: float, vr: float) -> None:
         """Move the control body as wheel speeds ``vl, vr`` (m/s) want the robot to move."""
