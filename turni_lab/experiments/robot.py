@@ -40,6 +40,7 @@ METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform",
 RANDOM = ("random-uniform", "random-gauss")
 PPO = ("ppo-shift", "ppo-error")  # with ``sb3``: PPO on the intrinsic reward alone (the rl extra)
 PPO_N_STEPS = 512  # rollout length (as experiments.rl_compare)
+PPO_MAX_SEEDS = 3  # PPO runs the first seeds only (each seed ~1-3 min on a shared 2-core machine)
 HIDDEN = 8  # hidden units of the world model (fixed before any run, not tuned)
 LEARNER = "backmodel"
 ENV = "TurniIR-v0"
@@ -234,8 +235,9 @@ def run_any(task: dict[str, Any]) -> list[dict[str, Any]]:
 
 def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[str, Any]]:
     return [
-        {"experiment": "robot", "method": m, "seeds": list(range(seeds)), "steps": steps,
-         "hidden": HIDDEN, "n_probe": n_probe}
+        {"experiment": "robot", "method": m,
+         "seeds": list(range(min(seeds, PPO_MAX_SEEDS) if m in PPO else seeds)),
+         "steps": steps, "hidden": HIDDEN, "n_probe": n_probe}
         for m in METHODS + (PPO if sb3 else ())
     ]  # fmt: skip
 
@@ -247,7 +249,7 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, fl
     for m in METHODS + PPO:
         sel = [r for r in rows if r["method"] == m]
         if sel:
-            out[m] = {
+            out[m] = {"seeds": (float(len(sel)), 0.0)} | {
                 k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys
             }
     return out
@@ -312,13 +314,14 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
         f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
         f"mean over the 10 sensor values. Mean ± std over seeds. Wall time {wall:.0f} s.",
         "",
-        "| method | held-out MSE | near | open | kept | free distance m/1000 steps "
+        "| method | seeds | held-out MSE | near | open | kept | free distance m/1000 steps "
         "| contacts/1000 steps | motor det |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for m in stats:
         lines.append(
-            f"| {m} | {cell(m, 'mse')} | {cell(m, 'mse_near')} | {cell(m, 'mse_open')} "
+            f"| {m} | {int(stats[m]['seeds'][0])} | {cell(m, 'mse')} | {cell(m, 'mse_near')} "
+            f"| {cell(m, 'mse_open')} "
             f"| {cell(m, 'kept', 3)} "
             f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
             f"| {cell(m, 'det_end', 3)} |"
