@@ -249,9 +249,10 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, fl
     for m in METHODS + PPO:
         sel = [r for r in rows if r["method"] == m]
         if sel:
-            out[m] = {"seeds": (float(len(sel)), 0.0)} | {
-                k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys
-            }
+            out[m] = {
+                "seeds": (float(len(sel)), 0.0),
+                "mse_median": (float(np.median([r["mse"] for r in sel])), 0.0),
+            } | {k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys}
     return out
 
 
@@ -270,7 +271,7 @@ def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) 
         ax.axvline(0.8, color="black", ls=":", lw=0.8, label="80 % kept")
     ax.set_xlabel("behaviour kept: fraction of steps with the controller's own command", fontsize=7)
     ax.set_ylabel("held-out MSE (probe set)", fontsize=7)
-    ax.set_yscale("log")
+    ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=6)
     ax.set_title(f"{ENV}: world-model quality against behaviour kept", fontsize=8)
     return save(fig, path)
@@ -314,13 +315,14 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
         f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
         f"mean over the 10 sensor values. Mean ± std over seeds. Wall time {wall:.0f} s.",
         "",
-        "| method | seeds | held-out MSE | near | open | kept | free distance m/1000 steps "
+        "| method | seeds | held-out MSE | median | near | open | kept | free distance m/1000 steps "
         "| contacts/1000 steps | motor det |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in stats:
         lines.append(
-            f"| {m} | {int(stats[m]['seeds'][0])} | {cell(m, 'mse')} | {cell(m, 'mse_near')} "
+            f"| {m} | {int(stats[m]['seeds'][0])} | {cell(m, 'mse')} | {stats[m]['mse_median'][0]:.4g} "
+            f"| {cell(m, 'mse_near')} "
             f"| {cell(m, 'mse_open')} "
             f"| {cell(m, 'kept', 3)} "
             f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
