@@ -100,6 +100,7 @@ class RerunLog:
         app_id: str = "turni",
         recording_id: str | None = None,
         sensors: bool = False,
+        geometry: Any = None,
     ) -> None:
         import rerun as rr
 
@@ -127,16 +128,24 @@ class RerunLog:
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
-        self._styles(arena_size)
+        self._styles(arena_size, geometry)
 
-    def _styles(self, arena_size: float) -> None:
+    def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
         for path, (name, colour) in SERIES.items():
             self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
         if self.world:
             h = arena_size / 2
             square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-            self.rec.log("world/arena", rr.LineStrips2D([square], colors=[(70, 70, 70)]), static=True)
+            strips = [square]
+            if geometry is not None:  # turni_env.arenas.ArenaGeometry: pillars and blocks
+                a = np.linspace(0.0, 2 * np.pi, 33)
+                strips += [np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1).tolist()
+                           for x, y, r in geometry.circles]  # fmt: skip
+                strips += [
+                    [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]] for x0, y0, x1, y1 in geometry.boxes
+                ]
+            self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""

@@ -91,6 +91,7 @@ class PhysicalWorld:
         self.R = replicas
         self.n_obs = int(self.envs[0].observation_space.shape[0])
         self.arena_size = self.envs[0].params.arena_size
+        self.geometry = self.envs[0]._geometry  # turni_env.arenas.ArenaGeometry (pillars, blocks)
         self.pose = np.zeros((replicas, 3))
         self.contact = np.zeros(replicas, bool)
 

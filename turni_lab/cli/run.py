@@ -158,7 +158,8 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
         loop.record_sensors = loop.world.n_obs > 2  # TurniIR-v0: measured vs predicted sensors, IR rays
         log = RerunLog(mode, args.rerun_save or args.rerun_connect, world=loop.world.has_pose,
                        arena_size=getattr(loop.world, "arena_size", 1.0),
-                       sensors=loop.record_sensors)  # fmt: skip
+                       sensors=loop.record_sensors,
+                       geometry=getattr(loop.world, "geometry", None))  # fmt: skip
     start = loop.t
     bar = progress_bar(steps, args.no_progress, f"{strategy}/{learner}")
     live = log is not None and log.mode != "save"
