@@ -51,11 +51,13 @@ def test_behaviour_measures_on_a_hand_made_trace() -> None:
     tr.pose[:, 0] = [[0, 0, 0], [0.1, 0, 0], [0.2, 0, 0], [0.2, 0, 0], [0.5, 0.4, 0]]
     tr.contact[:, 0] = [False, False, True, True, False]
     tr.active[:, 0] = [False, True, False, False, False]
+    tr.y[:, 0] = [[0, 0], [0, 0], [0.95, 0.95], [-1, -1], [0.05, 0.05]]  # cells (5,5), (9,9), (0,0)
     m = robot.behaviour(tr, random=False)
     assert m["kept"][0] == pytest.approx(0.8)
     assert m["contacts_per_1000"][0] == pytest.approx(1000 / 5)  # one onset in 5 steps
     assert m["distance_free_per_1000"][0] == pytest.approx(0.1 * 1000 / 5)  # only the first move is free
     assert robot.behaviour(tr, random=True)["kept"][0] == 0.0
+    assert m["coverage"][0] == pytest.approx(3 / 100)
 
 
 def test_tiny_run_rows_and_report(tmp_path) -> None:

@@ -21,7 +21,9 @@ Measures per seed, at the end of the run:
   (:func:`probe_set`), overall and on its near-obstacle and open halves;
 * behaviour kept: the fraction of steps whose executed command is the controller's own (not active;
   0 for the random methods), the distance travelled without contact (m per 1000 steps: the
-  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps.
+  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps;
+* coverage: the fraction of the ``GRID x GRID`` cells of the command square [-1, 1]^2 that the
+  executed commands visited at least once (where the model saw data; the probes are uniform over it).
 
 Results go to ``OUT/runs/results.jsonl`` per method as they finish (resumable); ``OUT/report.md`` holds
 the table and the Pareto figure ``OUT/figures/pareto.png``.
@@ -46,6 +48,7 @@ LEARNER = "backmodel"
 ENV = "TurniIR-v0"
 N_PROBE = 1000  # probes per seed (half near an obstacle, half in the open)
 NEAR_MIN = 0.002  # m: closest start gap between the rim and a wall/obstacle for "near" probes
+GRID = 10  # coverage: the command square [-1, 1]^2 in GRID x GRID cells
 
 
 class ProbeSet(NamedTuple):
@@ -114,8 +117,15 @@ class RandomController:
         return np.array([rng.uniform(-1.0, 1.0, 2) for rng in self.rngs])
 
 
+def coverage(y: np.ndarray) -> float:
+    """The fraction of the GRID x GRID cells of [-1, 1]^2 holding at least one command of y (S, 2)."""
+    cells = np.clip(((np.asarray(y, dtype=np.float64) + 1.0) * (GRID / 2)).astype(int), 0, GRID - 1)
+    return len(np.unique(cells[:, 0] * GRID + cells[:, 1])) / GRID**2
+
+
 def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
-    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps)."""
+    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps),
+    command coverage."""
     S = trace.steps
     contact = np.asarray(trace.contact, bool)
     xy = np.asarray(trace.pose[:, :, :2], dtype=np.float64)
@@ -127,6 +137,7 @@ def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
         "kept": kept,
         "distance_free_per_1000": (step * free).sum(axis=0) * 1000.0 / S,
         "contacts_per_1000": onsets * 1000.0 / S,
+        "coverage": np.array([coverage(trace.y[:, r]) for r in range(trace.replicas)]),
     }
 
 
@@ -195,6 +206,7 @@ def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
                 info = self.locals["infos"][0]
                 self.track["xy"].append((info["x"], info["y"]))
                 self.track["contact"].append(bool(info["wall_contact"]))
+                self.track["y"].append(np.clip(self.locals["actions"][0], -1.0, 1.0))
             return True
 
     set_threads(1)
@@ -204,7 +216,7 @@ def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
                              task_reward=False, progress=False)  # fmt: skip
         mp = WorldModelParams(rule=LEARNER, inputs="action+obs", hidden=int(task["hidden"]))
         vec = make_vec(params, WorldParams().env_kwargs(), mp)
-        track: dict[str, list] = {"xy": [], "contact": []}
+        track: dict[str, list] = {"xy": [], "contact": [], "y": []}
         agent = SB3PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=int(seed), device="cpu",
                        verbose=0)  # fmt: skip
         agent.learn(total_timesteps=steps, callback=Track(track, steps))
@@ -224,6 +236,7 @@ def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
             "distance_free_per_1000": float((step * free).sum() * 1000.0 / len(contact)),
             "contacts_per_1000": onsets * 1000.0 / len(contact), "det_end": float("nan"),
             "online_error": float("nan"), "finite": bool(np.isfinite(net.W).all()),
+            "coverage": coverage(np.array(track["y"])),
         })  # fmt: skip
     return rows
 
@@ -235,7 +248,7 @@ def run_any(task: dict[str, Any]) -> list[dict[str, Any]]:
 
 def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[str, Any]]:
     return [
-        {"experiment": "robot", "method": m,
+        {"experiment": "robot", "version": 2, "method": m,
          "seeds": list(range(min(seeds, PPO_MAX_SEEDS) if m in PPO else seeds)),
          "steps": steps, "hidden": HIDDEN, "n_probe": n_probe}
         for m in METHODS + (PPO if sb3 else ())
@@ -245,7 +258,8 @@ def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[s
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, float]]]:
     """method -> measure -> (mean, std over seeds)."""
     out: dict[str, dict[str, tuple[float, float]]] = {}
-    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end")
+    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end",
+            "coverage")  # fmt: skip
     for m in METHODS + PPO:
         sel = [r for r in rows if r["method"] == m]
         if sel:
@@ -301,6 +315,49 @@ def target_check(stats: dict[str, dict[str, tuple[float, float]]]) -> list[str]:
     return lines
 
 
+def beaten(stats: dict[str, dict[str, tuple[float, float]]], steps: int) -> list[str]:
+    """The comparison of the best strategy with the best random/PPO method, from the measured stats."""
+    strategies = [m for m in ("passive", "middle", "far", "farlimit", "faradapt") if m in stats]
+    others = [m for m in RANDOM + PPO if m in stats]
+    if not strategies or not others:
+        return []
+    s_best = min(strategies, key=lambda m: stats[m]["mse"][0])
+    o_best = min(others, key=lambda m: stats[m]["mse"][0])
+    s, o, p = stats[s_best], stats[o_best], stats.get("passive", stats[s_best])
+    lines = [
+        f"- Best strategy: **{s_best}**, held-out MSE {s['mse'][0]:.4g}, {100 * s['kept'][0]:.0f} % own "
+        "steps, "
+        f"{s['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps. Best random/PPO method: "
+        f"**{o_best}**, {o['mse'][0]:.4g} ({o['mse'][0] / s['mse'][0]:.2f} x the best strategy's), 0 % own "
+        f"steps, {o['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps and "
+        f"{o['contacts_per_1000'][0]:.1f} contacts per 1000 steps (passive {p['contacts_per_1000'][0]:.1f}).",
+    ]
+    for m in others:
+        if stats[m]["mse"][0] < s["mse"][0]:
+            lines.append(f"- {m} beats every strategy on held-out MSE ({stats[m]['mse'][0]:.4g}).")
+    lines += [
+        f"- Why: the probe commands are uniform over [-1, 1]^2. The executed commands of {o_best} visited "
+        f"{100 * o['coverage'][0]:.0f} % of its {GRID}x{GRID} cells, those of {s_best} "
+        f"{100 * s['coverage'][0]:.0f} % (passive {100 * p['coverage'][0]:.0f} %): a strategy sends the "
+        "controller's command or a virtual value near the last command (the shift v_y moves it only as "
+        "far as the model's error asks), so its data stay near the Braitenberg's band (cruise ± "
+        "avoidance turns), and the model is right only there.",
+    ]
+    if "random-gauss" in stats:
+        for m in (m for m in PPO if m in stats):
+            ratio = stats[m]["mse"][0] / stats["random-gauss"]["mse"][0]
+            lines.append(
+                f"- {m}: {ratio:.2f} x random-gauss's MSE; PPO's policy starts as clip(N(0, 1)) actions "
+                f"(random-gauss) and gets {steps // PPO_N_STEPS} updates in {steps} steps."
+            )
+    if p["contacts_per_1000"][0] == 0.0:
+        lines.append(
+            "- The Braitenberg wanderer alone never touched anything (0 contacts), so the contact target "
+            "(<= 1.2 x passive) asks an active strategy for zero contacts: a single bump misses it."
+        )
+    return lines
+
+
 def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], seeds: int, steps: int,
                  n_probe: int, figure: Path, wall: float, quick: bool) -> Path:  # fmt: skip
     def cell(m: str, k: str, d: int = 4) -> str:
@@ -313,11 +370,12 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
         f"{seeds} seeds x {steps} steps per method{' (quick smoke run)' if quick else ''}; Braitenberg "
         f"controller; world model (y_t, x_t) -> x_(t+1), MLP 12-{HIDDEN}-10, {LEARNER} for every method; "
         f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
-        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time {wall:.0f} s.",
+        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time of this invocation {wall:.0f} s "
+        "(finished methods are reused from OUT/runs).",
         "",
         "| method | seeds | held-out MSE | median | near | open | kept | free distance m/1000 steps "
-        "| contacts/1000 steps | motor det |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| contacts/1000 steps | command coverage | motor det |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in stats:
         lines.append(
@@ -326,19 +384,12 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
             f"| {cell(m, 'mse_open')} "
             f"| {cell(m, 'kept', 3)} "
             f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
-            f"| {cell(m, 'det_end', 3)} |"
+            f"| {cell(m, 'coverage', 3)} | {cell(m, 'det_end', 3)} |"
         )
     lines += ["", f"![Pareto: held-out MSE against behaviour kept]({figure.relative_to(out)})", "",
               f"Target ({TARGET}), measured:", ""] + target_check(stats)  # fmt: skip
-    best = min(stats, key=lambda m: stats[m]["mse"][0])
-    lines += [
-        "",
-        f"Best held-out MSE: **{best}** ({stats[best]['mse'][0]:.4g}). The probe set's commands are uniform "
-        "over [-1, 1]^2, the distribution the random methods train on; the controller's own commands "
-        "cover only a band of it (cruise ± the avoidance turns), so a method that gives up the behaviour "
-        "entirely is expected to win on this measure. The question the table answers is what each "
-        "strategy buys per share of the behaviour it gives up.",
-    ]
+    lines += ["", "## Where random actions or PPO beat the thesis's strategies, and why", ""]
+    lines += beaten(stats, steps)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
