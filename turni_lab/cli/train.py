@@ -67,6 +67,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_dataclass_arguments(
         parser.add_argument_group("world model (for --intrinsic and --strategy; --gamma is the shift ratio)"),
         WorldModelParams,
+        skip=("model_inputs",),  # the loop's name; the RL wrappers' model takes --inputs
     )
     add_dataclass_arguments(parser.add_argument_group("strategy (with --strategy)"), StrategyParams)
 
