@@ -69,3 +69,17 @@ def test_unreadable_and_mismatched_checkpoints(tmp_path):
     other = build_loop("TurniLinear-v0", turni(), ["far"], ["backmodel"], [9])
     with pytest.raises(ValueError, match="seeds"):
         checkpoint.load(path, loop=other)
+
+
+def test_resume_with_state_inputs_keeps_the_previous_sensor_values(tmp_path):
+    """model_inputs = action+obs: the pattern needs x_{t-1}, which the checkpoint holds."""
+    mp = ModelParams(hidden=3, model_inputs="action+obs")
+    a = build_loop("TurniLinear-v0", turni(), ["farlimit", "passive"], ["backmodel", "backprop"], [0, 1],
+                   model_params=mp)  # fmt: skip
+    a.run(120)
+    path = checkpoint.save(a, tmp_path / "agent.npz")
+    expected = a.run(200)
+    b = checkpoint.load(path)
+    got = b.run(200)
+    for key, value in expected.arrays().items():
+        np.testing.assert_array_equal(got.arrays()[key], value, err_msg=key)
