@@ -251,8 +251,11 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
     if rerun is not None:
         from agents.rerun_log import RerunLog
 
+        loop.record_sensors = loop.world.n_obs > 2  # TurniIR-v0: measured vs predicted sensors, IR rays
         log = RerunLog(rerun[0], rerun[1], world=loop.world.has_pose,
-                       arena_size=getattr(loop.world, "arena_size", 1.0))  # fmt: skip
+                       arena_size=getattr(loop.world, "arena_size", 1.0),
+                       sensors=loop.record_sensors,
+                       geometry=getattr(loop.world, "geometry", None))  # fmt: skip
     steps = values["steps"]
     start = loop.t
     label = f"{values['strategy']}/{values['learner']}"
