@@ -216,11 +216,14 @@ def largest_singular(A: np.ndarray) -> np.ndarray:
 
 class ControllerRecord(NamedTuple):
     """What the controller recorded every ``ctrl_record`` steps: steps (K,), C (K, R, 2, n),
-    h (K, R, 2), the loop gain |L| (K, R) and |C| (K, R) (largest singular values), the error E (K, R)."""
+    h (K, R, 2), the model's W (K, R, n, 2) (x = W y of eq. 6.3; the MLP's Jacobian d psi / d y at the
+    command; NaN before the model's first step), the loop gain |L| (K, R) and |C| (K, R) (largest
+    singular values), the error E (K, R)."""
 
     steps: np.ndarray
     C: np.ndarray
     h: np.ndarray
+    W: np.ndarray
     loop_gain: np.ndarray
     c_gain: np.ndarray
     error: np.ndarray
@@ -310,10 +313,14 @@ class LearningController:
         r["C"].append(self.C.copy())
         r["h"].append(self.h.copy())
         gain = np.full(self.R, np.nan)  # |L| at the new command (NaN before the model's first step)
+        W = np.full((self.R, self.n, 2), np.nan)
         if self._model is not None:
-            L = self.loop_jacobian(self._model)
+            y = np.tanh(np.einsum("rij,rj->ri", self.C, self.u) + self.h)
+            W = model_terms(self._model, y).M
+            L = W * (1.0 - y * y)[:, None, :] @ self.C
             finite = np.isfinite(L).all(axis=(1, 2))
             gain[finite] = largest_singular(L[finite])
+        r["W"].append(W)
         r["loop_gain"].append(gain)
         r["c_gain"].append(largest_singular(self.C))
         r["error"].append(np.array(self.last_error, dtype=np.float64))
@@ -323,7 +330,9 @@ class LearningController:
         if not self._rec["steps"]:
             e = np.empty
             R, n = self.R, self.n
-            return ControllerRecord(e(0, int), e((0, R, 2, n)), e((0, R, 2)), e((0, R)), e((0, R)), e((0, R)))
+            return ControllerRecord(
+                e(0, int), e((0, R, 2, n)), e((0, R, 2)), e((0, R, n, 2)), e((0, R)), e((0, R)), e((0, R))
+            )
         return ControllerRecord(*(np.stack(self._rec[k]) for k in ControllerRecord._fields))
 
     def config(self) -> dict[str, Any]:

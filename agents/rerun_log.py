@@ -203,3 +203,54 @@ def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         order = np.argsort(steps, kind="stable")
         out[entity] = (steps[order], values[order])
     return out
+
+
+# -- the learnt controller (issue 11): C and W as matrix views, the gains as series --------------------------
+CONTROLLER_SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (record field, colour)
+    "controller/loop_gain": ("loop_gain", (0, 0, 0)),
+    "controller/c_gain": ("c_gain", (220, 40, 40)),
+    "controller/error": ("error", (150, 60, 170)),
+}
+
+
+def controller_blueprint(world: bool = False) -> Any:
+    """The default layout plus the learnt controller's views: C and the model's W as small tensor views
+    (LpzRobots' matrix viewers) beside the loop gain |L| and |C| and the controller's error E."""
+    import rerun.blueprint as rrb
+
+    base = blueprint(world)
+    matrices = rrb.Vertical(
+        rrb.TensorView(origin="/controller/C", name="controller matrix C (motor x sensor)"),
+        rrb.TensorView(origin="/model/W", name="model W (sensor x motor)"),
+        rrb.TimeSeriesView(
+            origin="/controller",
+            contents=["/controller/loop_gain", "/controller/c_gain"],
+            name="gains |L|, |C|",
+        ),  # fmt: skip
+        rrb.TimeSeriesView(origin="/controller", contents=["/controller/error"], name="controller error E"),
+    )
+    return rrb.Blueprint(rrb.Horizontal(base.root_container, matrices), collapse_panels=True)
+
+
+def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0) -> int:
+    """Log a learnt controller's record (agents.learning.ControllerRecord) of ``replica``: C and W as
+    tensors at each recorded step >= ``since``, the gains and E as series; the controller blueprint is
+    sent the first time (``since == 0``). Returns the next ``since`` (for chunked live logging)."""
+    rr = log.rr
+    sel = np.flatnonzero(np.asarray(record.steps) >= since)
+    if since == 0:
+        log.rec.send_blueprint(controller_blueprint(log.world))
+        for path, (name, colour) in CONTROLLER_SERIES.items():
+            log.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+    if sel.size == 0:
+        return since
+    steps = np.asarray(record.steps)[sel]
+    for k, t in zip(sel, steps, strict=True):
+        log.rec.set_time("step", sequence=int(t))
+        log.rec.log("controller/C", rr.Tensor(record.C[k, replica], dim_names=["motor", "sensor"]))
+        log.rec.log("model/W", rr.Tensor(record.W[k, replica], dim_names=["sensor", "motor"]))
+    times = [rr.TimeColumn("step", sequence=steps)]
+    for path, (name, _) in CONTROLLER_SERIES.items():
+        values = np.asarray(getattr(record, name)[sel, replica], dtype=np.float64)
+        log.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+    return int(steps[-1]) + 1

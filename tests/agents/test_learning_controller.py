@@ -174,3 +174,124 @@ def test_compiled_step_equals_the_numpy_step(rule: str, gradient: str) -> None:
     np.testing.assert_allclose(a.C, b.C, rtol=1e-11, atol=1e-12)
     np.testing.assert_allclose(a.h, b.h, rtol=1e-11, atol=1e-12)
     np.testing.assert_allclose(a.last_error, b.last_error, rtol=1e-10)
+
+
+# -- behaviour measures ----------------------------------------------------------------------------------
+def test_behaviour_measures_on_known_traces() -> None:
+    """Modes, switching, entropy, autocorrelation and coverage on traces whose answers are known."""
+    from agents import behaviour
+    from agents.types import Trace
+
+    S = 400
+    tr = Trace.empty(S, 3, pose=True)
+    for name in ("det", "shift_norm", "threshold", "error"):
+        getattr(tr, name)[:] = 0.5
+    tr.active[:] = False
+    alt = np.where(np.arange(S) % 2 == 0, 0.8, -0.8)
+    tr.forward[:, 0], tr.turn[:, 0] = 0.6, 0.0  # replica 0: straight forward all the time
+    tr.forward[:, 1], tr.turn[:, 1] = alt, 0.0  # replica 1: jitters forward-backward every step
+    tr.forward[:, 2], tr.turn[:, 2] = 0.0, 0.0  # replica 2: at rest
+    tr.y[:, 0] = 0.6
+    tr.y[:, 1] = alt[:, None]
+    tr.y[:, 2] = 0.0
+    side = np.linspace(-0.45, 0.45, S)
+    tr.pose[:, :, 0], tr.pose[:, :, 1], tr.pose[:, :, 2] = side[:, None], 0.0, 0.0
+    m = behaviour.measure(tr, window=slice(0, S), arena_size=1.0)
+    np.testing.assert_allclose(m["forward"], [1.0, 0.5, 0.0])
+    np.testing.assert_allclose(m["backward"], [0.0, 0.5, 0.0])
+    np.testing.assert_allclose(m["rest"], [0.0, 0.0, 1.0])
+    np.testing.assert_allclose(m["switching"], [0.0, 1.0, 0.0])
+    np.testing.assert_allclose(m["entropy"], [0.0, 1.0, 0.0])  # one cell, two equal cells, one cell
+    np.testing.assert_allclose(m["autocorr"], [0.0, -(S - 1) / S, 0.0])  # the lag-1 sum has S - 1 terms
+    np.testing.assert_allclose(m["var_y"], [0.0, 0.64, 0.0])
+    np.testing.assert_allclose(m["coverage"], [0.1, 0.1, 0.1])  # one row of 10 cells of the 10 x 10 grid
+    assert list(m["regime"]) == ["quiet", "active", "dead"]
+
+
+def test_saturated_regime() -> None:
+    from agents.behaviour import regime
+
+    assert list(regime(np.array([0.99, 0.5, 0.05]), np.array([0.0, 0.2, 0.0]))) == [
+        "saturated",
+        "active",
+        "dead",
+    ]
+
+
+# -- what emerges (seeds 200.., not the seeds the defaults were chosen on) ----------------------------------
+def test_regimes_homeokinesis_active_prediction_dies_out() -> None:
+    """From tabula rasa on TurniLinear-v0 (passive/BACKPROP, 5,000 steps, 8 fresh seeds): homeokinesis
+    drives most loops into the active regime with |C| above 1 (the loop's edge); the prediction rule
+    lets C die out in every seed. (The full-length rates over 25 seeds: the bootstrap chapter.)"""
+    from agents import behaviour
+
+    seeds = list(range(200, 208))
+    loop, tr = _run("homeokinesis", seeds, 5000)
+    m = behaviour.measure(tr, loop.controller.record())
+    active = m["regime"] == "active"
+    assert active.mean() >= 0.75, f"homeokinesis regimes {m['regime']}, |y| {m['mean_abs_y']}"
+    assert np.all(m["c_gain"][active] > 1.0), f"|C| should exceed 1 where active, got {m['c_gain']}"
+    loop, tr = _run("prediction", seeds, 5000)
+    m = behaviour.measure(tr, loop.controller.record())
+    assert list(m["regime"]) == ["dead"] * len(seeds), (
+        f"prediction regimes {m['regime']}, |y| {m['mean_abs_y']}"
+    )
+    assert np.all(m["c_gain"] < 0.3), f"prediction: C should shrink from 0.1-scale, got |C| {m['c_gain']}"
+
+
+def test_turni_v0_and_mlp_model_run() -> None:
+    """The learnt controller on the pymunk robot and with the MLP model (the numpy path): finite,
+    the record's shapes, wall contacts counted by the world."""
+    c = LearningController("homeokinesis")
+    loop = build_loop(
+        "Turni-v0", c, ["farlimit"] * 2, ["backmodel"] * 2, [0, 1], model_params=ModelParams(hidden=4)
+    )
+    tr = loop.run(200, fast=False)
+    rec = c.record()
+    assert rec.C.shape == (2, 2, 2, 2) and rec.W.shape == (2, 2, 2, 2), (rec.C.shape, rec.W.shape)
+    assert np.isfinite(tr.y).all() and np.isfinite(c.C).all()
+    assert loop.world.contacts.shape == (2,) and (loop.world.contacts >= 0).all()
+
+
+# -- Rerun and the command line -------------------------------------------------------------------------
+def test_rerun_matrix_views_read_back(tmp_path) -> None:  # noqa: ANN001
+    from rerun.chunk import RrdReader
+
+    from agents.rerun_log import RerunLog, log_controller, read_scalars
+
+    loop, tr = _run("homeokinesis", [0], 600)
+    rec = loop.controller.record()
+    log = RerunLog("save", tmp_path / "c.rrd")
+    log.log_trace(tr)
+    log_controller(log, rec)
+    log.close()
+    series = read_scalars(tmp_path / "c.rrd")
+    np.testing.assert_array_equal(series["controller/c_gain"][0], rec.steps)
+    np.testing.assert_allclose(series["controller/c_gain"][1], rec.c_gain[:, 0])
+    tensors = {}
+    for chunk in RrdReader(str(tmp_path / "c.rrd")).stream().to_chunks():
+        batch = chunk.to_record_batch()
+        if "Tensor:data" in batch.schema.names:
+            tensors.setdefault(str(chunk.entity_path).lstrip("/"), 0)
+            tensors[str(chunk.entity_path).lstrip("/")] += batch.num_rows
+    assert tensors == {"controller/C": len(rec.steps), "model/W": len(rec.steps)}, tensors
+
+
+def test_cli_run_with_a_learnt_controller_and_resume(tmp_path) -> None:  # noqa: ANN001
+    import subprocess
+    import sys
+
+    def turni(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run(
+            [sys.executable, "-m", "turni_lab", *args], capture_output=True, text=True, timeout=300
+        )
+
+    ck = tmp_path / "c.npz"
+    flags = ["--strategy", "passive", "--learner", "backprop", "--steps", "300", "--ctrl-reg", "0.02"]
+    done = turni("run", "--controller", "homeokinesis", *flags, "--no-progress", "--checkpoint", str(ck))
+    assert done.returncode == 0, done.stderr
+    assert "learnt controller (last quarter): regime" in done.stdout
+    again = turni("run", "--resume", str(ck), "--steps", "100", "--no-progress")
+    assert again.returncode == 0 and "steps 300..399" in again.stdout, again.stdout + again.stderr
+    bad = turni("run", "--controller", "homeokinesis", "--ctrl-delay", "3", "--steps", "10")
+    assert bad.returncode == 2 and "ctrl_delay must be 0 or 1, got 3" in bad.stderr, bad.stderr

@@ -176,6 +176,8 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
     start = loop.t
     bar = progress_bar(steps, args.no_progress, f"{strategy}/{learner}")
     live = log is not None and log.mode != "save"
+    record = getattr(loop.controller, "record", None)  # a learnt controller: C, W and the gains too
+    since = 0
     try:
         if live:  # stream chunk by chunk so the viewer follows the run
             from agents.types import Trace
@@ -185,12 +187,20 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
                 n = min(LIVE_CHUNK, steps - begin)
                 part = loop.run(n, progress=bar.update)
                 log.log_trace(part, start=start + begin)
+                if record is not None:
+                    from agents.rerun_log import log_controller
+
+                    since = log_controller(log, record(), since=since)
                 parts.append(part)
             trace = Trace.concat(parts)
         else:
             trace = loop.run(steps, progress=bar.update)
             if log is not None:
                 log.log_trace(trace, start=start)
+                if record is not None:
+                    from agents.rerun_log import log_controller
+
+                    log_controller(log, record())
     except KeyboardInterrupt:
         print("\ninterrupted", file=sys.stderr)
         return 130
@@ -208,6 +218,16 @@ def _run(args, env, controller, strategy, learner, steps, seed, sp, mp, wp) -> i
         print(f"  {name:9s} {summary[key]:.4g}")
     if loop.model.linear:
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
+    if record is not None:
+        from agents.behaviour import measure
+
+        m = measure(trace, record(), arena_size=getattr(loop.world, "arena_size", None),
+                    contacts=getattr(loop.world, "contacts", None))  # fmt: skip
+        print(f"  learnt controller (last quarter): regime {m['regime'][0]}, "
+              f"mean |y| {m['mean_abs_y'][0]:.3g}, var y {m['var_y'][0]:.3g}, "
+              f"|L| {m['loop_gain'][0]:.3g}, |C| {m['c_gain'][0]:.3g}")  # fmt: skip
+        print(f"  C = {np.array2string(loop.controller.C[0], precision=4)}, "
+              f"h = {np.array2string(loop.controller.h[0], precision=4)}")  # fmt: skip
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
