@@ -241,6 +241,7 @@ class LearningController:
         self.params = LearningParams() if params is None else params
         self.name = self.rule
         self.R = 0
+        self._kernels: Any = None  # agents.learning_kernel, imported on first use (numba)
 
     # -- the loop's hooks --------------------------------------------------------------------------------
     def reset(self, seeds: Sequence[int], obs: np.ndarray) -> None:
@@ -264,10 +265,12 @@ class LearningController:
         self.x_prev = x
         if t % self.params.ctrl_record == 0:
             self._record(t)
-        from agents.learning_kernel import command
+        if self._kernels is None:
+            from agents import learning_kernel
 
+            self._kernels = learning_kernel
         y = np.empty((self.R, 2))
-        command(self.C, self.h, np.ascontiguousarray(self.u), y)  # tanh(C u + h), compiled
+        self._kernels.command(self.C, self.h, np.ascontiguousarray(self.u), y)  # tanh(C u + h), compiled
         return y
 
     def learn(self, model: Any, x: np.ndarray) -> None:
@@ -276,12 +279,15 @@ class LearningController:
         x = np.asarray(x, dtype=np.float64)
         self._model = model
         if self.n == 2 and model.linear:  # the compiled step (agents/learning_kernel.py), same formulas
-            from agents.learning_kernel import step_linear2
+            if self._kernels is None:
+                from agents import learning_kernel
 
-            E = np.empty(self.R)
-            step_linear2(self.rule == "homeokinesis", p.ctrl_gradient == "der", self.C, self.h, self.u, x,
-                         model.weights(), p.ctrl_reg, p.ctrl_eps, p.ctrl_eps_h, p.ctrl_clip, E)  # fmt: skip
-            self.last_error = E
+                self._kernels = learning_kernel
+            W = model.groups[0][2].W if len(model.groups) == 1 else model.weights()
+            E = self.last_error = np.empty(self.R)
+            homeo, der = self.rule == "homeokinesis", p.ctrl_gradient == "der"
+            self._kernels.step_linear2(homeo, der, self.C, self.h, self.u, x, W, p.ctrl_reg, p.ctrl_eps,
+                                       p.ctrl_eps_h, p.ctrl_clip, E)  # fmt: skip
             return
         self.learn_numpy(model, x)
 

@@ -5,7 +5,8 @@ middle/backmodel, farlimit/backmodel, faradapt/backmodel x 25 seeds), 20,000 ste
 controller y = tanh(C x_{t-1} + h) learnt by homeokinesis and by prediction (agents.learning), and as
 the peer in the same run the fixed Turni controller on the same per-step numpy loop (``fast=False``:
 the compiled path takes sine controllers only). ``*_over_fixed`` is the ratio to that peer; the
-issue's target is >= 200 k agent-steps/s for homeokinesis. ``quick`` runs 1,000 steps.
+issue's target is >= 200 k agent-steps/s for homeokinesis. The three runs are interleaved and repeated
+(best of ``REPEATS``), since the machine is shared. ``quick`` runs 1,000 steps.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import time
 
 SECTION = "controller"
+REPEATS = 2  # interleaved repetitions of the three runs; the best time of each counts
 
 
 def _timed(controller, seeds: int, steps: int) -> float:  # noqa: ANN001
@@ -36,10 +38,13 @@ def run(quick: bool = False) -> dict[str, float]:
     R = seeds * len(PAIRS)
     steps = 1000 if quick else 20000
     _timed(LearningController("homeokinesis"), 2, 50)  # numba caches and imports outside the timing
-    rates = {}
-    for name, make in (("fixed_turni", turni), ("homeokinesis", lambda: LearningController("homeokinesis")),
-                       ("prediction", lambda: LearningController("prediction"))):  # fmt: skip
-        rates[name] = R * steps / _timed(make(), seeds, steps)
+    makers = {"fixed_turni": turni, "homeokinesis": lambda: LearningController("homeokinesis"),
+              "prediction": lambda: LearningController("prediction")}  # fmt: skip
+    best = dict.fromkeys(makers, float("inf"))
+    for _ in range(REPEATS):  # interleaved, best of REPEATS: the peers see the same machine load
+        for name, make in makers.items():
+            best[name] = min(best[name], _timed(make(), seeds, steps))
+    rates = {name: R * steps / seconds for name, seconds in best.items()}
     prefix = f"controller/TurniLinear/R{R}"
     out = {f"{prefix}/{k}/agent_steps_per_s": round(v, 1) for k, v in rates.items()}
     for k in ("homeokinesis", "prediction"):
