@@ -223,16 +223,16 @@ def fig_distributions(
 
 
 def fig_arena(t: dict[str, dict[str, Any]], figs: Path, names: list[str]) -> Path:
-    """Turni-v0 paths of the first three seeds."""
+    """Turni-v0 paths of the first three seeds (a dot at the end: a robot turning in place is a dot)."""
     from turni_lab.experiments.plotting import new_figure, save
 
     fig, axes = new_figure(1, len(names), width=3.0, height=3.0)
     for ax, name in zip(axes[0], names, strict=True):
         tr = _load(t[name])
         for r in range(min(3, tr["pose"].shape[1])):
-            ax.plot(
-                tr["pose"][:, r, 0], tr["pose"][:, r, 1], linewidth=0.4, label=f"seed {int(tr['seeds'][r])}"
-            )
+            xy = tr["pose"][:, r, :2]
+            (line,) = ax.plot(xy[:, 0], xy[:, 1], linewidth=0.4, label=f"seed {int(tr['seeds'][r])}")
+            ax.plot(xy[-1, 0], xy[-1, 1], "o", markersize=3, color=line.get_color())
         ax.set_xlim(-0.5, 0.5)
         ax.set_ylim(-0.5, 0.5)
         ax.set_aspect("equal")
@@ -326,9 +326,6 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: dict[str, list[d
     ]
     for key, path in figures.items():
         lines += [f"## {key}", "", f"![{key}]({path.relative_to(out)})", ""]
-    findings = out / "findings.md"
-    if findings.exists():  # hand-written reading of a full run, kept beside the generated numbers
-        lines += [findings.read_text()]
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
