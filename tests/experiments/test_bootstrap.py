@@ -1,0 +1,50 @@
+"""The bootstrap chapter (turni figures --chapter bootstrap): its task function, resumability, report."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+
+from turni_lab.experiments import bootstrap
+
+
+def test_run_config_rows_traces_and_resume(tmp_path) -> None:  # noqa: ANN001
+    from turni_lab.experiments.runner import run_tasks
+
+    runs = tmp_path / "runs"
+    tasks = [
+        bootstrap.task("lin", "TurniLinear-v0", "homeokinesis", "passive", "backprop", 2, 400, runs),
+        bootstrap.task("phy", "Turni-v0", "turni", "passive", "backprop", 2, 100, runs),
+    ]
+    rows = run_tasks(bootstrap.run_config, tasks, runs, backend="inline", progress=False)
+    assert [r["seed"] for r in rows] == [100, 101, 100, 101]
+    for r in rows:
+        assert set(bootstrap.MEASURES) <= set(r), sorted(set(bootstrap.MEASURES) - set(r))
+        assert r["regime"] in ("active", "saturated", "dead", "quiet")
+    assert all(np.isfinite(r["c_gain"]) for r in rows[:2]), "the learnt controller records its gain"
+    assert all(np.isnan(r["c_gain"]) for r in rows[2:]), "a fixed controller has no C"
+    assert all(0 < r["coverage"] <= 1 for r in rows[2:]) and all(np.isnan(r["coverage"]) for r in rows[:2])
+    with np.load(bootstrap.trace_path(tasks[0])) as data:
+        assert data["record_C"].shape[1:] == (2, 2, 2) and data["det"].shape == (400 // bootstrap.BLOCK, 2)
+    stamp = bootstrap.trace_path(tasks[1]).stat().st_mtime_ns
+    again = run_tasks(bootstrap.run_config, tasks, runs, backend="inline", progress=False)
+    assert [r["seed"] for r in again] == [r["seed"] for r in rows]
+    assert bootstrap.trace_path(tasks[1]).stat().st_mtime_ns == stamp, (
+        "finished configurations are not redone"
+    )
+
+
+def test_plan_covers_learnt_and_fixed_controllers_and_both_envs(tmp_path) -> None:  # noqa: ANN001
+    t = bootstrap.plan(tmp_path, 25, 20000, 20000)
+    assert {k["controller"] for k in t.values()} == {"homeokinesis", "prediction", "turni", "straight"}
+    assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0"}
+    assert {k["strategy"] for k in t.values()} == {"passive", "middle", "farlimit", "faradapt"}
+    assert all(k["seeds"] == 25 and k["steps"] == 20000 for k in t.values())
+
+
+def test_figures_cli_knows_the_chapter() -> None:
+    cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", "bootstrapp", "--out", "x"]
+    bad = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "4, 5, 6, bootstrap, got bootstrapp" in bad.stderr, bad.stderr
