@@ -7,7 +7,10 @@ R replicas (seeds x configurations) run in one batched loop over a vectorised wo
    shift v_t of that input, found before the weights change, and the virtual controller value
    ``y_virtual = y_{t-1} + v_t`` (§4.2). "The controller lives in the past" (§6.1): the virtual value
    belongs to time t-1 and is mixed into the next command.
-3. The controller gives y_K,t (sine controllers: a function of t; policies: of the latest x_t).
+   A controller that learns (agents.learning) then takes its own step on (its last input, x_t),
+   with the model after its step.
+3. The controller gives y_K,t (sine controllers: a function of t; policies: of the latest x_t; the
+   learnt controller: of x_{t-1}, "living in the past").
 4. The strategy mixes: ``y_t, active_t = strategy.mix(y_K,t, y_virtual, |v_t|)`` (§5.2.2, §6.2.1).
 5. The world steps with y_t and returns x_{t+1}.
 
