@@ -89,7 +89,7 @@ def test_figures_quick(tmp_path, chapter):
 
 def test_figures_bad_chapter(tmp_path):
     res = turni("figures", "--chapter", "9", "--out", str(tmp_path))
-    assert res.returncode == 2 and "--chapter must be one of 4, 5, 6, got 9" in res.stderr
+    assert res.returncode == 2 and "--chapter must be one of 4, 5, 6, bootstrap, got 9" in res.stderr
 
 
 @pytest.mark.parametrize(
