@@ -216,11 +216,14 @@ def largest_singular(A: np.ndarray) -> np.ndarray:
 
 class ControllerRecord(NamedTuple):
     """What the controller recorded every ``ctrl_record`` steps: steps (K,), C (K, R, 2, n),
-    h (K, R, 2), the loop gain |L| (K, R) and |C| (K, R) (largest singular values), the error E (K, R)."""
+    h (K, R, 2), the model's W (K, R, n, 2) (x = W y of eq. 6.3; the MLP's Jacobian d psi / d y at the
+    command; NaN before the model's first step), the loop gain |L| (K, R) and |C| (K, R) (largest
+    singular values), the error E (K, R)."""
 
     steps: np.ndarray
     C: np.ndarray
     h: np.ndarray
+    W: np.ndarray
     loop_gain: np.ndarray
     c_gain: np.ndarray
     error: np.ndarray
@@ -238,6 +241,7 @@ class LearningController:
         self.params = LearningParams() if params is None else params
         self.name = self.rule
         self.R = 0
+        self._kernels: Any = None  # agents.learning_kernel, imported on first use (numba)
 
     # -- the loop's hooks --------------------------------------------------------------------------------
     def reset(self, seeds: Sequence[int], obs: np.ndarray) -> None:
@@ -261,10 +265,12 @@ class LearningController:
         self.x_prev = x
         if t % self.params.ctrl_record == 0:
             self._record(t)
-        from agents.learning_kernel import command
+        if self._kernels is None:
+            from agents import learning_kernel
 
+            self._kernels = learning_kernel
         y = np.empty((self.R, 2))
-        command(self.C, self.h, np.ascontiguousarray(self.u), y)  # tanh(C u + h), compiled
+        self._kernels.command(self.C, self.h, np.ascontiguousarray(self.u), y)  # tanh(C u + h), compiled
         return y
 
     def learn(self, model: Any, x: np.ndarray) -> None:
@@ -273,12 +279,15 @@ class LearningController:
         x = np.asarray(x, dtype=np.float64)
         self._model = model
         if self.n == 2 and model.linear:  # the compiled step (agents/learning_kernel.py), same formulas
-            from agents.learning_kernel import step_linear2
+            if self._kernels is None:
+                from agents import learning_kernel
 
-            E = np.empty(self.R)
-            step_linear2(self.rule == "homeokinesis", p.ctrl_gradient == "der", self.C, self.h, self.u, x,
-                         model.weights(), p.ctrl_reg, p.ctrl_eps, p.ctrl_eps_h, p.ctrl_clip, E)  # fmt: skip
-            self.last_error = E
+                self._kernels = learning_kernel
+            W = model.groups[0][2].W if len(model.groups) == 1 else model.weights()
+            E = self.last_error = np.empty(self.R)
+            homeo, der = self.rule == "homeokinesis", p.ctrl_gradient == "der"
+            self._kernels.step_linear2(homeo, der, self.C, self.h, self.u, x, W, p.ctrl_reg, p.ctrl_eps,
+                                       p.ctrl_eps_h, p.ctrl_clip, E)  # fmt: skip
             return
         self.learn_numpy(model, x)
 
@@ -310,10 +319,14 @@ class LearningController:
         r["C"].append(self.C.copy())
         r["h"].append(self.h.copy())
         gain = np.full(self.R, np.nan)  # |L| at the new command (NaN before the model's first step)
+        W = np.full((self.R, self.n, 2), np.nan)
         if self._model is not None:
-            L = self.loop_jacobian(self._model)
+            y = np.tanh(np.einsum("rij,rj->ri", self.C, self.u) + self.h)
+            W = model_terms(self._model, y).M
+            L = W * (1.0 - y * y)[:, None, :] @ self.C
             finite = np.isfinite(L).all(axis=(1, 2))
             gain[finite] = largest_singular(L[finite])
+        r["W"].append(W)
         r["loop_gain"].append(gain)
         r["c_gain"].append(largest_singular(self.C))
         r["error"].append(np.array(self.last_error, dtype=np.float64))
@@ -323,7 +336,9 @@ class LearningController:
         if not self._rec["steps"]:
             e = np.empty
             R, n = self.R, self.n
-            return ControllerRecord(e(0, int), e((0, R, 2, n)), e((0, R, 2)), e((0, R)), e((0, R)), e((0, R)))
+            return ControllerRecord(
+                e(0, int), e((0, R, 2, n)), e((0, R, 2)), e((0, R, n, 2)), e((0, R)), e((0, R)), e((0, R))
+            )
         return ControllerRecord(*(np.stack(self._rec[k]) for k in ControllerRecord._fields))
 
     def config(self) -> dict[str, Any]:

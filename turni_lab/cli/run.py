@@ -262,6 +262,8 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
     bar = progress_bar(steps, args.no_progress, label)
     live = log is not None and log.mode != "save"
     chunk = LIVE_CHUNK if live else RUN_CHUNK
+    record = getattr(loop.controller, "record", None)  # a learnt controller: C, W and the gains too
+    since = 0
     trace = Trace.empty(steps, loop.R, pose=loop.world.has_pose)
     stop: list[int] = []
 
@@ -281,6 +283,10 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                 loop.run(n, trace=trace, offset=done, progress=bar.update)
             if log is not None:
                 log.log_trace(trace, start=start, steps=slice(done, done + n))
+                if record is not None:
+                    from agents.rerun_log import log_controller
+
+                    since = log_controller(log, record(), since=since)
             done += n
     except KeyboardInterrupt:  # a second signal within a chunk: the loop's state is mid-step, not kept
         print("\nturni run: interrupted twice; nothing of the current chunk is kept", file=sys.stderr)
@@ -321,6 +327,16 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
         print(f"  {name:9s} {summary[key]:.4g}")
     if loop.model.linear:
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
+    if record is not None:
+        from agents.behaviour import measure
+
+        m = measure(trace, record(), arena_size=getattr(loop.world, "arena_size", None),
+                    contacts=getattr(loop.world, "contacts", None))  # fmt: skip
+        print(f"  learnt controller (last quarter): regime {m['regime'][0]}, "
+              f"mean |y| {m['mean_abs_y'][0]:.3g}, var y {m['var_y'][0]:.3g}, "
+              f"|L| {m['loop_gain'][0]:.3g}, |C| {m['c_gain'][0]:.3g}")  # fmt: skip
+        print(f"  C = {np.array2string(loop.controller.C[0], precision=4)}, "
+              f"h = {np.array2string(loop.controller.h[0], precision=4)}")  # fmt: skip
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
