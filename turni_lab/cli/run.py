@@ -327,6 +327,7 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
         print(f"  {name:9s} {summary[key]:.4g}")
     if loop.model.linear:
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
+    record = getattr(loop.controller, "record", None)  # a learnt controller's C, W and gains
     if record is not None:
         from agents.behaviour import measure
 
