@@ -4,12 +4,15 @@ Entity paths (one replica per recording)::
 
     model/det          det W, or det of the model's Jacobian (MLP)
     speed/forward      (x1 + x2) / 2
-    speed/turn         (x1 - x2) / 2
+    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
     shift/norm         |v|
     shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
     strategy/active    1 while the virtual value drives the robot, else 0
     world/arena        the walls (Turni-v0, static)
     world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
+    world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
+    sensors/measured/<name>, sensors/predicted/<name>
+                       each sensor value x_{t+1} and the model's prediction of it (if traced)
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
@@ -168,7 +171,10 @@ def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str
     raise RuntimeError(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
-def blueprint(world: bool = False) -> Any:
+SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
+
+
+def blueprint(world: bool = False, sensors: bool = False) -> Any:
     """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
     with the robot's trajectory and heading for Turni-v0."""
     import rerun.blueprint as rrb
@@ -179,12 +185,15 @@ def blueprint(world: bool = False) -> Any:
         rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
         rrb.TimeSeriesView(origin="/strategy", name="active learning"),
         rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
+        *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
         return rrb.Blueprint(plots, collapse_panels=True)
     history = rrb.VisibleTimeRange("step", start=rrb.TimeRangeBoundary.infinite(),
                                    end=rrb.TimeRangeBoundary.cursor_relative())  # fmt: skip
-    arena = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/robot"], name="arena")
+    arena = rrb.Spatial2DView(
+        origin="/world", contents=["/world/arena", "/world/robot", "/world/ir"], name="arena"
+    )
     trajectory = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/trajectory"],
                                    name="trajectory", time_ranges=history)  # fmt: skip
     return rrb.Blueprint(rrb.Horizontal(plots, rrb.Vertical(arena, trajectory)), collapse_panels=True)
@@ -205,6 +214,8 @@ class RerunLog:
         arena_size: float = 1.0,
         app_id: str = "turni",
         recording_id: str | None = None,
+        sensors: bool = False,
+        geometry: Any = None,
     ) -> None:
         import rerun as rr
 
@@ -214,7 +225,7 @@ class RerunLog:
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         self.world = world
         self.path: Path | None = None
-        bp = blueprint(world)
+        bp = blueprint(world, sensors)
         if mode == "spawn":
             try:
                 self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
@@ -235,16 +246,24 @@ class RerunLog:
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
-        self._styles(arena_size)
+        self._styles(arena_size, geometry)
 
-    def _styles(self, arena_size: float) -> None:
+    def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
         for path, (name, colour) in SERIES.items():
             self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
         if self.world:
             h = arena_size / 2
             square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-            self.rec.log("world/arena", rr.LineStrips2D([square], colors=[(70, 70, 70)]), static=True)
+            strips = [square]
+            if geometry is not None:  # turni_env.arenas.ArenaGeometry: pillars and blocks
+                a = np.linspace(0.0, 2 * np.pi, 33)
+                strips += [np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1).tolist()
+                           for x, y, r in geometry.circles]  # fmt: skip
+                strips += [
+                    [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]] for x0, y0, x1, y1 in geometry.boxes
+                ]
+            self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""
@@ -266,6 +285,31 @@ class RerunLog:
                                   columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
             dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
             self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+        if trace.sensors is not None:
+            self._log_sensors(trace, replica, rows, times, first)
+
+    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
+        """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one log per step)."""
+        rr = self.rr
+        measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
+        predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
+        for k in range(measured.shape[1]):
+            name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
+            for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
+                self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
+                                      columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+        if not (self.world and trace.pose is not None and measured.shape[1] == 10):
+            return
+        from turni_env.ir import IRArray
+        from turni_env.turni import BODY_RADIUS
+
+        ir = IRArray(BODY_RADIUS, 0.05, 0.01)
+        pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
+        for i, (x, y, theta) in enumerate(pose):
+            rays = ir.rays(x, y, np.cos(theta), np.sin(theta))
+            colours = [(int(80 + 175 * min(max(v, 0.0), 1.0)), 60, 60) for v in measured[i, 2:]]
+            self.rec.set_time("step", sequence=first + i)
+            self.rec.log("world/ir", rr.LineStrips2D([list(r) for r in rays], colors=colours))
 
     def log_step(
         self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None
@@ -321,3 +365,54 @@ def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         order = np.argsort(steps, kind="stable")
         out[entity] = (steps[order], values[order])
     return out
+
+
+# -- the learnt controller (issue 11): C and W as matrix views, the gains as series --------------------------
+CONTROLLER_SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (record field, colour)
+    "controller/loop_gain": ("loop_gain", (0, 0, 0)),
+    "controller/c_gain": ("c_gain", (220, 40, 40)),
+    "controller/error": ("error", (150, 60, 170)),
+}
+
+
+def controller_blueprint(world: bool = False) -> Any:
+    """The default layout plus the learnt controller's views: C and the model's W as small tensor views
+    (LpzRobots' matrix viewers) beside the loop gain |L| and |C| and the controller's error E."""
+    import rerun.blueprint as rrb
+
+    base = blueprint(world)
+    matrices = rrb.Vertical(
+        rrb.TensorView(origin="/controller/C", name="controller matrix C (motor x sensor)"),
+        rrb.TensorView(origin="/model/W", name="model W (sensor x motor)"),
+        rrb.TimeSeriesView(
+            origin="/controller",
+            contents=["/controller/loop_gain", "/controller/c_gain"],
+            name="gains |L|, |C|",
+        ),  # fmt: skip
+        rrb.TimeSeriesView(origin="/controller", contents=["/controller/error"], name="controller error E"),
+    )
+    return rrb.Blueprint(rrb.Horizontal(base.root_container, matrices), collapse_panels=True)
+
+
+def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0) -> int:
+    """Log a learnt controller's record (agents.learning.ControllerRecord) of ``replica``: C and W as
+    tensors at each recorded step >= ``since``, the gains and E as series; the controller blueprint is
+    sent the first time (``since == 0``). Returns the next ``since`` (for chunked live logging)."""
+    rr = log.rr
+    sel = np.flatnonzero(np.asarray(record.steps) >= since)
+    if since == 0:
+        log.rec.send_blueprint(controller_blueprint(log.world))
+        for path, (name, colour) in CONTROLLER_SERIES.items():
+            log.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+    if sel.size == 0:
+        return since
+    steps = np.asarray(record.steps)[sel]
+    for k, t in zip(sel, steps, strict=True):
+        log.rec.set_time("step", sequence=int(t))
+        log.rec.log("controller/C", rr.Tensor(record.C[k, replica], dim_names=["motor", "sensor"]))
+        log.rec.log("model/W", rr.Tensor(record.W[k, replica], dim_names=["sensor", "motor"]))
+    times = [rr.TimeColumn("step", sequence=steps)]
+    for path, (name, _) in CONTROLLER_SERIES.items():
+        values = np.asarray(getattr(record, name)[sel, replica], dtype=np.float64)
+        log.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+    return int(steps[-1]) + 1

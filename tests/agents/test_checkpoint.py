@@ -17,7 +17,7 @@ def _loop(world=None):
     learners = ["backprop", "backmodel", "backmodel", "backmodel-fullbp", "backmodelgiant", "backmodel"]
     return build_loop("TurniLinear-v0", turni(0.07), strategies, learners, [0, 1, 2, 3, 4, 5],
                       StrategyParams(limit=4, beta=0.05), ModelParams(init="0.2", damping=0.002),
-                      world or WorldParams(noise="coloured", tau=3.0))  # fmt: skip
+                      world or WorldParams(tau=3.0))  # fmt: skip
 
 
 @pytest.mark.parametrize("fast", [True, False])
@@ -69,3 +69,17 @@ def test_unreadable_and_mismatched_checkpoints(tmp_path):
     other = build_loop("TurniLinear-v0", turni(), ["far"], ["backmodel"], [9])
     with pytest.raises(ValueError, match="seeds"):
         checkpoint.load(path, loop=other)
+
+
+def test_resume_with_state_inputs_keeps_the_previous_sensor_values(tmp_path):
+    """model_inputs = action+obs: the pattern needs x_{t-1}, which the checkpoint holds."""
+    mp = ModelParams(hidden=3, model_inputs="action+obs")
+    a = build_loop("TurniLinear-v0", turni(), ["farlimit", "passive"], ["backmodel", "backprop"], [0, 1],
+                   model_params=mp)  # fmt: skip
+    a.run(120)
+    path = checkpoint.save(a, tmp_path / "agent.npz")
+    expected = a.run(200)
+    b = checkpoint.load(path)
+    got = b.run(200)
+    for key, value in expected.arrays().items():
+        np.testing.assert_array_equal(got.arrays()[key], value, err_msg=key)
