@@ -17,7 +17,9 @@ Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2
 eq. 6.1 world, strategy mix): ~150 flops of scalar code (forward, backward, update and each shift
 iteration are 8-16 flops; the strategy and world ~30) -> ~50 ns at ~3 Gflop/s of scalar numba code;
 memory ~100 bytes per agent-step (trace rows written, noise read) -> ~20 ns at ~5 GB/s. So ~0.1-0.2 s
-for 2.5 M agent-steps is the floor; everything above it is per-call and per-iteration overhead.
+for 2.5 M agent-steps is the floor; everything above it is per-call and per-iteration overhead. The
+bench reports the memory term with the bandwidth measured in the same run and the compute term at an
+assumed 3 Gflop/s (``AGENT_STEP_FLOPS``, ``AGENT_STEP_BYTES``, ``SCALAR_FLOPS_PER_S``).
 """
 
 from __future__ import annotations
@@ -35,6 +37,23 @@ PAIRS = (
     ("faradapt", "backmodel"),
 )  # fmt: skip
 SCALING_R = (1, 10, 100, 1000, 10000)
+# The physical limit of one agent-step (module docstring): its arithmetic and memory traffic, estimated
+# by counting the operations of agents/fast.py's kernel and worldmodels' BACKMODEL step on the 2x2 model.
+AGENT_STEP_FLOPS = 150.0
+AGENT_STEP_BYTES = 100.0
+SCALAR_FLOPS_PER_S = 3e9  # an assumption for scalar (not vectorised) compiled code on one core
+
+
+def _bandwidth() -> float:
+    """Bytes/s of a large numpy copy on this machine, now (read + write counted)."""
+    a = np.ones(2**24)
+    b = np.empty_like(a)
+    best = np.inf
+    for _ in range(3):
+        start = time.perf_counter()
+        np.copyto(b, a)
+        best = min(best, time.perf_counter() - start)
+    return 2 * a.nbytes / best
 
 
 def _loop(seeds: int, pairs=PAIRS):  # noqa: ANN001, ANN202
@@ -151,7 +170,12 @@ def run(quick: bool = False) -> dict[str, float]:
         f"{prefix}/fast+linesearch/agent_steps_per_s": round(ls_rate, 1),
         f"{prefix}/fast+linesearch/seconds_for_2.5M_agent_steps": round(2.5e6 / ls_rate, 2),
         f"{prefix}/fast+linesearch_over_fast": round(ls_rate / fast_rate, 3),
-        f"{prefix}/physical_limit_estimate/seconds_for_2.5M_agent_steps": 0.15,
+        f"{prefix}/physical_limit/memory_seconds_for_2.5M_agent_steps": round(
+            2.5e6 * AGENT_STEP_BYTES / _bandwidth(), 4
+        ),
+        f"{prefix}/physical_limit/compute_seconds_for_2.5M_agent_steps_at_3Gflops": round(
+            2.5e6 * AGENT_STEP_FLOPS / SCALAR_FLOPS_PER_S, 4
+        ),
     }
     for method in ("loop", "linesearch"):
         out[f"{prefix}/backmodel/{method}/mean_shift_iterations_at_end"] = round(
