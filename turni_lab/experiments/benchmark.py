@@ -103,7 +103,10 @@ def _chapter_seconds(chapter: int, quick: bool) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", str(chapter), "--out", tmp]
         start = time.perf_counter()
-        subprocess.run(cmd + (["--quick"] if quick else []), check=True, capture_output=True)
+        done = subprocess.run(cmd + (["--quick"] if quick else []), capture_output=True, text=True)
+        if done.returncode != 0:
+            tail = done.stderr.strip().splitlines()[-1:] or ["(no message)"]
+            raise RuntimeError(f"turni figures --chapter {chapter} failed: {tail[0]}")
         return time.perf_counter() - start
 
 
@@ -142,13 +145,14 @@ def run(quick: bool = False) -> dict[str, float]:
     out[f"{prefix}/subgrid-bp-fullbp/inline/seconds"] = round(wall_in, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2/seconds"] = round(wall_pool, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2_speedup"] = round(wall_in / wall_pool, 3)
-    out.update(chapters(quick))
     try:
         ray_start, wall_ray = _time_grid_ray(sub)
     except ImportError:  # the ray extra is not installed: no Ray figures
+        out.update(chapters(quick))
         return out
     out[f"{prefix}/subgrid-bp-fullbp/ray2/start_seconds"] = round(ray_start, 2)
     out[f"{prefix}/subgrid-bp-fullbp/ray2/seconds"] = round(wall_ray, 2)
     out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup"] = round(wall_in / wall_ray, 3)
     out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup_with_start"] = round(wall_in / (wall_ray + ray_start), 3)
+    out.update(chapters(quick))  # last: a failing chapter raises after the grid figures are measured
     return out
