@@ -42,6 +42,48 @@ def test_without_the_gate_middle_stays_wrong_signed():  # the control: the test 
     assert np.all(thesis.det[-500:].mean(axis=0) < 0)
 
 
+# Basin (b), the forward direction wrong-signed: W = P diag(-0.15, 1) P^T in the (forward, turn) basis
+# P = [(1, 1), (1, -1)] / sqrt(2) (measured: passive and MIDDLE a0.3 seeds end there, forward gain ~ -0.15).
+_P = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2.0)
+W_FORWARD_WRONG = _P @ np.diag([-0.15, 1.0]) @ _P.T
+
+
+def _from_forward_wrong(strategy: str, **kw):  # noqa: ANN202
+    R = len(SEEDS)
+    loop = build_loop(
+        "TurniLinear-v0", turni(), [strategy] * R, ["backmodel"] * R, SEEDS, StrategyParams(**kw)
+    )
+    ((_, _, net, _),) = loop.model.groups
+    net.W[:] = np.broadcast_to(W_FORWARD_WRONG.T.reshape(4), (R, 4))
+    assert np.all(loop.model.det(loop.y_prev) < 0), "the constructed W must be wrong-signed"
+    return loop.run(2000)
+
+
+@pytest.mark.parametrize(
+    ("strategy", "kw"), [("middle", {"gate": True}), ("far", {"gate": True}), ("faradapt", {})]
+)
+def test_gate_corrects_a_forward_wrong_model_within_1500_steps(strategy, kw):
+    # Round 1 claimed no command could undo basin (b); measured, the undamped gated strategies do (20 seeds:
+    # first det > 0 after at most 738 / 297 / 297 steps); docs/interpretation/loop.md, "basin (b)".
+    tr = _from_forward_wrong(strategy, **kw)
+    first = np.argmax(tr.det > 0, axis=0)
+    assert np.all(tr.det[first, range(len(SEEDS))] > 0) and first.max() < 1500, f"first det > 0 at {first}"
+    assert np.all(tr.det[-300:].mean(axis=0) > 0), f"{strategy}: det at the end {tr.det[-300:].mean(axis=0)}"
+
+
+@pytest.mark.parametrize(
+    ("strategy", "kw"),
+    [("passive", {}), ("middle", {}), ("middle", {"alpha": 0.3, "gate": True}), ("farlimit", {"gate": True})],
+)
+def test_forward_wrong_model_stays_without_an_undamped_burst(strategy, kw):
+    # The controls, and the measured limits of the gate: alpha 0.3 damps the forward period-2 overshoot,
+    # FARLIMIT's k = 10 cuts it, so neither reaches the motor limit where the shift stops following.
+    tr = _from_forward_wrong(strategy, **kw)
+    assert np.all(tr.det[-300:].mean(axis=0) < 0), (
+        f"{strategy} {kw}: det at the end {tr.det[-300:].mean(axis=0)}"
+    )
+
+
 def test_gate_blocks_shifts_at_or_below_the_running_threshold():
     s = make_strategy("middle", StrategyParams(gate=True, rho0=0.5, beta=0.5), 2)
     y, active = s.mix(np.zeros((2, 2)), np.full((2, 2), 0.4), np.array([0.5, 0.6]))
