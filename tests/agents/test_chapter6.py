@@ -19,3 +19,17 @@ def test_quick_chapter6_writes_figures_and_report(tmp_path):
     assert verdicts >= 19  # every claim has a verdict (the headline mentions 'does not reproduce' too)
     assert "claims reproduce" in text and "Investigations" in text
     assert "## The strategies against PPO curiosity" in text and "--sb3" in text  # says how to add it
+    assert "Not run for this report: `turni figures --chapter 6 --basins" in text  # the map is its own step
+
+
+def test_basin_map_is_its_own_resumable_step_the_report_includes(tmp_path):
+    from turni_lab.experiments.chapter6 import main
+    from turni_lab.experiments.chapter6.report import basin_map
+
+    text = main(tmp_path, quick=True, seeds=2, backend="inline", basins=True).read_text()
+    assert "### The basin map" in text and "5 seeds x 2000 steps per strategy and cell" in text
+    assert "| MIDDLE a0.1 +gate |" in text and "Turni-v0 row: 2 seeds x 300 steps" in text
+    assert (tmp_path / "figures" / "basin_map.png").stat().st_size > 10_000
+    lines = basin_map(tmp_path, quick=True, backend="inline", workers=None, run=False)  # read back, no run
+    assert lines[2].startswith(f"(Read from {tmp_path / 'basins'}") and "10 of 10 cells" in lines[2]
+    assert any(line.startswith("| MIDDLE a0.1 +gate |") for line in lines)

@@ -100,6 +100,7 @@ def test_figures_bad_chapter(tmp_path):
     ("flags", "message"),
     [
         (["--chapter", "4", "--sb3"], "--sb3 is for chapter 6, got --chapter 4"),
+        (["--chapter", "5", "--basins"], "--basins is for chapter 6, got --chapter 5"),
         (["--chapter", "6", "--finished-only"], "--finished-only is for chapters 4 and 5"),
     ],
 )

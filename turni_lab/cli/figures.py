@@ -64,11 +64,19 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="chapter 6: also compare the strategies with PPO curiosity and random actions "
         "(experiments.rl_compare, the rl extra; ~6 min per env) into OUT/sb3, the report's last section",
     )
+    parser.add_argument(
+        "--basins",
+        action="store_true",
+        default=None,
+        help="chapter 6: also run (or resume) the basin map, which seeds end wrong-signed (100 seeds x "
+        "20,000 steps per strategy and cell, ~5 min on 2 cores) into OUT/basins. Without it the report "
+        "shows the cells already finished there, or says how to run it",
+    )
 
 
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
            "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False)}  # fmt: skip
+           "sb3": (bool, False), "basins": (bool, False)}  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
@@ -97,6 +105,11 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if args.sb3 and args.chapter not in (6, "robot"):
         print(f"turni figures: error: --sb3 is for chapter 6, got --chapter {args.chapter}", file=sys.stderr)
+        return 2
+    if args.basins and args.chapter != 6:
+        print(
+            f"turni figures: error: --basins is for chapter 6, got --chapter {args.chapter}", file=sys.stderr
+        )
         return 2
     if args.finished_only and args.chapter == 6:
         print("turni figures: error: --finished-only is for chapters 4 and 5 (chapter 6 reuses finished "
@@ -139,6 +152,8 @@ def main(args: argparse.Namespace) -> int:
         kwargs.update(finished_only=args.finished_only)
     else:
         kwargs.update(sb3=args.sb3)
+        if args.chapter == 6:
+            kwargs.update(basins=args.basins)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:

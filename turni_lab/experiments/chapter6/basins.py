@@ -146,7 +146,7 @@ def figure(tab: dict[str, dict[str, dict[str, float]]], path: Path, key: str = "
     return save(fig, path, title="Basin map: wrong-signed fraction (second-half det < 0)")
 
 
-def report_lines(tab: dict[str, dict[str, dict[str, float]]], image: str, seeds: int, steps: int,
+def report_lines(tab: dict[str, dict[str, dict[str, float]]], image: str, seeds: int | str, steps: int | str,
                  turni_v0: dict[str, dict[str, float]] | None = None) -> list[str]:  # fmt: skip
     """The report's "Basin map" section: the figure, a table of wrong fractions and the targets."""
     names = list(tab)

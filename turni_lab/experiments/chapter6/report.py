@@ -77,11 +77,14 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
 
 
 def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process",
-         workers: int | None = None, sb3: bool = False) -> Path:  # fmt: skip
+         workers: int | None = None, sb3: bool = False, basins: bool = False) -> Path:  # fmt: skip
     """Run every chapter-6 configuration, draw Figs 6.3-6.7 and write ``out_dir/report.md`` (returned).
 
     sb3: also run the comparison with PPO curiosity and random actions (experiments.rl_compare, the rl
     extra) into ``out_dir/sb3``; its report becomes the last section (a finished one is reused).
+    basins: also run (or resume) the basin map (chapter6.basins, 100 seeds per strategy and cell, ~5 min
+    on 2 cores) into ``out_dir/basins``. Without it the report includes the cells already finished there
+    and says which were run; with none, how to run it.
     """
     import time
 
@@ -108,22 +111,50 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
 
         rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
     return write_report(out, t, rows, figures, seeds, steps, quick, wall,
-                        basin_map(out, quick, backend, workers))  # fmt: skip
+                        basin_map(out, quick, backend, workers, run=basins))  # fmt: skip
 
 
-def basin_map(out: Path, quick: bool, backend: str, workers: int | None) -> list[str]:
-    """The basin map (chapter6.basins) into ``out/basins``: its figure and the report's section."""
+def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bool = True) -> list[str]:
+    """The basin map (chapter6.basins) in ``out/basins``: its figure and the report's section.
+
+    run: run (or resume) it first; otherwise only the cells already finished in ``out/basins`` are shown
+    (the section says how many seeds and steps they had), or a line saying how to run it.
+    """
     from turni_lab.experiments.chapter6 import basins
+    from turni_lab.experiments.runner import read_results
 
     seeds, steps = (5, 2000) if quick else (100, 20000)
     v0_seeds, v0_steps = (2, 300) if quick else (20, 10000)  # pymunk: ~50x the linear world's cost
-    rows = basins.run(out / "basins", seeds, steps, backend, workers)
-    rows += basins.run(out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0")
-    tab = basins.table(rows)
+    if run:
+        basins.run(out / "basins", seeds, steps, backend, workers)
+        basins.run(out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0")
+    rows = [r for rs in read_results(out / "basins", repair=False).values() for r in rs]
+    linear = [r for r in rows if r.get("env") == "TurniLinear-v0"]
+    how = f"`turni figures --chapter 6 --basins --out {out}`"
+    if not linear:
+        return ["### The basin map: which seeds end wrong-signed", "",
+                f"Not run for this report: {how} runs it (100 seeds x 20,000 steps per strategy and cell, "
+                "~5 min on 2 cores, resumable) and adds it here.", ""]  # fmt: skip
+    seeds, steps = _sizes(linear)
+    tab = basins.table(linear)
     image = basins.figure(tab, out / "figures" / "basin_map.png")
-    v0 = basins.table(rows, env="Turni-v0").get("default")
+    v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
+    v0 = basins.table(v0_rows, env="Turni-v0").get("default") if v0_rows else None
     lines = basins.report_lines(tab, str(image.relative_to(out)), seeds, steps, v0)
+    if not run:
+        lines.insert(2, f"(Read from {out / 'basins'}, finished by an earlier {how}: {len(tab)} of "
+                     f"{len(basins.cells())} cells.)")  # fmt: skip
     if v0:
+        v0_seeds, v0_steps = _sizes(v0_rows)
         lines.insert(-1, f"(Turni-v0 row: {v0_seeds} seeds x {v0_steps} steps; the pymunk loop is the "
                      "reference path, ~50x slower than the compiled linear world.)")  # fmt: skip
     return lines
+
+
+def _sizes(rows: list[dict[str, Any]]) -> tuple[str, str]:
+    """The seeds and steps per cell the rows were run with ("100", or "5-100" when runs differ)."""
+    out = []
+    for key in ("seeds", "steps"):
+        vals = sorted({int(r[key]) for r in rows})
+        out.append(str(vals[0]) if len(vals) == 1 else f"{vals[0]}-{vals[-1]}")
+    return out[0], out[1]
