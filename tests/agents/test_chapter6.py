@@ -33,3 +33,5 @@ def test_basin_map_is_its_own_resumable_step_the_report_includes(tmp_path):
     lines = basin_map(tmp_path, quick=True, backend="inline", workers=None, run=False)  # read back, no run
     assert lines[2].startswith(f"(Read from {tmp_path / 'basins'}") and "10 of 10 cells" in lines[2]
     assert any(line.startswith("| MIDDLE a0.1 +gate |") for line in lines)
+    escape = [line for line in lines if line.startswith("| FARLIMIT k30 +gate |")]  # from constructed W
+    assert len(escape) == 1 and escape[0].count(" of 5 ") == 2, escape

@@ -123,6 +123,85 @@ def run(out_dir: Path, seeds: int = 100, steps: int = 20000, backend: str = "pro
                      desc=f"basin map ({seeds} seeds x {steps} steps per strategy and cell)")  # fmt: skip
 
 
+# The escape test (docs/interpretation/loop.md, "Basin (b)"): from a constructed wrong-signed W, which
+# strategies turn the sign. (a) one wheel wrong (MIDDLE's basin from a det < 0 start); (b) the forward
+# direction wrong, W = P diag(-0.15, 1) P^T in the (forward, turn) basis P = [(1, 1), (1, -1)] / sqrt(2).
+_P = np.array([[1.0, 1.0], [1.0, -1.0]]) / np.sqrt(2.0)
+CONSTRUCTED: dict[str, np.ndarray] = {
+    "a": np.array([[1.0, -0.07], [-0.06, -0.14]]),
+    "b": _P @ np.diag([-0.15, 1.0]) @ _P.T,
+}
+ESCAPE: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    ("passive", "passive", {}),
+    ("MIDDLE a0.1", "middle", {"alpha": 0.1}),
+    *((f"MIDDLE a{a} +gate", "middle", {"alpha": a, "gate": True}) for a in (0.1, 0.2, 0.25, 0.3)),
+    ("FAR +gate", "far", {"gate": True}),
+    *((f"FARLIMIT k{k} +gate", "farlimit", {"limit": k, "gate": True}) for k in (10, 30, 100)),
+    ("FARADAPT b0.01", "faradapt", {}),
+)
+
+
+def run_escape_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every ESCAPE strategy x seeds from the constructed W ``task['basin']``, default setting; one row
+    per (strategy, seed): det over the last 10 % of the steps, first step with det > 0 (-1: never)."""
+    from agents.controllers import make_controller
+    from agents.loop import build_loop
+    from agents.strategies import StrategyParams
+
+    n, steps = int(task["seeds"]), int(task["steps"])
+    labels = [lab for lab, _, _ in ESCAPE for _ in range(n)]
+    names = [s for _, s, _ in ESCAPE for _ in range(n)]
+    params = [StrategyParams(**kw) for _, _, kw in ESCAPE for _ in range(n)]
+    seeds = list(range(n)) * len(ESCAPE)
+    R = len(seeds)
+    loop = build_loop("TurniLinear-v0", make_controller("turni"), names, ["backmodel"] * R, seeds, params)
+    ((_, _, net, _),) = loop.model.groups
+    net.W[:] = np.broadcast_to(CONSTRUCTED[task["basin"]].T.reshape(4), (R, 4))  # x = W y, row-major W^T
+    det = loop.run(steps).det
+    end = det[-max(steps // 10, 1) :].mean(axis=0)
+    first = np.where((det > 0).any(axis=0), np.argmax(det > 0, axis=0), -1)
+    return [
+        {"strategy": lab, "seed": int(sd), "det_end": float(d), "first_positive": int(f)}
+        for lab, sd, d, f in zip(labels, seeds, end, first, strict=True)
+    ]
+
+
+def run_escape(out_dir: Path, seeds: int = 20, steps: int = 5000) -> list[dict[str, Any]]:
+    """Run (or resume) the escape test from both constructed W into ``out_dir``; returns every row."""
+    from turni_lab.experiments.runner import run_tasks
+
+    tasks_ = [{"basin": b, "seeds": int(seeds), "steps": int(steps)} for b in CONSTRUCTED]
+    return run_tasks(
+        run_escape_cell, tasks_, Path(out_dir), backend="inline", desc="escape from a constructed W"
+    )
+
+
+def escape_lines(rows: list[dict[str, Any]]) -> list[str]:
+    """The report's table of the escape test: seeds with det > 0 at the end, latest first det > 0."""
+    if not rows:
+        return []
+    n, steps = rows[0]["seeds"], rows[0]["steps"]
+    lines = [
+        "From a constructed wrong-signed W (default setting otherwise; docs/interpretation/loop.md, "
+        f"'Basin (b)'), {n} seeds x {steps} steps: seeds with det > 0 over the last 10 % of the steps, "
+        "and the latest first step with det > 0 among them. (a) one wheel wrong, W = "
+        f"{CONSTRUCTED['a'].round(2).tolist()}; (b) the forward direction wrong, W = "
+        f"{CONSTRUCTED['b'].round(3).tolist()}.", "",
+        "| strategy | (a) det > 0 at the end | (a) first det > 0 | (b) det > 0 at the end "
+        "| (b) first det > 0 |",
+        "|---|---|---|---|---|",
+    ]  # fmt: skip
+    for lab, _, _ in ESCAPE:
+        cells_ = []
+        for b in CONSTRUCTED:
+            rs = [r for r in rows if r["basin"] == b and r["strategy"] == lab]
+            ok = [r for r in rs if r["det_end"] > 0]
+            firsts = [r["first_positive"] for r in ok]
+            cells_ += [f"{len(ok)} of {len(rs)}", str(max(firsts)) if firsts else "never"]
+        lines.append(f"| {lab} | " + " | ".join(cells_) + " |")
+    return lines + [""]
+
+
 def figure(tab: dict[str, dict[str, dict[str, float]]], path: Path, key: str = "wrong") -> Path:
     """Heat map: strategies (rows) x cells (columns), the fraction of wrong-signed seeds in each."""
     from turni_lab.experiments.plotting import new_figure, save

@@ -128,6 +128,7 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
     if run:
         basins.run(out / "basins", seeds, steps, backend, workers)
         basins.run(out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0")
+        basins.run_escape(out / "basins" / "escape", *((5, 1000) if quick else (20, 5000)))
     rows = [r for rs in read_results(out / "basins", repair=False).values() for r in rs]
     linear = [r for r in rows if r.get("env") == "TurniLinear-v0"]
     how = f"`turni figures --chapter 6 --basins --out {out}`"
@@ -141,6 +142,8 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
     v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
     v0 = basins.table(v0_rows, env="Turni-v0").get("default") if v0_rows else None
     lines = basins.report_lines(tab, str(image.relative_to(out)), seeds, steps, v0)
+    escape = [r for rs in read_results(out / "basins" / "escape", repair=False).values() for r in rs]
+    lines += basins.escape_lines(escape)
     if not run:
         lines.insert(2, f"(Read from {out / 'basins'}, finished by an earlier {how}: {len(tab)} of "
                      f"{len(basins.cells())} cells.)")  # fmt: skip
