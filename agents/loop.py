@@ -79,6 +79,14 @@ class SensorimotorLoop:
         if callable(getattr(controller, "reset", None)):  # a learning controller: tabula rasa per replica
             controller.reset(self.seeds, self.obs)
 
+    def empty_trace(self, steps: int) -> Trace:
+        """A Trace of ``steps`` rows with every field this loop records (pose and contacts on the physics
+        robots, sensors and predictions when ``record_sensors``)."""
+        n_rec = self.world.n_obs if self.record_sensors else 0
+        return Trace.empty(
+            steps, self.R, pose=self.world.has_pose, contact=self.world.has_pose, sensors=n_rec
+        )
+
     def run(
         self,
         steps: int,
@@ -95,10 +103,7 @@ class SensorimotorLoop:
         """
         R = self.R
         if trace is None:
-            n_rec = self.world.n_obs if self.record_sensors else 0
-            trace = Trace.empty(
-                steps, R, pose=self.world.has_pose, contact=self.world.has_pose, sensors=n_rec
-            )
+            trace = self.empty_trace(steps)
             offset = 0
         from agents import fast as fast_path
 

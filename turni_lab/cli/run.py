@@ -160,7 +160,8 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"turni run: error: {err}", file=sys.stderr)
         return 2
-    values = {"env": env, "controller": (loop.config.get("controller") or {}).get("name", "policy"),
+    name = (loop.config.get("controller") or {}).get("name") or getattr(loop.controller, "name", "policy")
+    values = {"env": env, "controller": name,
               "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
     values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
     return _run(args, loop, values, rerun)
@@ -245,8 +246,6 @@ RUN_CHUNK = 20_000  # steps per loop.run call: a Ctrl-C/SIGTERM stops at the end
 def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tuple[str, Any] | None) -> int:
     import signal
 
-    from agents.types import Trace
-
     log = None
     if rerun is not None:
         from agents.rerun_log import RerunLog
@@ -264,7 +263,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
     chunk = LIVE_CHUNK if live else RUN_CHUNK
     record = getattr(loop.controller, "record", None)  # a learnt controller: C, W and the gains too
     since = 0
-    trace = Trace.empty(steps, loop.R, pose=loop.world.has_pose)
+    trace = loop.empty_trace(steps)
     stop: list[int] = []
 
     def deferred(signum: int, frame: Any) -> None:  # first signal: finish the chunk; second: now

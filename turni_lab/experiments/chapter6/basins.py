@@ -26,6 +26,8 @@ FACTORS: dict[str, tuple[Any, ...]] = {
     "damping": (0.0, 0.001, 0.01),
     "controller": ("turni", "straight"),
 }
+# the map's noise colours as the envs' low-pass time constant tau (1 white; 10 the chapter's coloured)
+COLOURS: dict[str, float] = {"white": 1.0, "coloured": 10.0}
 # (label, strategy, StrategyParams overrides): the thesis's strategies, then the same with the gate
 THESIS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("MIDDLE a0.1", "middle", {"alpha": 0.1}),
@@ -76,7 +78,7 @@ def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
     loop = build_loop(
         task["env"], make_controller(task["controller"]), names, ["backmodel"] * len(names), seeds, params,
         ModelParams(init=task["init"], damping=float(task["damping"])),
-        WorldParams(sigma=float(task["sigma"]), noise=task["noise"]),
+        WorldParams(sigma=float(task["sigma"]), tau=COLOURS[task["noise"]]),
     )  # fmt: skip
     det0 = loop.model.det(loop.y_prev)
     s = summarize(loop.run(int(task["steps"])), loop.model.finite())
