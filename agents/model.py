@@ -30,6 +30,7 @@ import numpy as np
 
 from agents.params import ModelParams, init_scale
 from worldmodels import RULES, LearnParams, Network, NetworkSpec, make_learner
+from worldmodels.rules import Learner
 
 
 def check_rule(name: str) -> str:
@@ -95,12 +96,10 @@ class WorldModel:
         self.spec = network_spec(params, self.n_in, n_obs)
         self.linear = params.hidden == 0
         learn = learn_params(params)
-        self.groups: list[
-            tuple[str, np.ndarray, object, object]
-        ] = []  # (rule, replica indices, net, learner)
+        self.groups: list[tuple[str, np.ndarray, Network, Learner]] = []  # (rule, replicas, net, learner)
         for rule in dict.fromkeys(self.rules):
             idx = np.flatnonzero(np.array(self.rules) == rule)
-            net = initial_network(params, self.spec, [rngs[i] for i in idx])
+            net = initial_network(params, self.spec, [rngs[int(i)] for i in idx])
             self.groups.append((rule, idx, net, make_learner(rule, net, learn)))
         self._contiguous = [
             slice(int(idx[0]), int(idx[-1]) + 1)

@@ -32,7 +32,7 @@ env = gym.make("Turni-v0", task="forward")
 obs, info = env.reset(seed=1)
 episode_return = 0.0
 for _ in range(1000):
-    action, _ = model.predict(obs, deterministic=True)
+    action = model.predict(obs, deterministic=True)[0]
     obs, reward, terminated, truncated, info = env.step(action)
     episode_return += float(reward)
     if terminated or truncated:

@@ -108,7 +108,7 @@ def make_params(cls: type, params: Any, kwargs: dict[str, Any]) -> Any:
         return cls(**kwargs)
     if not isinstance(params, cls):
         raise ValueError(f"params must be a {cls.__name__} or None, got {type(params).__name__}")
-    return dataclasses.replace(params, **kwargs)
+    return dataclasses.replace(params, **kwargs)  # type: ignore[type-var]  # cls is a dataclass
 
 
 class TurniLinearEnv(gym.Env[np.ndarray, np.ndarray]):

@@ -133,13 +133,17 @@ class TurniLinearVectorEnv(VectorEnv):
             seeds: list[int | None] | None = None if self._started else [None] * self.num_envs
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
             seeds = [int(seed) + i for i in range(self.num_envs)]
-        else:
+        elif isinstance(seed, (list, tuple)):
             seeds = list(seed)
             if len(seeds) != self.num_envs:
                 raise ValueError(
                     f"seed must be an int, None or a list of num_envs={self.num_envs} seeds, "
                     f"got a list of length {len(seeds)}"
                 )
+        else:
+            raise ValueError(
+                f"seed must be an int, None or a list of num_envs={self.num_envs} seeds, got {seed!r}"
+            )
         super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
         rngs = None if seeds is None else [seeding.np_random(s)[0] for s in seeds]
         eta = self._noise.reset(rngs)

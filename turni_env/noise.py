@@ -119,6 +119,7 @@ class NoiseStream:
 
     def _row(self) -> tuple[list[float], list[float]]:
         if self._k >= BLOCK:
+            assert self._rng is not None, "NoiseStream.reset(rng) comes before the first draw"
             raw = draw_innovations(self._rng, self.params.noise, (BLOCK, self.n))
             self._raw = raw.tolist()
             self._scaled = (raw * self._bs).tolist()

@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
@@ -57,6 +58,7 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
     def _on_training_start(self) -> None:
         self._task = np.zeros(self.training_env.num_envs)
         space = self.training_env.action_space
+        assert isinstance(space, gym.spaces.Box), f"turni train needs a Box action space, got {space}"
         self._low, self._high = space.low, space.high
         if self.progress:
             from tqdm.auto import tqdm

@@ -302,7 +302,7 @@ def make_vec(
             params.env, num_envs=params.n_envs, vectorization_mode="vector_entry_point", **(env_kwargs or {})
         )
         return VecMonitor(to_sb3(envs), filename=None if monitor_dir is None else str(monitor_dir / "vec"))
-    factories = [
+    factories: list[Callable[[], gym.Env]] = [
         functools.partial(
             make_env, params.env, env_kwargs, params.curiosity(), params.strategy, strategy_params, model,
             monitor_file=None if monitor_dir is None else str(monitor_dir / str(i)),
@@ -442,7 +442,7 @@ def train(
 
         recorder = Recorder(rerun.log_step if rerun.mode != "save" else None)
     curve = CurveCallback(planned, params.progress, recorder, ZERO_REWARD_HINT, warn)
-    callbacks = [curve]
+    callbacks: list[Any] = [curve]
     eval_env = None
     if params.eval_freq > 0:
         limit = {"max_episode_steps": params.eval_max_steps} if params.eval_max_steps else {}

@@ -93,9 +93,10 @@ def _adapter_class() -> Any:
                         if dones[i]:
                             out[i] = {**out[i], **info}
                 obs = np.array(obs, copy=True)
-                for i in np.flatnonzero(dones):
-                    out[i]["terminal_observation"] = final_obs[i] if self._same_step else obs[i].copy()
-                    out[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+                for j in np.flatnonzero(dones):
+                    last = final_obs[j] if final_obs is not None else obs[j].copy()
+                    out[j]["terminal_observation"] = last
+                    out[j]["TimeLimit.truncated"] = bool(truncated[j] and not terminated[j])
                 for i in range(self.num_envs):
                     out[i].setdefault("TimeLimit.truncated", False)
                 if dones.any() and not self._same_step:

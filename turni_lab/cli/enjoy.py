@@ -84,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
     wm_state = (
         dict(np.load(wm_path, allow_pickle=False)) if wm_path.exists() and not args.fresh_model else None
     )
-    on_step = log.log_step if live else None
+    on_step = log.log_step if log is not None and live else None
     result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:
         if not live:

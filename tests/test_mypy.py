@@ -1,0 +1,53 @@
+"""mypy is clean on the packages and files listed here (CI runs this, as tests/test_lint.py runs ruff).
+
+Grow the list as parts become clean; files not listed are checked only as far as the listed ones use them
+(``--follow-imports=silent``: their own errors are not reported here). Not yet clean (measured when this
+list was made): turni_env/turni.py, turni_env/turni_ir.py (Optional world/painter attributes), agents/loop.py,
+agents/fast.py, agents/world.py, worldmodels/, most of turni_lab/.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+CLEAN = [
+    "agents/rl",
+    "agents/params.py",
+    "agents/model.py",
+    "agents/rl_benchmark.py",
+    "turni_env/__init__.py",
+    "turni_env/linear.py",
+    "turni_env/linear_vector.py",
+    "turni_env/noise.py",
+    "turni_env/render.py",
+    "turni_env/benchmark.py",
+    "turni_lab/__init__.py",
+    "turni_lab/__main__.py",
+    "turni_lab/cli/train.py",
+    "turni_lab/cli/enjoy.py",
+    "turni_lab/experiments/rl_compare.py",
+    "scripts",
+]
+
+
+def _mypy() -> list[str]:
+    exe = Path(sys.executable).with_name("mypy")
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("mypy")
+    if found is None:
+        pytest.skip("mypy is not installed (the dev extra)")
+    return [found]
+
+
+def test_mypy_is_clean_on_the_listed_parts() -> None:
+    res = subprocess.run(
+        [*_mypy(), "--follow-imports=silent", *CLEAN], cwd=ROOT, capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
