@@ -8,7 +8,6 @@ Claims and verdicts: ``turni_lab/experiments/chapter4_claims.py``.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -179,21 +178,9 @@ def run_all(  # noqa: ANN201
 ):
     """Run (or resume) every sweep of chapter 4; returns all rows. finished_only: run nothing, use the
     configurations already finished in OUT/runs (a partial report of an interrupted run)."""
-    from turni_lab.experiments.runner import read_results, run_tasks, task_key
-    from turni_lab.experiments.summary import write_summary
-    from turni_lab.experiments.sweeps import run_config
+    from turni_lab.experiments.chapters import rows_of
 
-    tasks = plan(quick, seeds)
-    if finished_only:
-        # every finished row, also of configurations whose defaults have changed since (the figures
-        # select rows by the parameters they plot)
-        done = read_results(out / "runs")
-        tasks = [t for t in tasks if task_key(t) in done]
-        rows = [r for group in done.values() for r in group]
-    else:
-        rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 4")
-    write_summary(out / "runs", tasks, rows)
-    return rows
+    return rows_of(plan(quick, seeds), out, backend, workers, finished_only, "chapter 4")
 
 
 # --- figures -------------------------------------------------------------------------------------------
@@ -468,20 +455,17 @@ def main(
 
     finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
     from turni_lab.experiments.chapter4_claims import claims
+    from turni_lab.experiments.chapters import measured_with, start
     from turni_lab.experiments.report import write_report
     from turni_lab.experiments.sweeps import code_note
 
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = min(seeds, 3) if quick else seeds
+    out, seeds = start(out_dir, quick, seeds)
     rows = run_all(out, quick, seeds, backend, workers, finished_only)
     made = figures(out, rows, quick)
     errors, fig420 = square_extrapolation(out, quick, seeds)
     made.insert(9, fig420)
-    smoke = " (QUICK smoke run: tiny grids and caps, the numbers do not test the claims)" if quick else ""
     intro = (
-        f"Measured with {seeds} seeds per configuration{smoke}. Iterations are pattern presentations; "
+        f"{measured_with(seeds, quick)} Iterations are pattern presentations; "
         "unsolved runs are counted at the cap. Rows: `runs/results.jsonl`, aggregates: "
         "`runs/summary.json`. Choices: docs/interpretation/experiments.md."
     )

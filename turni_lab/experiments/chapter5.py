@@ -9,7 +9,6 @@ teacher answers), for the §5.3 statements that report no figure. Resumable in `
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 
@@ -298,31 +297,17 @@ def main(
     """Run chapter 5 (resumable), write Figs 5.2-5.4 and OUT/report.md; returns the report's path.
 
     finished_only: run no sweep, report on the configurations already finished in OUT/runs."""
+    from turni_lab.experiments.chapters import measured_with, rows_of, start
     from turni_lab.experiments.report import write_report
-    from turni_lab.experiments.runner import read_results, run_tasks, task_key
-    from turni_lab.experiments.summary import write_summary
-    from turni_lab.experiments.sweeps import code_note, run_config
+    from turni_lab.experiments.sweeps import code_note
 
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    seeds = min(seeds, 3) if quick else seeds
-    tasks = plan(quick, seeds)
-    if finished_only:
-        # every finished row, also of configurations whose defaults have changed since (the figures
-        # select rows by the parameters they plot)
-        done = read_results(out / "runs")
-        tasks = [t for t in tasks if task_key(t) in done]
-        rows = [r for group in done.values() for r in group]
-    else:
-        rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc="chapter 5")
-    write_summary(out / "runs", tasks, rows)
+    out, seeds = start(out_dir, quick, seeds)
+    rows = rows_of(plan(quick, seeds), out, backend, workers, finished_only, "chapter 5")
     for row in rows:  # rows of passive runs have no query fields
         row.setdefault("strategy", None)
     made = figures(out, rows, quick)
-    smoke = " (QUICK smoke run: tiny grids and caps, the numbers do not test the claims)" if quick else ""
     intro = (
-        f"Measured with {seeds} seeds per configuration{smoke}. Square (§5.3.1): 10 evenly spaced "
+        f"{measured_with(seeds, quick)} Square (§5.3.1): 10 evenly spaced "
         "training samples in [-1.5, 1.5] with noise in (-0.15, 0.15), 20 validation and 150 test samples "
         "on [-2, 2], BACKMODELFULLBP, gamma 0.5, init 0.1; an epoch is 10 presentations; the threshold "
         "is on the validation mean squared error. Choices: docs/interpretation/experiments.md."
