@@ -84,7 +84,7 @@ BAD_TRAIN = [
     (["--hyperparams", "clip_rang:0.1"], "(did you mean 'clip_range'?)"),
     (["--hyperparams", "seed:3"], "'seed' is set by turni train"),
     (["--seed", "-1"], "seed must be an integer in [0, 2**32), got -1"),
-    (["--learning-rate", "nan"], "learning_rate must be a finite number >= 0 (0 = SB3's default), got nan"),
+    (["--learning-rate", "nan"], "--learning-rate: expected a finite number, got 'nan'"),
     (["--discount", "1.5"], "discount must be in [0, 1] (0 = SB3's default), got 1.5"),
     (["--intrinsic", "shift", "--rule", "backmodl"], "did you mean 'backmodel'?"),
     (["--intrinsic", "shfit"], "did you mean 'shift'"),
