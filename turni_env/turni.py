@@ -288,8 +288,11 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Arguments
     ``gym.make("Turni-v0", max_wheel_speed=0.1, motor_force=0.5, arena_size=1.0, obstacles=(), dt=0.1,
-    substeps=5, task="none", sensor_range=2.0, noise="gaussian", sigma=0.05, tau=1.0, render_mode=None)``
-    (fields of :class:`TurniParams`), or ``params=TurniParams(...)``; ``render_mode="rgb_array"``.
+    substeps=5, task="none", sensor_range=2.0, noise="gaussian", sigma=0.05, tau=1.0, render_size=256,
+    render_mode=None)`` (fields of :class:`TurniParams`), or ``params=TurniParams(...)``;
+    ``render_mode="rgb_array"``: ``render()`` is the arena from above, ``(render_size, render_size, 3)
+    uint8`` (walls, obstacles, the robot with its wheels and a white heading line; at the default 256 px
+    the 70 mm robot is ~16 px wide and its heading visible).
 
     ## Version History
     * v0: initial version.
