@@ -95,6 +95,10 @@ BAD_TRAIN = [
     ),
     (["--vec", "native"], "vec 'native': Turni-v0 has no vector entry point"),
     (["--config", "/nonexistent.toml"], "does not exist"),
+    (
+        ["--rerun-save", "/nonexistent/x.rrd"],
+        "--rerun-save '/nonexistent/x.rrd': the folder '/nonexistent' does not exist",
+    ),
 ]
 BAD_CONFIG = [
     ('learning_rate = "fast"\n', "'learning_rate' must be a number, got 'fast'"),
@@ -259,3 +263,24 @@ def test_enjoy_spawn_without_a_display_saves_the_recording_and_says_so(
 def test_enjoy_bad_model_path_exits_2(tmp_path: Path) -> None:
     res = _run(["enjoy", "--model", str(tmp_path / "missing.zip")])
     assert res.returncode == 2 and "does not exist" in res.stderr
+
+
+def test_train_out_that_is_a_file_is_refused_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    out = tmp_path / "a-file"
+    out.write_text("keep me\n")
+    code, err = _cli(["train", "--out", str(out), "--steps", "64"], capsys)
+    assert (
+        code == 2
+        and err.strip()
+        == f"turni train: error: --out {str(out)!r} is a file, expected a folder (existing or new)"
+    )
+    assert out.read_text() == "keep me\n"
+
+
+def test_enjoy_rerun_save_into_a_missing_folder_is_refused(
+    trained: Path, capsys: pytest.CaptureFixture
+) -> None:
+    code, err = _cli(["enjoy", "--model", str(trained), "--rerun-save", "/nonexistent/e.rrd"], capsys)
+    assert code == 2 and "--rerun-save '/nonexistent/e.rrd' must be a .rrd file in an existing folder" in err

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -57,6 +58,14 @@ def main(args: argparse.Namespace) -> int:
     if not 0 <= args.seed < 2**32:
         print(
             f"turni enjoy: error: --seed must be an integer in [0, 2**32), got {args.seed}", file=sys.stderr
+        )
+        return 2
+    if args.rerun_save is not None and (
+        Path(args.rerun_save).is_dir() or not Path(args.rerun_save).parent.is_dir()
+    ):
+        print(
+            f"turni enjoy: error: --rerun-save {args.rerun_save!r} must be a .rrd file in an existing folder",
+            file=sys.stderr,
         )
         return 2
     from agents.rl.policy_file import load_run, run_folder

@@ -27,6 +27,7 @@ import dataclasses
 import difflib
 import sys
 import typing
+from pathlib import Path
 from typing import Any
 
 from agents.rl.training import TrainParams
@@ -111,9 +112,25 @@ def check_config(config: dict[str, Any], path: str | None) -> None:
             raise ValueError(f"config file {path!r}: {key!r} must be {what}, got {value!r}")
 
 
+def check_outputs(args: argparse.Namespace) -> None:
+    """--out must be a folder (or not exist yet), --rerun-save a file in an existing folder."""
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"--out {args.out!r} is a file, expected a folder (existing or new)")
+    if args.rerun_save is not None:
+        path = Path(args.rerun_save)
+        if path.is_dir():
+            raise ValueError(f"--rerun-save {args.rerun_save!r} is a folder, expected a .rrd file")
+        if not path.parent.is_dir():
+            raise ValueError(
+                f"--rerun-save {args.rerun_save!r}: the folder {str(path.parent)!r} does not exist"
+            )
+
+
 def build(args: argparse.Namespace) -> tuple[TrainParams, WorldModelParams, StrategyParams, dict, dict]:
     """Every parameter object from flags over TOML over defaults, the env stack built once and the
     hyperparameter names checked; ValueError on bad input, before any work."""
+    check_outputs(args)
     config = load_config(args.config)
     check_config(config, args.config)
     params = dataclass_from_args(TrainParams, args, config)
