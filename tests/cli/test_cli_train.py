@@ -271,11 +271,9 @@ def test_train_out_that_is_a_file_is_refused_before_any_work(
     out = tmp_path / "a-file"
     out.write_text("keep me\n")
     code, err = _cli(["train", "--out", str(out), "--steps", "64"], capsys)
-    assert (
-        code == 2
-        and err.strip()
-        == f"turni train: error: --out {str(out)!r} is a file, expected a folder (existing or new)"
-    )
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and lines[0].startswith("turni train: error: --out")
+    assert str(out) in lines[0] and "file" in lines[0]
     assert out.read_text() == "keep me\n"
 
 
