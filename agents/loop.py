@@ -7,7 +7,10 @@ R replicas (seeds x configurations) run in one batched loop over a vectorised wo
    shift v_t of that input, found before the weights change, and the virtual controller value
    ``y_virtual = y_{t-1} + v_t`` (§4.2). "The controller lives in the past" (§6.1): the virtual value
    belongs to time t-1 and is mixed into the next command.
-3. The controller gives y_K,t (sine controllers: a function of t; policies: of the latest x_t).
+   A controller that learns (agents.learning) then takes its own step on (its last input, x_t),
+   with the model after its step.
+3. The controller gives y_K,t (sine controllers: a function of t; policies: of the latest x_t; the
+   learnt controller: of x_{t-1}, "living in the past").
 4. The strategy mixes: ``y_t, active_t = strategy.mix(y_K,t, y_virtual, |v_t|)`` (§5.2.2, §6.2.1).
 5. The world steps with y_t and returns x_{t+1}.
 
@@ -68,6 +71,7 @@ class SensorimotorLoop:
         self.seeds = [int(s) for s in seeds]
         self.R = R
         self.config: dict[str, Any] = {}  # set by build_loop (agents.checkpoint rebuilds from it)
+        self.record_sensors = False  # also trace x_{t+1} and the model's prediction of it (Rerun)
         self.t = 0
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
@@ -91,7 +95,10 @@ class SensorimotorLoop:
         """
         R = self.R
         if trace is None:
-            trace = Trace.empty(steps, R, pose=self.world.has_pose, contact=self.world.has_pose)
+            n_rec = self.world.n_obs if self.record_sensors else 0
+            trace = Trace.empty(
+                steps, R, pose=self.world.has_pose, contact=self.world.has_pose, sensors=n_rec
+            )
             offset = 0
         from agents import fast as fast_path
 
@@ -111,7 +118,7 @@ class SensorimotorLoop:
         learns = callable(getattr(self.controller, "learn", None))
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
-        contact_tr = trace.contact
+        contact_tr, sensors_tr, predicted_tr = trace.contact, trace.sensors, trace.predicted
         obs_tr = np.empty((steps, R, 2), np.float32)  # wheels of x_{t+1}; speeds computed after the loop
         x, y_prev, x_prev = self.obs, self.y_prev, self.x_prev
         model_input = model.model_input
@@ -135,9 +142,14 @@ class SensorimotorLoop:
                 shift[i] = norm
                 act[i] = active
                 err[i] = e
-            det[i] = model.det(model_input(y, x))
+            u = model_input(y, x)
+            det[i] = model.det(u)
             ys[i] = y
+            if predicted_tr is not None:
+                predicted_tr[i] = model.predict(u)
             obs, pose = world.step(y)
+            if sensors_tr is not None:
+                sensors_tr[i] = obs
             obs_tr[k] = obs[:, :2]
             if pose_tr is not None:
                 pose_tr[i] = pose

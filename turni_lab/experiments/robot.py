@@ -10,7 +10,10 @@ value. Methods, the same steps and seeds for each:
 * ``random-uniform``: commands uniform in [-1, 1]^2; ``random-gauss``: ``clip(N(0, 1))`` (PPO's
   initial policy); both replace the controller on every step.
 
-PPO on the shift and on the error reward is not run here (docs/interpretation/robot.md).
+* with ``sb3=True`` (``turni figures --chapter robot --sb3``): ``ppo-shift`` and ``ppo-error``, PPO
+  (SB3, MlpPolicy, 1 torch thread) on the backward-modelling curiosity reward alone, ``|v|`` or the
+  error E of the same world model (agents.rl.wrappers, ``inputs = action+obs``); the policy replaces
+  the controller on every step; the env is reset every 1000 steps (its episode limit).
 
 Measures per seed, at the end of the run:
 
@@ -18,7 +21,9 @@ Measures per seed, at the end of the run:
   (:func:`probe_set`), overall and on its near-obstacle and open halves;
 * behaviour kept: the fraction of steps whose executed command is the controller's own (not active;
   0 for the random methods), the distance travelled without contact (m per 1000 steps: the
-  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps.
+  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps;
+* coverage: the fraction of the ``GRID x GRID`` cells of the command square [-1, 1]^2 that the
+  executed commands visited at least once (where the model saw data; the probes are uniform over it).
 
 Results go to ``OUT/runs/results.jsonl`` per method as they finish (resumable); ``OUT/report.md`` holds
 the table and the Pareto figure ``OUT/figures/pareto.png``.
@@ -35,11 +40,15 @@ import numpy as np
 
 METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform", "random-gauss")
 RANDOM = ("random-uniform", "random-gauss")
+PPO = ("ppo-shift", "ppo-error")  # with ``sb3``: PPO on the intrinsic reward alone (the rl extra)
+PPO_N_STEPS = 512  # rollout length (as experiments.rl_compare)
+PPO_MAX_SEEDS = 3  # PPO runs the first seeds only (each seed ~1-3 min on a shared 2-core machine)
 HIDDEN = 8  # hidden units of the world model (fixed before any run, not tuned)
 LEARNER = "backmodel"
 ENV = "TurniIR-v0"
 N_PROBE = 1000  # probes per seed (half near an obstacle, half in the open)
 NEAR_MIN = 0.002  # m: closest start gap between the rim and a wall/obstacle for "near" probes
+GRID = 10  # coverage: the command square [-1, 1]^2 in GRID x GRID cells
 
 
 class ProbeSet(NamedTuple):
@@ -108,8 +117,15 @@ class RandomController:
         return np.array([rng.uniform(-1.0, 1.0, 2) for rng in self.rngs])
 
 
+def coverage(y: np.ndarray) -> float:
+    """The fraction of the GRID x GRID cells of [-1, 1]^2 holding at least one command of y (S, 2)."""
+    cells = np.clip(((np.asarray(y, dtype=np.float64) + 1.0) * (GRID / 2)).astype(int), 0, GRID - 1)
+    return len(np.unique(cells[:, 0] * GRID + cells[:, 1])) / GRID**2
+
+
 def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
-    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps)."""
+    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps),
+    command coverage."""
     S = trace.steps
     contact = np.asarray(trace.contact, bool)
     xy = np.asarray(trace.pose[:, :, :2], dtype=np.float64)
@@ -121,6 +137,7 @@ def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
         "kept": kept,
         "distance_free_per_1000": (step * free).sum(axis=0) * 1000.0 / S,
         "contacts_per_1000": onsets * 1000.0 / S,
+        "coverage": np.array([coverage(trace.y[:, r]) for r in range(trace.replicas)]),
     }
 
 
@@ -168,24 +185,88 @@ def run_method(task: dict[str, Any]) -> list[dict[str, Any]]:
     return rows
 
 
-def plan(seeds: int, steps: int, n_probe: int) -> list[dict[str, Any]]:
+def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """PPO on the curiosity reward (``ppo-shift``: |v|, ``ppo-error``: E), one seed after the other."""
+    from stable_baselines3 import PPO as SB3PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from agents.params import WorldParams
+    from agents.rl.training import TrainParams, make_vec, set_threads
+    from agents.rl.world_model import WorldModelParams
+
+    class Track(BaseCallback):
+        """Pose and contact of env 0 for the first ``steps`` steps."""
+
+        def __init__(self, track: dict[str, list], steps: int) -> None:
+            super().__init__()
+            self.track, self.limit = track, steps
+
+        def _on_step(self) -> bool:
+            if self.num_timesteps <= self.limit:
+                info = self.locals["infos"][0]
+                self.track["xy"].append((info["x"], info["y"]))
+                self.track["contact"].append(bool(info["wall_contact"]))
+                self.track["y"].append(np.clip(self.locals["actions"][0], -1.0, 1.0))
+            return True
+
+    set_threads(1)
+    steps, rows = int(task["steps"]), []
+    for seed in task["seeds"]:
+        params = TrainParams(env=ENV, steps=steps, seed=int(seed), intrinsic=task["method"].split("-")[1],
+                             task_reward=False, progress=False)  # fmt: skip
+        mp = WorldModelParams(rule=LEARNER, inputs="action+obs", hidden=int(task["hidden"]))
+        vec = make_vec(params, WorldParams().env_kwargs(), mp)
+        track: dict[str, list] = {"xy": [], "contact": [], "y": []}
+        agent = SB3PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=int(seed), device="cpu",
+                       verbose=0)  # fmt: skip
+        agent.learn(total_timesteps=steps, callback=Track(track, steps))
+        net = vec.envs[0].get_wrapper_attr("world_model").net
+        vec.close()
+        probe = probe_set(int(seed), int(task["n_probe"]))
+        pred = np.array([net.forward(u[None])[0] for u in probe.u])
+        per = ((pred - probe.x_next) ** 2).mean(axis=1)
+        xy, contact = np.array(track["xy"]), np.array(track["contact"])
+        step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))
+        step[step > 0.05] = 0.0  # an episode reset jumps to a new start pose: not travelled
+        free = ~contact[1:] & ~contact[:-1]
+        onsets = int((contact[1:] & ~contact[:-1]).sum() + contact[0])
+        rows.append({
+            "seed": int(seed), "mse": float(per.mean()), "mse_near": float(per[probe.near].mean()),
+            "mse_open": float(per[~probe.near].mean()), "kept": 0.0,
+            "distance_free_per_1000": float((step * free).sum() * 1000.0 / len(contact)),
+            "contacts_per_1000": onsets * 1000.0 / len(contact), "det_end": float("nan"),
+            "online_error": float("nan"), "finite": bool(np.isfinite(net.W).all()),
+            "coverage": coverage(np.array(track["y"])),
+        })  # fmt: skip
+    return rows
+
+
+def run_any(task: dict[str, Any]) -> list[dict[str, Any]]:
+    """The runner's task function: PPO methods or the loop's."""
+    return run_ppo(task) if task["method"] in PPO else run_method(task)
+
+
+def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[str, Any]]:
     return [
-        {"experiment": "robot", "method": m, "seeds": list(range(seeds)), "steps": steps,
-         "hidden": HIDDEN, "n_probe": n_probe}
-        for m in METHODS
+        {"experiment": "robot", "version": 2, "method": m,
+         "seeds": list(range(min(seeds, PPO_MAX_SEEDS) if m in PPO else seeds)),
+         "steps": steps, "hidden": HIDDEN, "n_probe": n_probe}
+        for m in METHODS + (PPO if sb3 else ())
     ]  # fmt: skip
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, float]]]:
     """method -> measure -> (mean, std over seeds)."""
     out: dict[str, dict[str, tuple[float, float]]] = {}
-    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end")
-    for m in METHODS:
+    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end",
+            "coverage")  # fmt: skip
+    for m in METHODS + PPO:
         sel = [r for r in rows if r["method"] == m]
         if sel:
             out[m] = {
-                k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys
-            }
+                "seeds": (float(len(sel)), 0.0),
+                "mse_median": (float(np.median([r["mse"] for r in sel])), 0.0),
+            } | {k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys}
     return out
 
 
@@ -195,7 +276,7 @@ def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) 
     fig, axes = new_figure(1, 1, width=5.0, height=3.6)
     ax = axes[0, 0]
     for m, s in stats.items():
-        colour = "tab:grey" if m in RANDOM else ("tab:blue" if m == "passive" else "tab:red")
+        colour = "tab:grey" if m in RANDOM + PPO else ("tab:blue" if m == "passive" else "tab:red")
         ax.errorbar(s["kept"][0], s["mse"][0], xerr=s["kept"][1], yerr=s["mse"][1], fmt="o", color=colour,
                     capsize=2)  # fmt: skip
         ax.annotate(m, (s["kept"][0], s["mse"][0]), fontsize=7, xytext=(4, 3), textcoords="offset points")
@@ -204,7 +285,7 @@ def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) 
         ax.axvline(0.8, color="black", ls=":", lw=0.8, label="80 % kept")
     ax.set_xlabel("behaviour kept: fraction of steps with the controller's own command", fontsize=7)
     ax.set_ylabel("held-out MSE (probe set)", fontsize=7)
-    ax.set_yscale("log")
+    ax.set_ylim(bottom=0.0)
     ax.legend(fontsize=6)
     ax.set_title(f"{ENV}: world-model quality against behaviour kept", fontsize=8)
     return save(fig, path)
@@ -234,6 +315,49 @@ def target_check(stats: dict[str, dict[str, tuple[float, float]]]) -> list[str]:
     return lines
 
 
+def beaten(stats: dict[str, dict[str, tuple[float, float]]], steps: int) -> list[str]:
+    """The comparison of the best strategy with the best random/PPO method, from the measured stats."""
+    strategies = [m for m in ("passive", "middle", "far", "farlimit", "faradapt") if m in stats]
+    others = [m for m in RANDOM + PPO if m in stats]
+    if not strategies or not others:
+        return []
+    s_best = min(strategies, key=lambda m: stats[m]["mse"][0])
+    o_best = min(others, key=lambda m: stats[m]["mse"][0])
+    s, o, p = stats[s_best], stats[o_best], stats.get("passive", stats[s_best])
+    lines = [
+        f"- Best strategy: **{s_best}**, held-out MSE {s['mse'][0]:.4g}, {100 * s['kept'][0]:.0f} % own "
+        "steps, "
+        f"{s['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps. Best random/PPO method: "
+        f"**{o_best}**, {o['mse'][0]:.4g} ({o['mse'][0] / s['mse'][0]:.2f} x the best strategy's), 0 % own "
+        f"steps, {o['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps and "
+        f"{o['contacts_per_1000'][0]:.1f} contacts per 1000 steps (passive {p['contacts_per_1000'][0]:.1f}).",
+    ]
+    for m in others:
+        if stats[m]["mse"][0] < s["mse"][0]:
+            lines.append(f"- {m} beats every strategy on held-out MSE ({stats[m]['mse'][0]:.4g}).")
+    lines += [
+        f"- Why: the probe commands are uniform over [-1, 1]^2. The executed commands of {o_best} visited "
+        f"{100 * o['coverage'][0]:.0f} % of its {GRID}x{GRID} cells, those of {s_best} "
+        f"{100 * s['coverage'][0]:.0f} % (passive {100 * p['coverage'][0]:.0f} %): a strategy sends the "
+        "controller's command or a virtual value near the last command (the shift v_y moves it only as "
+        "far as the model's error asks), so its data stay near the Braitenberg's band (cruise ± "
+        "avoidance turns), and the model is right only there.",
+    ]
+    if "random-gauss" in stats:
+        for m in (m for m in PPO if m in stats):
+            ratio = stats[m]["mse"][0] / stats["random-gauss"]["mse"][0]
+            lines.append(
+                f"- {m}: {ratio:.2f} x random-gauss's MSE; PPO's policy starts as clip(N(0, 1)) actions "
+                f"(random-gauss) and gets {steps // PPO_N_STEPS} updates in {steps} steps."
+            )
+    if p["contacts_per_1000"][0] == 0.0:
+        lines.append(
+            "- The Braitenberg wanderer alone never touched anything (0 contacts), so the contact target "
+            "(<= 1.2 x passive) asks an active strategy for zero contacts: a single bump misses it."
+        )
+    return lines
+
+
 def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], seeds: int, steps: int,
                  n_probe: int, figure: Path, wall: float, quick: bool) -> Path:  # fmt: skip
     def cell(m: str, k: str, d: int = 4) -> str:
@@ -246,38 +370,36 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
         f"{seeds} seeds x {steps} steps per method{' (quick smoke run)' if quick else ''}; Braitenberg "
         f"controller; world model (y_t, x_t) -> x_(t+1), MLP 12-{HIDDEN}-10, {LEARNER} for every method; "
         f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
-        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time {wall:.0f} s.",
+        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time of this invocation {wall:.0f} s "
+        "(finished methods are reused from OUT/runs).",
         "",
-        "| method | held-out MSE | near | open | kept | free distance m/1000 steps "
-        "| contacts/1000 steps | motor det |",
-        "|---|---|---|---|---|---|---|---|",
+        "| method | seeds | held-out MSE | median | near | open | kept | free distance m/1000 steps "
+        "| contacts/1000 steps | command coverage | motor det |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for m in stats:
         lines.append(
-            f"| {m} | {cell(m, 'mse')} | {cell(m, 'mse_near')} | {cell(m, 'mse_open')} "
+            f"| {m} | {int(stats[m]['seeds'][0])} | {cell(m, 'mse')} | {stats[m]['mse_median'][0]:.4g} "
+            f"| {cell(m, 'mse_near')} "
+            f"| {cell(m, 'mse_open')} "
             f"| {cell(m, 'kept', 3)} "
             f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
-            f"| {cell(m, 'det_end', 3)} |"
+            f"| {cell(m, 'coverage', 3)} | {cell(m, 'det_end', 3)} |"
         )
     lines += ["", f"![Pareto: held-out MSE against behaviour kept]({figure.relative_to(out)})", "",
               f"Target ({TARGET}), measured:", ""] + target_check(stats)  # fmt: skip
-    best = min(stats, key=lambda m: stats[m]["mse"][0])
-    lines += [
-        "",
-        f"Best held-out MSE: **{best}** ({stats[best]['mse'][0]:.4g}). The probe set's commands are uniform "
-        "over [-1, 1]^2, the distribution the random methods train on; the controller's own commands "
-        "cover only a band of it (cruise ± the avoidance turns), so a method that gives up the behaviour "
-        "entirely is expected to win on this measure. The question the table answers is what each "
-        "strategy buys per share of the behaviour it gives up.",
-    ]
+    lines += ["", "## Where random actions or PPO beat the thesis's strategies, and why", ""]
+    lines += beaten(stats, steps)
     path = out / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
 
 
 def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "process",
-         workers: int | None = None, **_: Any) -> Path:  # fmt: skip
-    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``."""
+         workers: int | None = None, sb3: bool = False, **_: Any) -> Path:  # fmt: skip
+    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``.
+
+    sb3: also PPO on the shift and on the error reward (the rl extra)."""
     import time
 
     from turni_lab.experiments.runner import run_tasks
@@ -286,7 +408,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "pr
     out = Path(out_dir)
     steps, seeds, n_probe = (1000, min(seeds, 2), 200) if quick else (5000, min(seeds, 10), N_PROBE)
     start = time.perf_counter()
-    rows = run_tasks(run_method, plan(seeds, steps, n_probe), out / "runs", backend=backend,
+    rows = run_tasks(run_any, plan(seeds, steps, n_probe, sb3), out / "runs", backend=backend,
                      workers=workers, desc="robot methods")  # fmt: skip
     wall = time.perf_counter() - start
     stats = summarise(rows)
