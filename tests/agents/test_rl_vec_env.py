@@ -79,3 +79,24 @@ def test_ppo_learns_on_the_native_vector_env_and_counts_every_env_step() -> None
 def test_a_single_env_is_refused_with_a_clear_message() -> None:
     with pytest.raises(TypeError, match="to_sb3 needs a gymnasium.vector.VectorEnv"):
         to_sb3(gym.make("TurniLinear-v0"))
+
+
+def test_agents_rl_exports_its_api_and_stays_light_to_import() -> None:
+    """agents.rl.BackwardModellingCuriosity etc. resolve; importing agents.rl loads neither torch nor SB3."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, agents.rl as rl\n"
+        "assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules\n"
+        "names = [rl.BackwardModellingCuriosity, rl.StrategyActionWrapper, rl.CuriosityParams, rl.to_sb3,\n"
+        "         rl.OnlineWorldModel, rl.WorldModelParams, rl.TrainParams, rl.train, rl.load_run]\n"
+        "assert sorted(dir(rl)) == sorted(rl.__all__)\n"
+        "print(len(names))\n"
+    )
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0 and res.stdout.strip() == "9", res.stderr
+    with pytest.raises(AttributeError, match="module 'agents.rl' has no attribute 'nonsense'"):
+        import agents.rl
+
+        agents.rl.nonsense  # noqa: B018
