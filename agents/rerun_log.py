@@ -164,7 +164,9 @@ def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str
         if process.poll() is not None:
             raise RuntimeError(f"the viewer exited at start (status {process.returncode})")
         time.sleep(0.1)
-    process.terminate()
+    import signal
+
+    os.killpg(process.pid, signal.SIGTERM)  # the venv's `rerun` is a wrapper: end its whole session
     raise RuntimeError(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
