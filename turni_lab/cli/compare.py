@@ -45,8 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (0 .. N-1). Default: 25.")
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
     parser.add_argument("--backend", default=None, choices=["process", "inline", "ray"],
-                        help="where the pairs run: a local process pool, this process, or Ray. "
-                        "Default: inline (a pair takes ~1 s; measured faster than a pool here).")  # fmt: skip
+                        help="where the pairs run: a local process pool, this process, or Ray (a local "
+                        "Ray's services listen on all network interfaces). Default: inline (a pair takes "
+                        "~1 s; measured faster than a pool here).")  # fmt: skip
     parser.add_argument("--workers", type=int, default=None, help="parallel pairs. Default: the CPU count.")
     parser.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     parser.add_argument("--sb3", action="store_true",

@@ -47,7 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=int, default=None, help="runs per configuration. Default: 25 (thesis)."
     )
-    parser.add_argument("--backend", default=None, help="process (default), ray or inline")
+    parser.add_argument("--backend", default=None,
+                        help="process (default), ray (a local Ray's services listen on all network "
+                        "interfaces) or inline")  # fmt: skip
     parser.add_argument(
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
