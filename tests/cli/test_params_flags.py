@@ -76,3 +76,27 @@ def test_turni_help_lists_every_command_and_unknown_gets_did_you_mean() -> None:
     )
     assert bad.returncode == 2
     assert "Did you mean 'compare'?" in bad.stderr
+
+
+def test_cli_conventions_cover_every_subcommand():
+    """No prefix matching, rl-zoo3 aliases and one --progress/--no-progress spelling, for commands
+    whatever way they declare the flags (run: --no-progress; train: a dataclass field --progress BOOL)."""
+    import pytest as _pytest
+
+    from turni_lab.cli import run, train
+    from turni_lab.cli.cli import Parser, add_conventions
+
+    for module in (run, train):
+        parser = Parser(prog=f"turni {module.__name__}")
+        module.add_arguments(parser)
+        add_conventions(parser)
+        args = parser.parse_args(["-n", "7", "-f", "o", "--no-progress"])
+        assert args.steps == 7 and str(args.out) == "o"
+        assert parser.parse_args(["--n-timesteps", "3", "--folder", "p", "--progress"]).steps == 3
+        with _pytest.raises(SystemExit):
+            parser.parse_args(["--ste", "5"])  # no prefix matching
+    train_parser = Parser(prog="turni train")
+    train.add_arguments(train_parser)
+    add_conventions(train_parser)
+    assert train_parser.parse_args(["--out", "o", "--no-progress"]).progress is False
+    assert train_parser.parse_args(["--out", "o", "--progress"]).progress is True

@@ -83,6 +83,11 @@ def add_conventions(parser: argparse.ArgumentParser) -> None:
     if "--no-progress" in table and "--progress" not in table:
         parser.add_argument("--progress", dest=table["--no-progress"].dest, action="store_false",
                             help="show progress bars (the default)")  # fmt: skip
+    elif "--progress" in table and "--no-progress" not in table and table["--progress"].nargs is None:
+        action = table["--progress"]  # a dataclass bool field (--progress BOOL): also --progress alone
+        action.nargs, action.const = "?", True
+        parser.add_argument("--no-progress", dest=action.dest, action="store_const", const=False,
+                            help="no progress bars (= --progress false)")  # fmt: skip
 
 
 def _outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[Path]:
