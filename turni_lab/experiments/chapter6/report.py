@@ -85,7 +85,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     """
     import time
 
-    from agents.compare import run_pair
+    from agents.compare import run_pair, traces_current
     from turni_lab.experiments.runner import run_tasks
 
     os.environ.setdefault("MPLBACKEND", "Agg")
@@ -97,8 +97,9 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     unique = list({_key(task): task for task in t.values()}.values())
     start = time.perf_counter()
     rows = run_tasks(
-        run_pair, unique, runs, backend=backend, workers=workers, desc="chapter 6 configurations"
-    )
+        run_pair, unique, runs, backend=backend, workers=workers, desc="chapter 6 configurations",
+        reuse=traces_current,  # a finished pair whose trace file another configuration overwrote is redone
+    )  # fmt: skip
     wall = time.perf_counter() - start
     figs = out / "figures"
     figures = {"6.3": fig_6_3(t, figs), "6.4": fig_6_4(t, figs), "6.5": fig_6_5(t, rows, figs),
