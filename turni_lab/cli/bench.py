@@ -20,6 +20,7 @@ SECTIONS: dict[str, str] = {
     "controller": "agents.learning_benchmark",
     "sweeps": "turni_lab.experiments.benchmark",
     "rl": "agents.rl_benchmark",
+    "files": "agents.storage_benchmark",
 }
 HELP = "benchmarks: print figures and write them as JSON"
 
