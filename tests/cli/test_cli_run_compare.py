@@ -114,6 +114,8 @@ def test_compare_ctrl_c_keeps_finished_pairs_and_says_where(tmp_path):
          "--seeds", "60", "--steps", "40000", "--out", str(out), "--backend", "inline", "--no-progress",
          "--no-figures"],
         cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+        # a pytest started in the background (`pytest &`) ignores SIGINT, and children inherit that
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     results = out / "results.jsonl"
     deadline = time.time() + 120
