@@ -336,12 +336,14 @@ def beaten(stats: dict[str, dict[str, tuple[float, float]]], steps: int) -> list
         if stats[m]["mse"][0] < s["mse"][0]:
             lines.append(f"- {m} beats every strategy on held-out MSE ({stats[m]['mse'][0]:.4g}).")
     lines += [
-        f"- Why: the probe commands are uniform over [-1, 1]^2. The executed commands of {o_best} visited "
-        f"{100 * o['coverage'][0]:.0f} % of its {GRID}x{GRID} cells, those of {s_best} "
-        f"{100 * s['coverage'][0]:.0f} % (passive {100 * p['coverage'][0]:.0f} %): a strategy sends the "
-        "controller's command or a virtual value near the last command (the shift v_y moves it only as "
-        "far as the model's error asks), so its data stay near the Braitenberg's band (cruise ± "
-        "avoidance turns), and the model is right only there.",
+        f"- Coverage: the probe commands are uniform over [-1, 1]^2. The executed commands of {o_best} "
+        f"visited {100 * o['coverage'][0]:.0f} % of the {GRID}x{GRID} cells of that square, those of "
+        f"{s_best} {100 * s['coverage'][0]:.0f} % and passive's {100 * p['coverage'][0]:.0f} %. Reaching a "
+        f"cell is not enough: {s_best}'s off-controller commands are {100 * (1 - s['kept'][0]):.0f} % of "
+        "its steps, so its model is trained mostly on the controller's band (cruise ± avoidance turns); "
+        "random actions and PPO spread all their steps "
+        "over the square the probes sample. (That the online model, with weight damping, forgets what "
+        "rare visits taught it is a hypothesis this run does not test.)",
     ]
     if "random-gauss" in stats:
         for m in (m for m in PPO if m in stats):
