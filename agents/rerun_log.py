@@ -4,7 +4,7 @@ Entity paths (one replica per recording)::
 
     model/det          det W, or det of the model's Jacobian (MLP)
     speed/forward      (x1 + x2) / 2
-    speed/turn         (x1 - x2) / 2
+    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
     shift/norm         |v|
     shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
     strategy/active    1 while the virtual value drives the robot, else 0
@@ -22,9 +22,15 @@ though about half of a one-replica run of the compiled fast path (agents/fast.py
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
-Modes: ``spawn`` (open a viewer; without ``DISPLAY``/``WAYLAND_DISPLAY`` it falls back to saving,
-with a message, because ``rr.spawn`` would hang for ~17 s and show nothing), ``save`` (write an
-``.rrd`` file, no viewer), ``connect`` (stream to a running viewer at a gRPC URL).
+Modes: ``spawn`` (open a viewer), ``save`` (write an ``.rrd`` file, no viewer), ``connect`` (stream to
+a running viewer at a gRPC URL, checked by :func:`check_url` before any work).
+
+``spawn`` starts the viewer itself, bound to the loopback address (``rerun --bind 127.0.0.1``; ``rr.spawn``
+would listen on all interfaces), from the venv's ``bin/`` even when the venv is not activated, and
+waits at most :data:`SPAWN_TIMEOUT` s for it. It falls back to saving the recording to a file, with a
+message saying why, when there is no display, when the display does not answer (an X server that is
+set but unreachable made ``rr.spawn`` wait ~17 s and drop the data), when the viewer binary is not
+found or when it does not come up in time. A viewer already listening on the port is reused.
 """
 
 from __future__ import annotations
@@ -50,10 +56,119 @@ SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace
 }
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
+SPAWN_TIMEOUT = 5.0  # s to wait for a spawned viewer's port
+VIEWER_PORT = 9876
+URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def display_problem(timeout: float = 1.0) -> str | None:
+    """Why no viewer window can open here (None: a display answers). Probes the Wayland socket or the
+    X server of ``DISPLAY`` (its unix socket ``/tmp/.X11-unix/X<n>``, or TCP port 6000 + n)."""
+    import socket
+
+    wayland = os.environ.get("WAYLAND_DISPLAY")
+    if wayland:
+        path = (
+            Path(wayland)
+            if wayland.startswith("/")
+            else Path(os.environ.get("XDG_RUNTIME_DIR", "/")) / wayland
+        )
+        target: Any = str(path)
+        family = socket.AF_UNIX
+    else:
+        display = os.environ.get("DISPLAY")
+        if not display:
+            return "no display (DISPLAY/WAYLAND_DISPLAY unset)"
+        host, _, rest = display.rpartition(":")
+        number = rest.split(".")[0]
+        if not number.isdigit():
+            return f"DISPLAY={display!r} is not of the form [host]:n"
+        if host in ("", "unix") or host.startswith("/"):
+            target, family = f"/tmp/.X11-unix/X{number}", socket.AF_UNIX
+        else:
+            target, family = (host, 6000 + int(number)), socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.settimeout(timeout)
+            sock.connect(target)
+    except OSError as err:
+        name = f"WAYLAND_DISPLAY={wayland!r}" if wayland else f"DISPLAY={os.environ.get('DISPLAY')!r}"
+        return f"the display {name} does not answer ({err.strerror or err})"
+    return None
+
+
+def viewer_executable() -> str | None:
+    """The ``rerun`` viewer binary: beside this Python (a venv's bin/, activated or not), else on PATH."""
+    import shutil
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def check_url(url: str) -> str:
+    """A viewer's gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``; ValueError naming the flag."""
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - raises ValueError on a bad port
+    except ValueError as err:
+        raise ValueError(f"--rerun-connect: {err}, got {url!r}") from None
+    if parts.scheme not in URL_SCHEMES or not parts.hostname:
+        raise ValueError(
+            f"--rerun-connect: expected a URL like rerun+http://127.0.0.1:9876/proxy "
+            f"(scheme {', '.join(URL_SCHEMES)}), got {url!r}"
+        )
+    return url
+
+
+def _port_open(port: int, timeout: float = 0.2) -> bool:
+    import socket
+
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str:
+    """Start a viewer on 127.0.0.1:``port`` (or reuse one listening there); returns its gRPC URL.
+    RuntimeError with the reason if there is no display, no viewer binary or it does not come up."""
+    import subprocess
+    import time
+
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if _port_open(port):
+        return url
+    problem = display_problem()
+    if problem:
+        raise RuntimeError(problem)
+    exe = viewer_executable()
+    if exe is None:
+        raise RuntimeError(
+            "the rerun viewer binary is not found (pip install rerun-sdk puts it in the venv's bin/)"
+        )
+    process = subprocess.Popen(
+        [exe, "--bind", "127.0.0.1", "--port", str(port), "--memory-limit", "75%"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if _port_open(port):
+            return url
+        if process.poll() is not None:
+            raise RuntimeError(f"the viewer exited at start (status {process.returncode})")
+        time.sleep(0.1)
+    process.terminate()
+    raise RuntimeError(f"the viewer did not open port {port} within {timeout:.0f} s")
 
 
 SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
@@ -111,20 +226,23 @@ class RerunLog:
         self.world = world
         self.path: Path | None = None
         bp = blueprint(world, sensors)
-        if mode == "spawn" and not has_display():
-            self.path = Path(target or FALLBACK_FILE)
-            print(
-                f"rerun: no display (DISPLAY/WAYLAND_DISPLAY unset), so no viewer is spawned; saving the "
-                f"recording to {self.path} instead (open it with: rerun {self.path})",
-                file=sys.stderr,
-            )
-            mode = "save"
+        if mode == "spawn":
+            try:
+                self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
+            except RuntimeError as why:
+                self.path = Path(target or FALLBACK_FILE)
+                print(
+                    f"rerun: no viewer ({why}); saving the recording to {self.path} instead "
+                    f"(open it with: rerun {self.path})",
+                    file=sys.stderr,
+                )
+                mode = "save"
         if mode == "save":
             self.path = Path(target or FALLBACK_FILE)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.rec.save(self.path, default_blueprint=bp)
         elif mode == "spawn":
-            self.rec.spawn(default_blueprint=bp)
+            pass  # connected above
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
@@ -216,7 +334,7 @@ class RerunLog:
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
         reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
-        if self.mode == "connect":
+        if self.mode in ("connect", "spawn"):
             try:
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
             except RuntimeError as err:  # no viewer at the URL
@@ -247,3 +365,54 @@ def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         order = np.argsort(steps, kind="stable")
         out[entity] = (steps[order], values[order])
     return out
+
+
+# -- the learnt controller (issue 11): C and W as matrix views, the gains as series --------------------------
+CONTROLLER_SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (record field, colour)
+    "controller/loop_gain": ("loop_gain", (0, 0, 0)),
+    "controller/c_gain": ("c_gain", (220, 40, 40)),
+    "controller/error": ("error", (150, 60, 170)),
+}
+
+
+def controller_blueprint(world: bool = False) -> Any:
+    """The default layout plus the learnt controller's views: C and the model's W as small tensor views
+    (LpzRobots' matrix viewers) beside the loop gain |L| and |C| and the controller's error E."""
+    import rerun.blueprint as rrb
+
+    base = blueprint(world)
+    matrices = rrb.Vertical(
+        rrb.TensorView(origin="/controller/C", name="controller matrix C (motor x sensor)"),
+        rrb.TensorView(origin="/model/W", name="model W (sensor x motor)"),
+        rrb.TimeSeriesView(
+            origin="/controller",
+            contents=["/controller/loop_gain", "/controller/c_gain"],
+            name="gains |L|, |C|",
+        ),  # fmt: skip
+        rrb.TimeSeriesView(origin="/controller", contents=["/controller/error"], name="controller error E"),
+    )
+    return rrb.Blueprint(rrb.Horizontal(base.root_container, matrices), collapse_panels=True)
+
+
+def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0) -> int:
+    """Log a learnt controller's record (agents.learning.ControllerRecord) of ``replica``: C and W as
+    tensors at each recorded step >= ``since``, the gains and E as series; the controller blueprint is
+    sent the first time (``since == 0``). Returns the next ``since`` (for chunked live logging)."""
+    rr = log.rr
+    sel = np.flatnonzero(np.asarray(record.steps) >= since)
+    if since == 0:
+        log.rec.send_blueprint(controller_blueprint(log.world))
+        for path, (name, colour) in CONTROLLER_SERIES.items():
+            log.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+    if sel.size == 0:
+        return since
+    steps = np.asarray(record.steps)[sel]
+    for k, t in zip(sel, steps, strict=True):
+        log.rec.set_time("step", sequence=int(t))
+        log.rec.log("controller/C", rr.Tensor(record.C[k, replica], dim_names=["motor", "sensor"]))
+        log.rec.log("model/W", rr.Tensor(record.W[k, replica], dim_names=["sensor", "motor"]))
+    times = [rr.TimeColumn("step", sequence=steps)]
+    for path, (name, _) in CONTROLLER_SERIES.items():
+        values = np.asarray(getattr(record, name)[sel, replica], dtype=np.float64)
+        log.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+    return int(steps[-1]) + 1
