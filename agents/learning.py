@@ -139,6 +139,10 @@ def model_terms(model: Any, y: np.ndarray) -> ModelTerms:
     """psi(y) and its Jacobian for an :class:`agents.model.WorldModel` (linear or 2-H-n MLP)."""
     R, spec = model.R, model.spec
     n_in, n = spec.sizes[0], spec.sizes[-1]
+    if n_in != 2:  # a model of (y, x) -> x would add its d psi / d x to L (not derived here)
+        raise ValueError(
+            f"the learnt controller needs a world model of the two motor values y only, got {n_in} inputs"
+        )
     Wf = model.weights()  # (R, P)
     if model.linear:
         Wl = Wf.reshape(R, n_in, n)  # x_j = sum_i y_i Wl[i, j]
