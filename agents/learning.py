@@ -282,7 +282,7 @@ class LearningController:
         p = self.params
         x = np.asarray(x, dtype=np.float64)
         self._model = model
-        if self.n == 2 and model.linear:  # the compiled step (agents/learning_kernel.py), same formulas
+        if self.n == 2 and tuple(model.spec.sizes) == (2, 2):  # compiled (agents/learning_kernel.py)
             if self._kernels is None:
                 from agents import learning_kernel
 
