@@ -6,10 +6,22 @@ Strategy parameters live in :mod:`agents.strategies` (``StrategyParams``), contr
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
-NOISE_COLOURS = ("white", "coloured")
+from turni_env.noise import NoiseParams
+from worldmodels.params import LearnParams
+
+MODEL_INPUTS = ("action", "action+obs")
+
+
+def _learn_field(name: str, default: Any = None) -> Any:
+    """The field ``name`` of :class:`worldmodels.LearnParams` (its help and range; the loop's default
+    where given, else LearnParams')."""
+    f = next(f for f in dataclasses.fields(LearnParams) if f.name == name)
+    return field(default=f.default if default is None else default, metadata=dict(f.metadata))
 
 
 @dataclass(frozen=True)
@@ -32,36 +44,40 @@ class ModelParams:
             "range": "[0, 1000]",
         },
     )
-    eta: float = field(
-        default=0.1, metadata={"help": "learning rate of the world model.", "range": "[0, inf)"}
-    )
-    gamma: float = field(
-        default=0.5,
-        metadata={"help": "partial shift ratio of the shift calculation (eq. 4.7).", "range": "(0, 1]"},
-    )
-    damping: float = field(
-        default=0.001,
+    # the learning rule's parameters: declared (help, range, checks) once, in worldmodels.LearnParams
+    eta: float = _learn_field("eta")
+    gamma: float = _learn_field("gamma")
+    damping: float = _learn_field("damping", default=0.001)  # §6.2.1, Fig. 6.3: 0.001
+    max_iter: int = _learn_field("max_iter")
+    model_inputs: str = field(
+        default="action",
         metadata={
-            "help": "weight damping per step, w *= 1 - damping (§6.2.1, Fig. 6.3: 0.001).",
-            "range": "[0, 1)",
+            "help": "model inputs: 'action' (eq. 6.3, x_{t+1} = psi(y_t)) or 'action+obs' (§6.1, "
+            "x_{t+1} = psi(y_t, x_t): 'the controller and sensor values').",
+            "range": "action, action+obs",
         },
-    )
-    max_iter: int = field(
-        default=100, metadata={"help": "maximal shift iterations per step (Alg. 3).", "range": ">= 1"}
     )
 
     def __post_init__(self) -> None:
         init_scale(self.init)  # validates
+        if self.model_inputs not in MODEL_INPUTS:
+            import difflib
+
+            close = difflib.get_close_matches(str(self.model_inputs), MODEL_INPUTS, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise ValueError(
+                f"model_inputs must be one of action, action+obs, got {self.model_inputs!r}{hint}"
+            )
         if isinstance(self.hidden, bool) or not isinstance(self.hidden, int) or not 0 <= self.hidden <= 1000:
             raise ValueError(f"hidden must be an integer in [0, 1000], got {self.hidden}")
-        if not _finite(self.eta) or self.eta < 0:
-            raise ValueError(f"eta must be a finite number >= 0, got {self.eta}")
-        if not _finite(self.gamma) or not 0 < self.gamma <= 1:
-            raise ValueError(f"gamma must be in (0, 1], got {self.gamma}")
-        if not _finite(self.damping) or not 0 <= self.damping < 1:
-            raise ValueError(f"damping must be in [0, 1), got {self.damping}")
-        if isinstance(self.max_iter, bool) or not isinstance(self.max_iter, int) or self.max_iter < 1:
-            raise ValueError(f"max_iter must be an integer >= 1, got {self.max_iter}")
+        for name in ("eta", "gamma", "damping"):
+            if not _finite(getattr(self, name)):  # a scalar here; LearnParams also takes (R,) arrays
+                raise ValueError(f"{name} must be a finite number, got {getattr(self, name)!r}")
+        self.learn_params()  # validates eta, gamma, damping, max_iter with LearnParams' own messages
+
+    def learn_params(self) -> LearnParams:
+        """The learning rule's parameters (worldmodels.LearnParams) of these model parameters."""
+        return LearnParams(eta=self.eta, gamma=self.gamma, damping=self.damping, max_iter=self.max_iter)
 
 
 def init_scale(init: str | float) -> float | None:
@@ -77,51 +93,31 @@ def init_scale(init: str | float) -> float | None:
     return scale
 
 
+def _noise_field(name: str) -> Any:
+    """The field ``name`` of :class:`turni_env.noise.NoiseParams`, default and help as declared there."""
+    f = next(f for f in dataclasses.fields(NoiseParams) if f.name == name)
+    return field(default=f.default, metadata=f.metadata)
+
+
 @dataclass(frozen=True)
 class WorldParams:
-    """The sensor noise xi of eq. 6.1 as the loop's CLI names it (mapped onto the env's parameters)."""
+    """The sensor noise xi of eq. 6.1, in the envs' own vocabulary and defaults (declared once, in
+    :class:`turni_env.noise.NoiseParams`): ``noise`` the distribution of the innovations (gaussian,
+    uniform), ``sigma`` the standard deviation, ``tau`` the low-pass time constant (1 = white noise,
+    > 1 coloured). The CLI's ``--noise --sigma --tau`` are these fields."""
 
-    noise: str = field(
-        default="white",
-        metadata={
-            "help": "white noise, or coloured (first-order low-pass with time constant tau).",
-            "range": "white, coloured",
-        },
-    )
-    sigma: float = field(default=0.05, metadata={"help": "noise standard deviation.", "range": "[0, inf)"})
-    tau: float = field(
-        default=10.0,
-        metadata={
-            "help": "time constant of coloured noise in control steps (ignored for white).",
-            "range": "(1, inf)",
-        },
-    )
-    distribution: str = field(
-        default="gaussian",
-        metadata={"help": "noise innovations: gaussian or uniform.", "range": "gaussian, uniform"},
-    )
+    noise: str = _noise_field("noise")
+    sigma: float = _noise_field("sigma")
+    tau: float = _noise_field("tau")
 
     def __post_init__(self) -> None:
-        if self.noise not in NOISE_COLOURS:
-            import difflib
-
-            close = difflib.get_close_matches(str(self.noise), NOISE_COLOURS, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise ValueError(f"noise must be one of white, coloured, got {self.noise!r}{hint}")
-        if not _finite(self.sigma) or self.sigma < 0:
-            raise ValueError(f"sigma must be a finite number >= 0, got {self.sigma}")
-        if not _finite(self.tau) or self.tau <= 1:
-            raise ValueError(f"tau must be a finite number > 1, got {self.tau}")
-        if self.distribution not in ("gaussian", "uniform"):
-            raise ValueError(f"distribution must be gaussian or uniform, got {self.distribution!r}")
+        NoiseParams(noise=self.noise, sigma=self.sigma, tau=self.tau)  # validates, messages name the field
+        object.__setattr__(self, "sigma", float(self.sigma))
+        object.__setattr__(self, "tau", float(self.tau))
 
     def env_kwargs(self) -> dict[str, object]:
         """Keyword arguments of the Turni envs' noise (turni_env.NoiseParams: noise, sigma, tau)."""
-        return {
-            "noise": self.distribution,
-            "sigma": float(self.sigma),
-            "tau": 1.0 if self.noise == "white" else float(self.tau),
-        }
+        return {"noise": self.noise, "sigma": self.sigma, "tau": self.tau}
 
 
 def _finite(value: object) -> bool:

@@ -4,12 +4,15 @@ Entity paths (one replica per recording)::
 
     model/det          det W, or det of the model's Jacobian (MLP)
     speed/forward      (x1 + x2) / 2
-    speed/turn         (x1 - x2) / 2
+    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
     shift/norm         |v|
     shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
     strategy/active    1 while the virtual value drives the robot, else 0
     world/arena        the walls (Turni-v0, static)
     world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
+    world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
+    sensors/measured/<name>, sensors/predicted/<name>
+                       each sensor value x_{t+1} and the model's prediction of it (if traced)
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
@@ -19,9 +22,15 @@ though about half of a one-replica run of the compiled fast path (agents/fast.py
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
-Modes: ``spawn`` (open a viewer; without ``DISPLAY``/``WAYLAND_DISPLAY`` it falls back to saving,
-with a message, because ``rr.spawn`` would hang for ~17 s and show nothing), ``save`` (write an
-``.rrd`` file, no viewer), ``connect`` (stream to a running viewer at a gRPC URL).
+Modes: ``spawn`` (open a viewer), ``save`` (write an ``.rrd`` file, no viewer), ``connect`` (stream to
+a running viewer at a gRPC URL, checked by :func:`check_url` before any work).
+
+``spawn`` starts the viewer itself, bound to the loopback address (``rerun --bind 127.0.0.1``; ``rr.spawn``
+would listen on all interfaces), from the venv's ``bin/`` even when the venv is not activated, and
+waits at most :data:`SPAWN_TIMEOUT` s for it. It falls back to saving the recording to a file, with a
+message saying why, when there is no display, when the display does not answer (an X server that is
+set but unreachable made ``rr.spawn`` wait ~17 s and drop the data), when the viewer binary is not
+found or when it does not come up in time. A viewer already listening on the port is reused.
 """
 
 from __future__ import annotations
@@ -47,13 +56,125 @@ SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace
 }
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
+SPAWN_TIMEOUT = 5.0  # s to wait for a spawned viewer's port
+VIEWER_PORT = 9876
+URL_SCHEMES = ("rerun", "rerun+http", "rerun+https")
 
 
 def has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-def blueprint(world: bool = False) -> Any:
+def display_problem(timeout: float = 1.0) -> str | None:
+    """Why no viewer window can open here (None: a display answers). Probes the Wayland socket or the
+    X server of ``DISPLAY`` (its unix socket ``/tmp/.X11-unix/X<n>``, or TCP port 6000 + n)."""
+    import socket
+
+    wayland = os.environ.get("WAYLAND_DISPLAY")
+    if wayland:
+        path = (
+            Path(wayland)
+            if wayland.startswith("/")
+            else Path(os.environ.get("XDG_RUNTIME_DIR", "/")) / wayland
+        )
+        target: Any = str(path)
+        family = socket.AF_UNIX
+    else:
+        display = os.environ.get("DISPLAY")
+        if not display:
+            return "no display (DISPLAY/WAYLAND_DISPLAY unset)"
+        host, _, rest = display.rpartition(":")
+        number = rest.split(".")[0]
+        if not number.isdigit():
+            return f"DISPLAY={display!r} is not of the form [host]:n"
+        if host in ("", "unix") or host.startswith("/"):
+            target, family = f"/tmp/.X11-unix/X{number}", socket.AF_UNIX
+        else:
+            target, family = (host, 6000 + int(number)), socket.AF_INET
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as sock:
+            sock.settimeout(timeout)
+            sock.connect(target)
+    except OSError as err:
+        name = f"WAYLAND_DISPLAY={wayland!r}" if wayland else f"DISPLAY={os.environ.get('DISPLAY')!r}"
+        return f"the display {name} does not answer ({err.strerror or err})"
+    return None
+
+
+def viewer_executable() -> str | None:
+    """The ``rerun`` viewer binary: beside this Python (a venv's bin/, activated or not), else on PATH."""
+    import shutil
+
+    beside = Path(sys.executable).parent / "rerun"
+    if beside.is_file() and os.access(beside, os.X_OK):
+        return str(beside)
+    return shutil.which("rerun")
+
+
+def check_url(url: str) -> str:
+    """A viewer's gRPC URL, e.g. ``rerun+http://127.0.0.1:9876/proxy``; ValueError naming the flag."""
+    from urllib.parse import urlsplit
+
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - raises ValueError on a bad port
+    except ValueError as err:
+        raise ValueError(f"--rerun-connect: {err}, got {url!r}") from None
+    if parts.scheme not in URL_SCHEMES or not parts.hostname:
+        raise ValueError(
+            f"--rerun-connect: expected a URL like rerun+http://127.0.0.1:9876/proxy "
+            f"(scheme {', '.join(URL_SCHEMES)}), got {url!r}"
+        )
+    return url
+
+
+def _port_open(port: int, timeout: float = 0.2) -> bool:
+    import socket
+
+    try:
+        with socket.create_connection(("127.0.0.1", port), timeout=timeout):
+            return True
+    except OSError:
+        return False
+
+
+def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str:
+    """Start a viewer on 127.0.0.1:``port`` (or reuse one listening there); returns its gRPC URL.
+    RuntimeError with the reason if there is no display, no viewer binary or it does not come up."""
+    import subprocess
+    import time
+
+    url = f"rerun+http://127.0.0.1:{port}/proxy"
+    if _port_open(port):
+        return url
+    problem = display_problem()
+    if problem:
+        raise RuntimeError(problem)
+    exe = viewer_executable()
+    if exe is None:
+        raise RuntimeError(
+            "the rerun viewer binary is not found (pip install rerun-sdk puts it in the venv's bin/)"
+        )
+    process = subprocess.Popen(
+        [exe, "--bind", "127.0.0.1", "--port", str(port), "--memory-limit", "75%"],
+        stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )  # fmt: skip
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if _port_open(port):
+            return url
+        if process.poll() is not None:
+            raise RuntimeError(f"the viewer exited at start (status {process.returncode})")
+        time.sleep(0.1)
+    process.terminate()
+    raise RuntimeError(f"the viewer did not open port {port} within {timeout:.0f} s")
+
+
+SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
+
+
+def blueprint(world: bool = False, sensors: bool = False) -> Any:
     """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
     with the robot's trajectory and heading for Turni-v0."""
     import rerun.blueprint as rrb
@@ -64,12 +185,15 @@ def blueprint(world: bool = False) -> Any:
         rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
         rrb.TimeSeriesView(origin="/strategy", name="active learning"),
         rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
+        *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
         return rrb.Blueprint(plots, collapse_panels=True)
     history = rrb.VisibleTimeRange("step", start=rrb.TimeRangeBoundary.infinite(),
                                    end=rrb.TimeRangeBoundary.cursor_relative())  # fmt: skip
-    arena = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/robot"], name="arena")
+    arena = rrb.Spatial2DView(
+        origin="/world", contents=["/world/arena", "/world/robot", "/world/ir"], name="arena"
+    )
     trajectory = rrb.Spatial2DView(origin="/world", contents=["/world/arena", "/world/trajectory"],
                                    name="trajectory", time_ranges=history)  # fmt: skip
     return rrb.Blueprint(rrb.Horizontal(plots, rrb.Vertical(arena, trajectory)), collapse_panels=True)
@@ -90,6 +214,8 @@ class RerunLog:
         arena_size: float = 1.0,
         app_id: str = "turni",
         recording_id: str | None = None,
+        sensors: bool = False,
+        geometry: Any = None,
     ) -> None:
         import rerun as rr
 
@@ -99,34 +225,45 @@ class RerunLog:
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         self.world = world
         self.path: Path | None = None
-        bp = blueprint(world)
-        if mode == "spawn" and not has_display():
-            self.path = Path(target or FALLBACK_FILE)
-            print(
-                f"rerun: no display (DISPLAY/WAYLAND_DISPLAY unset), so no viewer is spawned; saving the "
-                f"recording to {self.path} instead (open it with: rerun {self.path})",
-                file=sys.stderr,
-            )
-            mode = "save"
+        bp = blueprint(world, sensors)
+        if mode == "spawn":
+            try:
+                self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
+            except RuntimeError as why:
+                self.path = Path(target or FALLBACK_FILE)
+                print(
+                    f"rerun: no viewer ({why}); saving the recording to {self.path} instead "
+                    f"(open it with: rerun {self.path})",
+                    file=sys.stderr,
+                )
+                mode = "save"
         if mode == "save":
             self.path = Path(target or FALLBACK_FILE)
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self.rec.save(self.path, default_blueprint=bp)
         elif mode == "spawn":
-            self.rec.spawn(default_blueprint=bp)
+            pass  # connected above
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
-        self._styles(arena_size)
+        self._styles(arena_size, geometry)
 
-    def _styles(self, arena_size: float) -> None:
+    def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
         for path, (name, colour) in SERIES.items():
             self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
         if self.world:
             h = arena_size / 2
             square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-            self.rec.log("world/arena", rr.LineStrips2D([square], colors=[(70, 70, 70)]), static=True)
+            strips = [square]
+            if geometry is not None:  # turni_env.arenas.ArenaGeometry: pillars and blocks
+                a = np.linspace(0.0, 2 * np.pi, 33)
+                strips += [np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1).tolist()
+                           for x, y, r in geometry.circles]  # fmt: skip
+                strips += [
+                    [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]] for x0, y0, x1, y1 in geometry.boxes
+                ]
+            self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""
@@ -148,6 +285,31 @@ class RerunLog:
                                   columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
             dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
             self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+        if trace.sensors is not None:
+            self._log_sensors(trace, replica, rows, times, first)
+
+    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
+        """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one log per step)."""
+        rr = self.rr
+        measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
+        predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
+        for k in range(measured.shape[1]):
+            name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
+            for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
+                self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
+                                      columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+        if not (self.world and trace.pose is not None and measured.shape[1] == 10):
+            return
+        from turni_env.ir import IRArray
+        from turni_env.turni import BODY_RADIUS
+
+        ir = IRArray(BODY_RADIUS, 0.05, 0.01)
+        pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
+        for i, (x, y, theta) in enumerate(pose):
+            rays = ir.rays(x, y, np.cos(theta), np.sin(theta))
+            colours = [(int(80 + 175 * min(max(v, 0.0), 1.0)), 60, 60) for v in measured[i, 2:]]
+            self.rec.set_time("step", sequence=first + i)
+            self.rec.log("world/ir", rr.LineStrips2D([list(r) for r in rays], colors=colours))
 
     def log_step(
         self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None
@@ -172,7 +334,7 @@ class RerunLog:
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
         reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
-        if self.mode == "connect":
+        if self.mode in ("connect", "spawn"):
             try:
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
             except RuntimeError as err:  # no viewer at the URL

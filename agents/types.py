@@ -21,13 +21,18 @@ class Trace:
     det        det W of the model after learning at step t (linear model, eq. 6.3), or det of the
                model's input-output Jacobian at the command y[t] (MLP).
     forward    forward speed ``(x1 + x2) / 2`` of the observation x_{t+1} that y[t] produced.
-    turn       turning speed ``(x1 - x2) / 2`` of x_{t+1}.
+    turn       turning speed ``(x2 - x1) / 2`` of x_{t+1} (positive: turning left, counter-clockwise,
+               the sign of Turni-v0's ``info["turning_speed"]``).
     shift_norm |v_t|, the shift found for the pair (y[t-1], x_t) (0 at t = 0).
     active     whether the strategy used the virtual value at step t.
     threshold  the threshold |v_t| was compared with (NaN for passive and middle).
     error      prediction error E = |x_t - W y[t-1]|^2 before learning (NaN at t = 0).
     y          ``(S, R, 2)`` the motor commands sent.
     pose       ``(S, R, 3)`` robot pose (x, y, theta) after the step, for Turni-v0; None otherwise.
+    contact    ``(S, R)`` whether the robot touched a wall or obstacle after the step (physical envs);
+               None otherwise.
+    sensors    ``(S, R, n_obs)`` the sensor values x_{t+1} that y[t] produced, if recorded (Rerun).
+    predicted  ``(S, R, n_obs)`` the model's prediction of x_{t+1} made at step t, if recorded.
     """
 
     det: np.ndarray
@@ -39,9 +44,14 @@ class Trace:
     error: np.ndarray
     y: np.ndarray
     pose: np.ndarray | None = None
+    contact: np.ndarray | None = None
+    sensors: np.ndarray | None = None
+    predicted: np.ndarray | None = None
 
     @classmethod
-    def empty(cls, steps: int, replicas: int, pose: bool = False) -> Trace:
+    def empty(
+        cls, steps: int, replicas: int, pose: bool = False, contact: bool = False, sensors: int = 0
+    ) -> Trace:
         """Preallocated arrays for ``steps`` steps of ``replicas`` replicas."""
         f = np.float32
         S, R = steps, replicas
@@ -50,6 +60,9 @@ class Trace:
             shift_norm=np.empty((S, R), f), active=np.empty((S, R), bool), threshold=np.empty((S, R), f),
             error=np.empty((S, R), f), y=np.empty((S, R, 2), f),
             pose=np.empty((S, R, 3), f) if pose else None,
+            contact=np.empty((S, R), bool) if contact else None,
+            sensors=np.empty((S, R, sensors), f) if sensors else None,
+            predicted=np.empty((S, R, sensors), f) if sensors else None,
         )  # fmt: skip
 
     @property

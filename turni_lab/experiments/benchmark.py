@@ -9,7 +9,9 @@ The grid: BACKPROP, BACKMODELGIANT, BACKMODEL, BACKMODELFULLBP x eta {0.05, 0.1,
   (R = 100 replicas in one learner, 16 tasks) on the same pool;
 - ``inline``: the per-configuration tasks of a sub-grid (BACKPROP and BACKMODELFULLBP only: the full
   grid inline would take minutes) in this process, one after the other, and the same sub-grid on the
-  pool -> ``pool2_speedup`` on that sub-grid.
+  pool -> ``pool2_speedup`` on that sub-grid, and on a local Ray instance (2 CPUs, bound to 127.0.0.1,
+  no dashboard, started and stopped here; its start-up is timed apart) -> ``ray2_speedup``, so a user
+  sees when Ray pays (a cluster with more cores than this machine) and when the pool is enough.
 
 Where the time goes: presentations that still run after their replicas are solved do not exist
 (inactive replicas are skipped), so the cost is the unsolved replicas running to the cap —
@@ -67,6 +69,55 @@ def _time_grid(tasks: list[dict], backend: str, workers: int | None) -> tuple[fl
         return time.perf_counter() - start, rows
 
 
+def _time_grid_ray(tasks: list[dict], workers: int = 2) -> tuple[float, float]:
+    """(seconds to start a local Ray instance, seconds for the tasks on it through the runner)."""
+    import os
+
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")
+    import ray
+
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        ray.init(
+            num_cpus=workers,
+            include_dashboard=False,
+            _node_ip_address="127.0.0.1",  # loopback only: nothing listens on other interfaces
+            _temp_dir=str(Path(tmp) / "ray"),
+            log_to_driver=False,
+        )
+        started = time.perf_counter() - start
+        try:
+            wall, _ = _time_grid(tasks, "ray", workers)
+        finally:
+            ray.shutdown()
+    return started, wall
+
+
+def _chapter_seconds(chapter: int, quick: bool) -> float:
+    """Wall seconds of ``turni figures --chapter N [--quick]`` into a fresh folder, in a subprocess (its
+    imports and numba cache loads included, as a user pays them; the cache is warm from the sections
+    above)."""
+    import subprocess
+    import sys
+
+    with tempfile.TemporaryDirectory() as tmp:
+        cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", str(chapter), "--out", tmp]
+        start = time.perf_counter()
+        subprocess.run(cmd + (["--quick"] if quick else []), check=True, capture_output=True)
+        return time.perf_counter() - start
+
+
+def chapters(quick: bool = False) -> dict[str, float]:
+    """The thesis's chapters as a user runs them: chapters 5 and 6 at full size (targets 30 s and 20 s),
+    chapter 4 as its --quick proxy (the full run, ~9 min before issue 14, is too long for the bench;
+    target 3 min). ``quick``: every chapter --quick."""
+    out: dict[str, float] = {}
+    for chapter in (6, 5, 4):
+        size = "quick" if quick or chapter == 4 else "full"
+        out[f"chapters/{chapter}/{size}/seconds"] = round(_chapter_seconds(chapter, size == "quick"), 2)
+    return out
+
+
 def run(quick: bool = False) -> dict[str, float]:
     """Wall times in seconds; quick: 2 seeds, cap 2 000 (seconds instead of minutes)."""
     from turni_lab.experiments.sweeps import run_config
@@ -91,4 +142,13 @@ def run(quick: bool = False) -> dict[str, float]:
     out[f"{prefix}/subgrid-bp-fullbp/inline/seconds"] = round(wall_in, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2/seconds"] = round(wall_pool, 2)
     out[f"{prefix}/subgrid-bp-fullbp/pool2_speedup"] = round(wall_in / wall_pool, 3)
+    out.update(chapters(quick))
+    try:
+        ray_start, wall_ray = _time_grid_ray(sub)
+    except ImportError:  # the ray extra is not installed: no Ray figures
+        return out
+    out[f"{prefix}/subgrid-bp-fullbp/ray2/start_seconds"] = round(ray_start, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2/seconds"] = round(wall_ray, 2)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup"] = round(wall_in / wall_ray, 3)
+    out[f"{prefix}/subgrid-bp-fullbp/ray2_speedup_with_start"] = round(wall_in / (wall_ray + ray_start), 3)
     return out
