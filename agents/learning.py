@@ -248,8 +248,15 @@ class LearningController:
         self._kernels: Any = None  # agents.learning_kernel, imported on first use (numba)
 
     # -- the loop's hooks --------------------------------------------------------------------------------
-    def reset(self, seeds: Sequence[int], obs: np.ndarray) -> None:
-        """Tabula rasa for R = len(seeds) replicas with n = obs.shape[1] sensors."""
+    def reset(self, seeds: Sequence[int], obs: np.ndarray, model: Any = None) -> None:
+        """Tabula rasa for R = len(seeds) replicas with n = obs.shape[1] sensors; ``model`` (the loop's
+        world model) is checked: its input must be the motor values y only."""
+        n_in = getattr(model, "n_in", 2)
+        if n_in != 2:
+            raise ValueError(
+                f"the learnt controller needs a world model of the two motor values y only "
+                f"(model_inputs = 'action'), got {n_in} inputs ({getattr(model, 'inputs', '?')!r})"
+            )
         obs = np.asarray(obs, dtype=np.float64)
         self.R, self.n = len(seeds), obs.shape[1]
         s = self.params.ctrl_init

@@ -77,7 +77,7 @@ class SensorimotorLoop:
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
         self.x_prev = np.zeros_like(self.obs)  # x_{t-1} (the model's input for 'action+obs')
         if callable(getattr(controller, "reset", None)):  # a learning controller: tabula rasa per replica
-            controller.reset(self.seeds, self.obs)
+            controller.reset(self.seeds, self.obs, model)
 
     def run(
         self,

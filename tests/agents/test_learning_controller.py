@@ -295,3 +295,11 @@ def test_cli_run_with_a_learnt_controller_and_resume(tmp_path) -> None:  # noqa:
     assert again.returncode == 0 and "steps 300..399" in again.stdout, again.stdout + again.stderr
     bad = turni("run", "--controller", "homeokinesis", "--ctrl-delay", "3", "--steps", "10")
     assert bad.returncode == 2 and "ctrl_delay must be 0 or 1, got 3" in bad.stderr, bad.stderr
+
+
+def test_a_model_of_actions_and_sensors_is_refused_clearly() -> None:
+    """The gradients are derived for psi(y); a (y, x) -> x model (model_inputs = action+obs) would add
+    d psi / d x to L: refused when the loop is built, naming the parameter."""
+    with pytest.raises(ValueError, match=re.escape("(model_inputs = 'action'), got 4 inputs ('action+obs')")):
+        build_loop("TurniLinear-v0", LearningController("homeokinesis"), ["passive"], ["backprop"], [0],
+                   model_params=ModelParams(model_inputs="action+obs"))  # fmt: skip
