@@ -52,15 +52,20 @@ def task(name: str, env: str, controller: str, strategy: str, learner: str, seed
 def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Run one configuration over its seeds, write its traces, return one row of measures per seed."""
     from agents import behaviour
+    from agents.compare import split_strategy
     from agents.learning import LearningParams, make_any_controller
     from agents.loop import build_loop
+    from agents.strategies import StrategyParams
 
     seeds = [task["seed0"] + k for k in range(task["seeds"])]
     R = len(seeds)
+    strategy, gate = split_strategy(task["strategy"])  # "+gate": issue 9's remedy (StrategyParams.gate)
     controller = make_any_controller(
         task["controller"], None, LearningParams(**task.get("learning_params", {}))
     )
-    loop = build_loop(task["env"], controller, [task["strategy"]] * R, [task["learner"]] * R, seeds)
+    loop = build_loop(
+        task["env"], controller, [strategy] * R, [task["learner"]] * R, seeds, StrategyParams(gate=gate)
+    )
     trace = loop.run(int(task["steps"]))
     record = controller.record() if hasattr(controller, "record") else None
     world = loop.world
@@ -124,6 +129,8 @@ def plan(runs: Path, seeds: int, steps: int, physics_steps: int) -> dict[str, di
     for pair in ("passive/backprop", "passive/backmodel", "middle/backmodel", "farlimit/backmodel",
                  "faradapt/backmodel"):  # fmt: skip
         add(f"lin_homeo_{pair.replace('/', '_')}", lin, "homeokinesis", pair)
+    for pair in ("middle+gate/backmodel", "farlimit+gate/backmodel"):  # with issue 9's remedy
+        add(f"lin_homeo_{pair.replace('/', '_').replace('+', '_')}", lin, "homeokinesis", pair)
     add("lin_homeo_passive_backprop_delay0", lin, "homeokinesis", "passive/backprop", ctrl_delay=0)
     add("lin_homeo_passive_backprop_exact", lin, "homeokinesis", "passive/backprop", ctrl_gradient="exact")
     for pair in ("passive/backprop", "farlimit/backmodel"):
