@@ -21,6 +21,7 @@ SECTIONS: dict[str, str] = {
     "sweeps": "turni_lab.experiments.benchmark",
     "basins": "turni_lab.experiments.chapter6.benchmark",
     "rl": "agents.rl_benchmark",
+    "files": "agents.storage_benchmark",
 }
 HELP = "benchmarks: print figures and write them as JSON"
 
