@@ -187,7 +187,12 @@ def escape_lines(rows: list[dict[str, Any]]) -> list[str]:
         f"'Basin (b)'), {n} seeds x {steps} steps: seeds with det > 0 over the last 10 % of the steps, "
         "and the latest first step with det > 0 among them. (a) one wheel wrong, W = "
         f"{CONSTRUCTED['a'].round(2).tolist()}; (b) the forward direction wrong, W = "
-        f"{CONSTRUCTED['b'].round(3).tolist()}.", "",
+        f"{CONSTRUCTED['b'].round(3).tolist()}. Reading (measured on these models when the gate was "
+        "kept as the remedy): the gate undoes either basin where the strategy presents the virtual value "
+        "undamped and uninterrupted while the gate is open; a larger alpha damps the period-2 overshoot "
+        "and FARLIMIT's k = 10 cuts it, so those pairs keep the wrong sign. No second option ships: "
+        "lifting alpha or k while the gate is open makes MIDDLE + gate FARADAPT and FARLIMIT + gate "
+        "FAR + gate.", "",
         "| strategy | (a) det > 0 at the end | (a) first det > 0 | (b) det > 0 at the end "
         "| (b) first det > 0 |",
         "|---|---|---|---|---|",

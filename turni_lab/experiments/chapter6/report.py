@@ -143,16 +143,16 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
     v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
     v0 = basins.table(v0_rows, env="Turni-v0").get("default") if v0_rows else None
     lines = basins.report_lines(tab, str(image.relative_to(out)), seeds, steps, v0)
-    escape = [r for rs in read_results(out / "basins" / "escape", repair=False).values() for r in rs]
-    lines += basins.escape_lines(escape)
     if not run:
+        lines.insert(2, "")
         lines.insert(2, f"(Read from {out / 'basins'}, finished by an earlier {how}: {len(tab)} of "
                      f"{len(basins.cells())} cells.)")  # fmt: skip
     if v0:
         v0_seeds, v0_steps = _sizes(v0_rows)
         lines.insert(-1, f"(Turni-v0 row: {v0_seeds} seeds x {v0_steps} steps; the pymunk loop is the "
                      "reference path, ~50x slower than the compiled linear world.)")  # fmt: skip
-    return lines
+    escape = [r for rs in read_results(out / "basins" / "escape", repair=False).values() for r in rs]
+    return lines + basins.escape_lines(escape)
 
 
 def _sizes(rows: list[dict[str, Any]]) -> tuple[str, str]:
