@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -59,6 +60,14 @@ def main(args: argparse.Namespace) -> int:
             f"turni enjoy: error: --seed must be an integer in [0, 2**32), got {args.seed}", file=sys.stderr
         )
         return 2
+    if args.rerun_save is not None and (
+        Path(args.rerun_save).is_dir() or not Path(args.rerun_save).parent.is_dir()
+    ):
+        print(
+            f"turni enjoy: error: --rerun-save {args.rerun_save!r} must be a .rrd file in an existing folder",
+            file=sys.stderr,
+        )
+        return 2
     from agents.rl.policy_file import load_run, run_folder
     from agents.rl.training import set_threads
 
@@ -84,7 +93,7 @@ def main(args: argparse.Namespace) -> int:
     wm_state = (
         dict(np.load(wm_path, allow_pickle=False)) if wm_path.exists() and not args.fresh_model else None
     )
-    on_step = log.log_step if live else None
+    on_step = log.log_step if log is not None and live else None
     result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:
         if not live:
