@@ -124,8 +124,13 @@ def _adapter_class() -> Any:
                 return self._values(attr_name, indices)
 
             def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
-                if hasattr(self.env, "set_attr"):
-                    self.env.set_attr(attr_name, value)
+                index = list(self._get_indices(indices))
+                if hasattr(self.env, "set_attr"):  # Sync/AsyncVectorEnv: one value per sub-env
+                    values = list(self.env.get_attr(attr_name)) if len(index) < self.num_envs else []
+                    values = values or [value] * self.num_envs
+                    for i in index:
+                        values[i] = value
+                    self.env.set_attr(attr_name, values)
                 else:
                     setattr(self.env, attr_name, value)
 

@@ -100,3 +100,11 @@ def test_agents_rl_exports_its_api_and_stays_light_to_import() -> None:
         import agents.rl
 
         agents.rl.nonsense  # noqa: B018
+
+
+def test_get_and_set_attr_reach_the_chosen_sub_envs() -> None:
+    vec = to_sb3(SyncVectorEnv([functools.partial(_make, k) for k in (3, 4, 5)]))
+    assert vec.get_attr("_max_episode_steps") == [3, 4, 5]
+    vec.set_attr("_max_episode_steps", 9, indices=[1])
+    assert vec.get_attr("_max_episode_steps") == [3, 9, 5] and vec.get_attr("_max_episode_steps", [2]) == [5]
+    vec.close()
