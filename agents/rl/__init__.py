@@ -3,7 +3,10 @@
 * :mod:`agents.rl.world_model` — the online world model (any ``worldmodels`` learner, R = 1);
 * :mod:`agents.rl.wrappers` — ``BackwardModellingCuriosity`` and ``StrategyActionWrapper``;
 * :mod:`agents.rl.vec_env` — ``to_sb3(vector_env)``: any Gymnasium ``VectorEnv`` as an SB3 ``VecEnv``;
-* :mod:`agents.rl.training` — ``train(params, out_dir)`` behind ``turni train`` (SB3, torch lazily);
+* :mod:`agents.rl.train_params` — ``TrainParams`` (the flags of ``turni train``) and their SB3 kwargs;
+* :mod:`agents.rl.env_stack` — the env stack (``make_env``, ``make_vec``) and ``check_setup``;
+* :mod:`agents.rl.training` — ``train(params, out_dir)`` behind ``turni train`` (SB3, torch lazily),
+  with the callbacks of :mod:`agents.rl.callbacks`;
 * :mod:`agents.rl.policy_file` — the weights-only policy file (``policy.pt`` + ``policy.json``) that
   ``turni enjoy`` loads without unpickling;
 * :mod:`agents.rl.playback` — ``rollout`` / ``drive``: a trained policy or any callable on the env stack
