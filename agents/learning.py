@@ -139,6 +139,10 @@ def model_terms(model: Any, y: np.ndarray) -> ModelTerms:
     """psi(y) and its Jacobian for an :class:`agents.model.WorldModel` (linear or 2-H-n MLP)."""
     R, spec = model.R, model.spec
     n_in, n = spec.sizes[0], spec.sizes[-1]
+    if n_in != 2:  # a model of (y, x) -> x would add its d psi / d x to L (not derived here)
+        raise ValueError(
+            f"the learnt controller needs a world model of the two motor values y only, got {n_in} inputs"
+        )
     Wf = model.weights()  # (R, P)
     if model.linear:
         Wl = Wf.reshape(R, n_in, n)  # x_j = sum_i y_i Wl[i, j]
@@ -244,8 +248,15 @@ class LearningController:
         self._kernels: Any = None  # agents.learning_kernel, imported on first use (numba)
 
     # -- the loop's hooks --------------------------------------------------------------------------------
-    def reset(self, seeds: Sequence[int], obs: np.ndarray) -> None:
-        """Tabula rasa for R = len(seeds) replicas with n = obs.shape[1] sensors."""
+    def reset(self, seeds: Sequence[int], obs: np.ndarray, model: Any = None) -> None:
+        """Tabula rasa for R = len(seeds) replicas with n = obs.shape[1] sensors; ``model`` (the loop's
+        world model) is checked: its input must be the motor values y only."""
+        n_in = getattr(model, "n_in", 2)
+        if n_in != 2:
+            raise ValueError(
+                f"the learnt controller needs a world model of the two motor values y only "
+                f"(model_inputs = 'action'), got {n_in} inputs ({getattr(model, 'inputs', '?')!r})"
+            )
         obs = np.asarray(obs, dtype=np.float64)
         self.R, self.n = len(seeds), obs.shape[1]
         s = self.params.ctrl_init
@@ -278,7 +289,7 @@ class LearningController:
         p = self.params
         x = np.asarray(x, dtype=np.float64)
         self._model = model
-        if self.n == 2 and model.linear:  # the compiled step (agents/learning_kernel.py), same formulas
+        if self.n == 2 and tuple(model.spec.sizes) == (2, 2):  # compiled (agents/learning_kernel.py)
             if self._kernels is None:
                 from agents import learning_kernel
 

@@ -40,11 +40,12 @@ def test_plan_covers_learnt_and_fixed_controllers_and_both_envs(tmp_path) -> Non
     t = bootstrap.plan(tmp_path, 25, 20000, 20000)
     assert {k["controller"] for k in t.values()} == {"homeokinesis", "prediction", "turni", "straight"}
     assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0"}
-    assert {k["strategy"] for k in t.values()} == {"passive", "middle", "farlimit", "faradapt"}
+    strategies = {"passive", "middle", "farlimit", "faradapt", "middle+gate", "farlimit+gate"}
+    assert {k["strategy"] for k in t.values()} == strategies
     assert all(k["seeds"] == 25 and k["steps"] == 20000 for k in t.values())
 
 
 def test_figures_cli_knows_the_chapter() -> None:
     cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", "bootstrapp", "--out", "x"]
     bad = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "4, 5, 6, bootstrap, got bootstrapp" in bad.stderr, bad.stderr
+    assert bad.returncode == 2 and "4, 5, 6, robot, bootstrap, got bootstrapp" in bad.stderr, bad.stderr
