@@ -149,7 +149,7 @@ def train(
     curve = CurveCallback(planned, params.progress, recorder, ZERO_REWARD_HINT, warn)
     callbacks: list[Any] = [curve]
     eval_env = None
-    if params.eval_freq > 0:
+    if 0 < params.eval_freq <= planned:  # no empty eval/ and checkpoints/ when no evaluation is due
         limit = {"max_episode_steps": params.eval_max_steps} if params.eval_max_steps else {}
         eval_env = make_vec(  # the training env's kind (SB3 warns otherwise), one env
             dataclasses.replace(params, n_envs=1, vec=vec_kind(params)),

@@ -100,6 +100,7 @@ def test_several_envs_per_process_each_with_its_own_world_model(tmp_path) -> Non
     assert result.agent.num_timesteps == 512
     vec = result.agent.get_env()
     assert {p.name for p in (tmp_path / "monitor").iterdir()} == {"0.monitor.csv", "1.monitor.csv"}
+    assert not (tmp_path / "eval").exists() and not (tmp_path / "checkpoints").exists()  # 512 < eval_freq
     models = vec.get_attr("world_model")
     assert len(models) == 2 and models[0] is not models[1]
     assert not np.array_equal(models[0].net.W, models[1].net.W)  # different seeds, different data
