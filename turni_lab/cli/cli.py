@@ -177,6 +177,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"\nturni {name}: interrupted", file=sys.stderr)
         code = 130
+    except BrokenPipeError:  # `turni run | head`: the reader left; no traceback
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        code = 141
     finally:
         if code != 0:
             for top in tops:
