@@ -128,6 +128,24 @@ def check_url(url: str) -> str:
     return url
 
 
+def check_reachable(url: str, timeout: float = 1.0) -> str:
+    """ValueError unless something accepts TCP connections at the URL's host and port (a viewer), so a
+    run does not stream for hours into nothing (the SDK drops the data after ~15 s at the end)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url)
+    host, port = parts.hostname or "127.0.0.1", parts.port or VIEWER_PORT
+    try:
+        with socket.create_connection((host, port), timeout=timeout):
+            return url
+    except OSError as err:
+        raise ValueError(
+            f"--rerun-connect: no viewer answers at {host}:{port} ({err.strerror or err}); start one with "
+            f"`rerun`, or record with --rerun-save FILE.rrd"
+        ) from None
+
+
 def _port_open(port: int, timeout: float = 0.2) -> bool:
     import socket
 

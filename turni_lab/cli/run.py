@@ -170,9 +170,9 @@ def main(args: argparse.Namespace) -> int:
 def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH)."""
     if args.rerun_connect is not None:
-        from agents.rerun_log import check_url
+        from agents.rerun_log import check_reachable, check_url
 
-        return "connect", check_url(args.rerun_connect)
+        return "connect", check_reachable(check_url(args.rerun_connect))
     if args.rerun_save is not None:
         return "save", args.rerun_save
     if args.rerun:
