@@ -5,6 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 # torch is pinned: an unpinned torch pulls a multi-GB CUDA build (docs/dependencies.md).
 TORCH  := torch==2.13.0
+DEMO_RUNS := passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel,middle+gate/backmodel,far+gate/backmodel,farlimit+gate/backmodel,faradapt+gate/backmodel
 
 .PHONY: setup demo test bench lint clean
 
@@ -13,7 +14,8 @@ $(STAMP): pyproject.toml
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev,rl,ray]' $(TORCH)
 	@# compile the numba kernels once (cached on disk), so the first `make demo` does not wait ~20 s
-	$(VENV)/bin/turni compare --seeds 1 --steps 50 --no-figures --no-progress --out $(VENV)/warmup > /dev/null
+	$(VENV)/bin/turni compare --runs $(DEMO_RUNS) --seeds 1 --steps 50 --no-figures --no-progress \
+	  --out $(VENV)/warmup > /dev/null
 	rm -rf $(VENV)/warmup
 	touch $(STAMP)
 
@@ -23,7 +25,7 @@ setup: $(STAMP)
 ## five pairs beside the same strategies with the remedy for the wrong-signed basin (+gate, issue 9).
 demo: $(STAMP)
 	$(VENV)/bin/turni compare --env TurniLinear-v0 --controller turni \
-	  --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel,middle+gate/backmodel,far+gate/backmodel,farlimit+gate/backmodel,faradapt+gate/backmodel \
+	  --runs $(DEMO_RUNS) \
 	  --seeds 25 --steps 20000 --out runs/compare
 
 ## The whole test suite.
