@@ -160,7 +160,8 @@ def main(args: argparse.Namespace) -> int:
     except ValueError as err:
         print(f"turni run: error: {err}", file=sys.stderr)
         return 2
-    values = {"env": env, "controller": (loop.config.get("controller") or {}).get("name", "policy"),
+    named = getattr(loop.controller, "name", "policy")  # e.g. braitenberg: no recorded configuration
+    values = {"env": env, "controller": (loop.config.get("controller") or {}).get("name", named),
               "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
     values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
     return _run(args, loop, values, rerun)
