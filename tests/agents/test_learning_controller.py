@@ -303,3 +303,13 @@ def test_a_model_of_actions_and_sensors_is_refused_clearly() -> None:
     with pytest.raises(ValueError, match=re.escape("(model_inputs = 'action'), got 4 inputs ('action+obs')")):
         build_loop("TurniLinear-v0", LearningController("homeokinesis"), ["passive"], ["backprop"], [0],
                    model_params=ModelParams(model_inputs="action+obs"))  # fmt: skip
+
+
+def test_infra_red_robot_ten_sensors() -> None:
+    """TurniIR-v0 (2 wheel + 8 IR sensors): C is 2 x 10, the model's W 10 x 2 (the numpy path)."""
+    c = LearningController("homeokinesis", LearningParams(ctrl_record=50))
+    loop = build_loop("TurniIR-v0", c, ["passive"] * 2, ["backprop"] * 2, [0, 1])
+    tr = loop.run(150, fast=False)
+    rec = c.record()
+    assert rec.C.shape == (3, 2, 2, 10) and rec.W.shape == (3, 2, 10, 2), (rec.C.shape, rec.W.shape)
+    assert np.isfinite(tr.y).all() and np.isfinite(c.C).all() and np.isfinite(rec.loop_gain[1:]).all()

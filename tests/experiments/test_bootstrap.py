@@ -38,8 +38,9 @@ def test_run_config_rows_traces_and_resume(tmp_path) -> None:  # noqa: ANN001
 
 def test_plan_covers_learnt_and_fixed_controllers_and_both_envs(tmp_path) -> None:  # noqa: ANN001
     t = bootstrap.plan(tmp_path, 25, 20000, 20000)
-    assert {k["controller"] for k in t.values()} == {"homeokinesis", "prediction", "turni", "straight"}
-    assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0"}
+    controllers = {"homeokinesis", "prediction", "turni", "straight", "braitenberg"}
+    assert {k["controller"] for k in t.values()} == controllers
+    assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0", "TurniIR-v0"}
     strategies = {"passive", "middle", "farlimit", "faradapt", "middle+gate", "farlimit+gate"}
     assert {k["strategy"] for k in t.values()} == strategies
     assert all(k["seeds"] == 25 and k["steps"] == 20000 for k in t.values())

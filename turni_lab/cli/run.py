@@ -324,7 +324,7 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
           f"(second-half averages)")  # fmt: skip
     for key, name in COLUMNS:
         print(f"  {name:9s} {summary[key]:.4g}")
-    if loop.model.linear:
+    if loop.model.linear and loop.model.n_in == loop.model.n_obs == 2:  # W of eq. 6.3
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
     record = getattr(loop.controller, "record", None)  # a learnt controller's C, W and gains
     if record is not None:

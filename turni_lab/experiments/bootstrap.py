@@ -144,6 +144,9 @@ def plan(runs: Path, seeds: int, steps: int, physics_steps: int) -> dict[str, di
     add("phy_pred_passive_backprop", phy, "prediction", "passive/backprop")
     add("phy_turni_passive_backprop", phy, "turni", "passive/backprop")
     add("phy_straight_passive_backprop", phy, "straight", "passive/backprop")
+    ir = "TurniIR-v0"  # issue 10's infra-red robot: 2 wheel + 8 IR sensors, C is 2 x 10
+    add("ir_homeo_passive_backprop", ir, "homeokinesis", "passive/backprop")
+    add("ir_braitenberg_passive_backprop", ir, "braitenberg", "passive/backprop")
     return t
 
 
@@ -353,7 +356,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     t = plan(runs, seeds, steps, physics_steps)
     start = time.perf_counter()
     # the pymunk configurations first: they are the slow ones, so the pool's last tasks are short
-    order = sorted(t.values(), key=lambda k: k["env"] != "Turni-v0")
+    order = sorted(t.values(), key=lambda k: k["env"] == "TurniLinear-v0")
     flat = run_tasks(
         run_config, order, runs, backend=backend, workers=workers, desc="bootstrap configurations"
     )
