@@ -17,14 +17,16 @@ def test_run_config_rows_traces_and_resume(tmp_path) -> None:  # noqa: ANN001
     tasks = [
         bootstrap.task("lin", "TurniLinear-v0", "homeokinesis", "passive", "backprop", 2, 400, runs),
         bootstrap.task("phy", "Turni-v0", "turni", "passive", "backprop", 2, 100, runs),
+        bootstrap.task("ir", "TurniIR-v0", "homeokinesis", "passive", "backprop", 2, 240, runs),
     ]
     rows = run_tasks(bootstrap.run_config, tasks, runs, backend="inline", progress=False)
-    assert [r["seed"] for r in rows] == [100, 101, 100, 101]
+    assert [r["seed"] for r in rows] == [100, 101] * 3
+    assert "W" in rows[0] and "W" not in rows[4], "W of eq. 6.3 is recorded for the 2x2 model only"
     for r in rows:
         assert set(bootstrap.MEASURES) <= set(r), sorted(set(bootstrap.MEASURES) - set(r))
         assert r["regime"] in ("active", "saturated", "dead", "quiet")
-    assert all(np.isfinite(r["c_gain"]) for r in rows[:2]), "the learnt controller records its gain"
-    assert all(np.isnan(r["c_gain"]) for r in rows[2:]), "a fixed controller has no C"
+    assert all(np.isfinite(r["c_gain"]) for r in rows[:2] + rows[4:]), "a learnt controller records its gain"
+    assert all(np.isnan(r["c_gain"]) for r in rows[2:4]), "a fixed controller has no C"
     assert all(0 < r["coverage"] <= 1 for r in rows[2:]) and all(np.isnan(r["coverage"]) for r in rows[:2])
     with np.load(bootstrap.trace_path(tasks[0])) as data:
         assert data["record_C"].shape[1:] == (2, 2, 2) and data["det"].shape == (400 // bootstrap.BLOCK, 2)

@@ -77,7 +77,7 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
         row: dict[str, Any] = {"seed": seed, "regime": str(m["regime"][r])}
         row.update({k: float(m[k][r]) for k in MEASURES})
         row["finite"] = bool(loop.model.finite()[r])
-        if loop.model.linear:
+        if loop.model.linear and loop.model.n_in == loop.model.n_obs == 2:  # W of eq. 6.3
             row["W"] = loop.model.matrix()[r].tolist()
         if record is not None:
             row["C"] = controller.C[r].tolist()
