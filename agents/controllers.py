@@ -89,6 +89,7 @@ class ControllerParams:
 def _pair(name: str, value: Any) -> tuple[float, float]:
     """Two finite floats from "a,b", a number or a 2-sequence."""
     raw = value
+    parts: list[Any]  # strings, numbers or a sequence's items, all converted by float() below
     if isinstance(value, str):
         parts = [p for p in value.replace(";", ",").split(",") if p.strip()]
     elif isinstance(value, (int, float)):

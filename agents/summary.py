@@ -8,6 +8,9 @@ its means and stds over the finite replicas.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import numpy as np
 
 from agents.types import RunSummary, Trace
@@ -117,13 +120,13 @@ def basins(per_seed: list[dict[str, float | int | bool]]) -> dict[str, int]:
     return out
 
 
-def basin_line(entry: dict[str, object]) -> str:
+def basin_line(entry: Mapping[str, Any]) -> str:
     """One sentence per pair: how many seeds ended in which basin (from an aggregate entry)."""
-    n = int(entry.get("seeds", 0))  # type: ignore[arg-type]
-    good, wrong = int(entry.get("det_good", 0)), int(entry.get("det_wrong", 0))  # type: ignore[arg-type]
+    n = int(entry.get("seeds", 0))
+    good, wrong = int(entry.get("det_good", 0)), int(entry.get("det_wrong", 0))
     text = (
         f"{entry.get('label', '?')}: {good} of {n} seeds ended with det > {GOOD_DET}, {wrong} wrong-signed "
-        f"(det < 0), {n - good - wrong - int(entry.get('diverged', 0))} in between"  # type: ignore[arg-type]
+        f"(det < 0), {n - good - wrong - int(entry.get('diverged', 0))} in between"
     )
     if "start_negative" in entry:
         text += (

@@ -7,7 +7,7 @@ Shapes: S steps, R replicas. Traces are float32 (the figures and summaries need 
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -75,13 +75,15 @@ class Trace:
 
     def select(self, replicas: slice | np.ndarray | list[int]) -> Trace:
         """The trace of a subset of replicas (a view for a slice)."""
-        return Trace(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[:, replicas]
-                        for f in fields(self)})  # fmt: skip
+        parts: dict[str, Any] = {f.name: None if (a := getattr(self, f.name)) is None else a[:, replicas]
+                                 for f in fields(self)}  # fmt: skip
+        return Trace(**parts)
 
     def head(self, steps: int) -> Trace:
         """The first ``steps`` steps (a view)."""
-        return Trace(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name)[:steps]
-                        for f in fields(self)})  # fmt: skip
+        parts: dict[str, Any] = {f.name: None if (a := getattr(self, f.name)) is None else a[:steps]
+                                 for f in fields(self)}  # fmt: skip
+        return Trace(**parts)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The arrays by name (for ``np.savez``); a missing pose is left out."""
@@ -90,7 +92,7 @@ class Trace:
     @classmethod
     def concat(cls, parts: list[Trace]) -> Trace:
         """Traces of consecutive segments of the same replicas, joined along the step axis."""
-        out = {}
+        out: dict[str, Any] = {}  # field name -> array (None for a missing optional field)
         for f in fields(cls):
             vals = [getattr(p, f.name) for p in parts]
             out[f.name] = None if any(v is None for v in vals) else np.concatenate(vals, axis=0)

@@ -40,8 +40,9 @@ class LinearWorld:
     def __init__(self, replicas: int, world: WorldParams, **env_kwargs: Any) -> None:
         from turni_env import TurniLinearVectorEnv
 
+        noise_kwargs: dict[str, Any] = world.env_kwargs()  # noise, sigma, tau (the env's **kwargs)
         self.env = TurniLinearVectorEnv(
-            num_envs=replicas, max_episode_steps=None, **world.env_kwargs(), **env_kwargs
+            num_envs=replicas, max_episode_steps=None, **noise_kwargs, **env_kwargs
         )
         self.R = replicas
 
@@ -87,9 +88,12 @@ class PhysicalWorld:
         from turni_env import TurniEnv, TurniIREnv
 
         cls = TurniIREnv if env_id == "TurniIR-v0" else TurniEnv
-        self.envs = [cls(**world.env_kwargs(), **env_kwargs) for _ in range(replicas)]
+        noise_kwargs: dict[str, Any] = world.env_kwargs()  # noise, sigma, tau (the env's **kwargs)
+        self.envs = [cls(**noise_kwargs, **env_kwargs) for _ in range(replicas)]
         self.R = replicas
-        self.n_obs = int(self.envs[0].observation_space.shape[0])
+        obs_shape = self.envs[0].observation_space.shape
+        assert obs_shape is not None, "the Turni envs' observation space is a Box"
+        self.n_obs = int(obs_shape[0])
         self.arena_size = self.envs[0].params.arena_size
         self.geometry = self.envs[0]._geometry  # turni_env.arenas.ArenaGeometry (pillars, blocks)
         self.pose = np.zeros((replicas, 3))

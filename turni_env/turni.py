@@ -321,8 +321,9 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         self._gains = p.wheel_gains
         self._dead = p.dead_band
         self._plain_motors = p.wheel_gains == (1.0, 1.0) and p.dead_band == 0.0
-        self._lag = math.exp(-p.dt / p.motor_tau) if p.motor_tau > 0 else None  # over one step
-        self._lag_mean = p.motor_tau / p.dt * (1.0 - self._lag) if p.motor_tau > 0 else 1.0
+        lag = math.exp(-p.dt / p.motor_tau) if p.motor_tau > 0 else None  # over one step
+        self._lag = lag
+        self._lag_mean = p.motor_tau / p.dt * (1.0 - lag) if lag is not None else 1.0
         self._motor = (0.0, 0.0)  # the motors' speeds at the start of the step, m/s
         self._world: World | None = None
         self._painter: ArenaPainter | None = None
@@ -340,6 +341,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _measure(self) -> tuple[float, float, float, float]:
         """Measured (left, right) wheel speeds in m/s, forward speed m/s, turning speed rad/s."""
+        assert self._world is not None, "call reset() first"
         robot = self._world.robot
         vx, vy = robot.velocity
         c, s = robot.rotation_vector
@@ -356,6 +358,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         )
 
     def _make_info(self, v: float, w: float) -> dict[str, Any]:
+        assert self._world is not None, "call reset() first"
         robot = self._world.robot
         x, y = robot.position
         return {
@@ -433,6 +436,8 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
         Returns :meth:`_measure` after the step.
         """
         a, m = self._lag, self._lag_mean
+        assert a is not None, "_lagged_step needs motor_tau > 0"
+        assert self._world is not None, "call reset() first"
         ul, ur = self._motor
         ml, mr = vl + (ul - vl) * m, vr + (ur - vr) * m
         self._drive(ml, mr)
@@ -447,6 +452,7 @@ class TurniEnv(gym.Env[np.ndarray, np.ndarray]):
     def _drive(self, vl: float, vr: float) -> None:
         """Move the control body as wheel speeds ``vl, vr`` (m/s) want the robot to move."""
         world = self._world
+        assert world is not None, "call reset() first"
         robot, control = world.robot, world.control
         v = 0.5 * (vl + vr)  # commanded forward speed, m/s
         w = (vr - vl) / WHEEL_BASE  # commanded turning speed, rad/s

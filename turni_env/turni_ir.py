@@ -105,6 +105,8 @@ class TurniIREnv(TurniEnv):
     * v0: initial version.
     """
 
+    params: TurniIRParams  # TurniEnv.__init__ stores the TurniIRParams passed to it
+
     def __init__(
         self, params: TurniIRParams | None = None, render_mode: str | None = None, **kwargs: Any
     ) -> None:
@@ -131,6 +133,7 @@ class TurniIREnv(TurniEnv):
 
     def _ir_values(self) -> tuple[list[float], list[float]]:
         """(noisy readings, distances) of the eight sensors at the robot's current pose."""
+        assert self._world is not None, "call reset() first"
         robot = self._world.robot
         x, y = robot.position
         c, s = robot.rotation_vector
@@ -162,6 +165,8 @@ class TurniIREnv(TurniEnv):
         img = super().render()
         if img is None:
             return None
+        assert self._world is not None, "render() after reset()"
+        assert self._painter is not None, "the parent's render() sets up the painter"
         robot = self._world.robot
         x, y = robot.position
         c, s = robot.rotation_vector

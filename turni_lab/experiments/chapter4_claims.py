@@ -132,16 +132,16 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
             "inf = no eta of the grid reached 50%",
         )
     )
-    spread = {}
+    spreads: dict[str, float] = {}
     for r in (BP, GIANT):
         means = [mean_of(par, learner=r, order="sampled", init=lo, cap=cap, gamma=0.5, eta=e) for e in etas]
-        spread[r] = max(means) / max(min(means), 1.0)
+        spreads[r] = max(means) / max(min(means), 1.0)
     out.append(
         Claim(
             "4.6.2, Fig 4.15",
             "sampled: BACKMODELGIANT is very insensitive to the learning rate",
-            f"max/min mean iterations over eta: GIANT x{spread[GIANT]:.2f}, BACKPROP x{spread[BP]:.2f}",
-            spread[GIANT] < 2.0 and spread[GIANT] < spread[BP],
+            f"max/min mean iterations over eta: GIANT x{spreads[GIANT]:.2f}, BACKPROP x{spreads[BP]:.2f}",
+            spreads[GIANT] < 2.0 and spreads[GIANT] < spreads[BP],
         )
     )
 
@@ -150,7 +150,11 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
 
     def by_init(rule: str, order: str) -> list[float]:
         return [
-            np.mean([mean_of(par, learner=rule, order=order, init=i, eta=e, cap=cap, gamma=0.5) for e in mid])
+            float(
+                np.mean(
+                    [mean_of(par, learner=rule, order=order, init=i, eta=e, cap=cap, gamma=0.5) for e in mid]
+                )
+            )
             for i in inits
         ]
 
@@ -203,7 +207,7 @@ def claims(rows: list[dict[str, Any]], square_errors: dict, g: dict[str, Any]) -
             "badly, BACKMODEL succeeds fast for 0.01 <= eta <= 0.6",
             "success by eta "
             + "; ".join(f"{e}: BP {bp_low[e]:.0%} GIANT {gi_low[e]:.0%} BM {bm_low[e]:.0%}" for e in e_etas),
-            min(bm_low.values()) >= 0.8 and max(max(bp_low.values()), max(gi_low.values())) <= 0.5,
+            bool(min(bm_low.values()) >= 0.8 and max(max(bp_low.values()), max(gi_low.values())) <= 0.5),
             "rule: BACKMODEL >= 80% at every eta, BP and GIANT <= 50% at their best eta",
         )
     )

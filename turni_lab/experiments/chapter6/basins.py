@@ -38,7 +38,8 @@ THESIS: tuple[tuple[str, str, dict[str, Any]], ...] = (
     ("FARADAPT b0.1", "faradapt", {"beta": 0.1}),
 )
 GATED = tuple((f"{lab} +gate", s, {**kw, "gate": True}) for lab, s, kw in THESIS if s != "faradapt")
-STRATEGIES = (("passive", "passive", {}),) + THESIS + GATED  # gated FARADAPT is FARADAPT (tested)
+# (gated FARADAPT is FARADAPT (tested), so it has no +gate entry)
+STRATEGIES: tuple[tuple[str, str, dict[str, Any]], ...] = (("passive", "passive", {}),) + THESIS + GATED
 
 
 def cells() -> list[dict[str, Any]]:
@@ -273,8 +274,8 @@ def decides(tab: dict[str, dict[str, dict[str, float]]]) -> list[str]:
     for factor, values in FACTORS.items():
         spans = []
         for lab, _, _ in THESIS:
-            vals = [tab.get(cell_name({**DEFAULT, factor: v}), {}).get(lab, {}).get("wrong") for v in values]
-            vals = [v for v in vals if v is not None]
+            raw = [tab.get(cell_name({**DEFAULT, factor: v}), {}).get(lab, {}).get("wrong") for v in values]
+            vals = [v for v in raw if v is not None]
             if vals:
                 spans.append(max(vals) - min(vals))
         if spans:

@@ -29,14 +29,18 @@ def temporal_std(task: dict[str, Any]) -> float:
     """Mean over seeds of the std over time of det in the second half (block means)."""
     from agents.compare import load_traces, trace_file
 
-    det = load_traces(trace_file(task))["det"]
+    path = trace_file(task)
+    assert path is not None, f"task {task.get('label')!r} writes no traces"
+    det = load_traces(path)["det"]
     return float(np.nanmean(det[det.shape[0] // 2 :].std(axis=0)))
 
 
 def _traces(task: dict[str, Any]) -> dict[str, np.ndarray]:
     from agents.compare import load_traces, trace_file
 
-    return load_traces(trace_file(task))
+    path = trace_file(task)
+    assert path is not None, f"task {task.get('label')!r} writes no traces"
+    return load_traces(path)
 
 
 def _key(task: dict[str, Any]) -> str:

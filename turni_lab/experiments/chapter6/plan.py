@@ -20,10 +20,16 @@ def _task(strategy: str, learner: str, runs: Path, seeds: int, steps: int, contr
     from agents.params import ModelParams, WorldParams
     from agents.strategies import StrategyParams
 
-    parts = []
-    for cls in (StrategyParams, ModelParams, WorldParams, ControllerParams):
+    def fields_of(cls: type[Any]) -> dict[str, Any]:
         names = set(cls.__dataclass_fields__)
-        parts.append(cls(**{k: v for k, v in overrides.items() if k in names}))
+        return {k: v for k, v in overrides.items() if k in names}
+
+    parts = (
+        StrategyParams(**fields_of(StrategyParams)),
+        ModelParams(**fields_of(ModelParams)),
+        WorldParams(**fields_of(WorldParams)),
+        ControllerParams(**fields_of(ControllerParams)),
+    )
     unknown = set(overrides) - {n for p in parts for n in p.__dataclass_fields__}
     assert not unknown, f"unknown overrides {unknown}"
     label = f"{strategy}/{learner}" + ("" if controller == "turni" else f" {controller}")

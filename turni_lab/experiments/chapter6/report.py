@@ -137,20 +137,20 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
         return ["### The basin map: which seeds end wrong-signed", "",
                 f"Not run for this report: {how} runs it (100 seeds x 20,000 steps per strategy and cell, "
                 "~5 min on 2 cores, resumable) and adds it here.", ""]  # fmt: skip
-    seeds, steps = _sizes(linear)
+    seed_text, step_text = _sizes(linear)  # as run: "100", or "5-100" when runs differ
     tab = basins.table(linear)
     image = basins.figure(tab, out / "figures" / "basin_map.png")
     v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
     v0 = basins.table(v0_rows, env="Turni-v0").get("default") if v0_rows else None
-    lines = basins.report_lines(tab, str(image.relative_to(out)), seeds, steps, v0)
+    lines = basins.report_lines(tab, str(image.relative_to(out)), seed_text, step_text, v0)
     if not run:
         lines.insert(2, "")
         lines.insert(2, f"(Read from {out / 'basins'}, finished by an earlier {how}: {len(tab)} of "
                      f"{len(basins.cells())} cells.)")  # fmt: skip
     if v0:
-        v0_seeds, v0_steps = _sizes(v0_rows)
-        lines.insert(-1, f"(Turni-v0 row: {v0_seeds} seeds x {v0_steps} steps; the pymunk loop is the "
-                     "reference path, ~50x slower than the compiled linear world.)")  # fmt: skip
+        v0_seed_text, v0_step_text = _sizes(v0_rows)
+        lines.insert(-1, f"(Turni-v0 row: {v0_seed_text} seeds x {v0_step_text} steps; the pymunk loop is "
+                     "the reference path, ~50x slower than the compiled linear world.)")  # fmt: skip
     escape = [r for rs in read_results(out / "basins" / "escape", repair=False).values() for r in rs]
     return lines + basins.escape_lines(escape)
 
