@@ -132,3 +132,38 @@ def check_setup(
     for key in ("seed", "device", "verbose"):
         if key in (hyperparams or {}):
             raise ValueError(f"--hyperparams: {key!r} is set by turni train (use --{key} if it is a flag)")
+    _probe_agent(cls, params, env_kwargs, hyperparams, model, strategy_params)
+
+
+def _probe_agent(
+    cls: Any,
+    params: TrainParams,
+    env_kwargs: dict[str, Any] | None,
+    hyperparams: dict[str, Any] | None,
+    model: WorldModelParams | None,
+    strategy_params: Any,
+) -> None:
+    """Construct the agent once on one env (a few ms): SB3 checks its arguments there (asserts, types)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from agents.rl.train_params import algo_kwargs
+
+    kwargs = algo_kwargs(params, hyperparams)
+    integers = ("n_steps", "batch_size", "n_epochs", "buffer_size", "learning_starts", "gradient_steps")
+    numbers = ("gamma", "gae_lambda", "vf_coef", "max_grad_norm", "tau")  # SB3 takes strings here silently
+    for key in (*integers, *numbers):
+        value = kwargs.get(key)
+        ok = isinstance(value, int if key in integers else (int, float)) and not isinstance(value, bool)
+        if value is not None and not ok:
+            what = "an integer" if key in integers else "a number"
+            raise ValueError(f"--hyperparams: {key} must be {what}, got {value!r}")
+    vec = DummyVecEnv([
+        lambda: make_env(params.env, env_kwargs, params.curiosity(), params.strategy, strategy_params, model,
+                         monitor=False)
+    ])  # fmt: skip
+    try:
+        cls("MlpPolicy", vec, device="cpu", verbose=0, **kwargs)
+    except (AssertionError, TypeError, ValueError) as err:
+        raise ValueError(f"{params.algo.upper()} refuses the arguments {kwargs}: {err}") from err
+    finally:
+        vec.close()
