@@ -17,14 +17,16 @@ def test_run_config_rows_traces_and_resume(tmp_path) -> None:  # noqa: ANN001
     tasks = [
         bootstrap.task("lin", "TurniLinear-v0", "homeokinesis", "passive", "backprop", 2, 400, runs),
         bootstrap.task("phy", "Turni-v0", "turni", "passive", "backprop", 2, 100, runs),
+        bootstrap.task("ir", "TurniIR-v0", "homeokinesis", "passive", "backprop", 2, 240, runs),
     ]
     rows = run_tasks(bootstrap.run_config, tasks, runs, backend="inline", progress=False)
-    assert [r["seed"] for r in rows] == [100, 101, 100, 101]
+    assert [r["seed"] for r in rows] == [100, 101] * 3
+    assert "W" in rows[0] and "W" not in rows[4], "W of eq. 6.3 is recorded for the 2x2 model only"
     for r in rows:
         assert set(bootstrap.MEASURES) <= set(r), sorted(set(bootstrap.MEASURES) - set(r))
         assert r["regime"] in ("active", "saturated", "dead", "quiet")
-    assert all(np.isfinite(r["c_gain"]) for r in rows[:2]), "the learnt controller records its gain"
-    assert all(np.isnan(r["c_gain"]) for r in rows[2:]), "a fixed controller has no C"
+    assert all(np.isfinite(r["c_gain"]) for r in rows[:2] + rows[4:]), "a learnt controller records its gain"
+    assert all(np.isnan(r["c_gain"]) for r in rows[2:4]), "a fixed controller has no C"
     assert all(0 < r["coverage"] <= 1 for r in rows[2:]) and all(np.isnan(r["coverage"]) for r in rows[:2])
     with np.load(bootstrap.trace_path(tasks[0])) as data:
         assert data["record_C"].shape[1:] == (2, 2, 2) and data["det"].shape == (400 // bootstrap.BLOCK, 2)
@@ -38,8 +40,9 @@ def test_run_config_rows_traces_and_resume(tmp_path) -> None:  # noqa: ANN001
 
 def test_plan_covers_learnt_and_fixed_controllers_and_both_envs(tmp_path) -> None:  # noqa: ANN001
     t = bootstrap.plan(tmp_path, 25, 20000, 20000)
-    assert {k["controller"] for k in t.values()} == {"homeokinesis", "prediction", "turni", "straight"}
-    assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0"}
+    controllers = {"homeokinesis", "prediction", "turni", "straight", "braitenberg"}
+    assert {k["controller"] for k in t.values()} == controllers
+    assert {k["env"] for k in t.values()} == {"TurniLinear-v0", "Turni-v0", "TurniIR-v0"}
     strategies = {"passive", "middle", "farlimit", "faradapt", "middle+gate", "farlimit+gate"}
     assert {k["strategy"] for k in t.values()} == strategies
     assert all(k["seeds"] == 25 and k["steps"] == 20000 for k in t.values())
