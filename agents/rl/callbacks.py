@@ -172,6 +172,9 @@ def plot_curve(curve: dict[str, Any], path: Path) -> Path:
     ax_ep.set_ylabel("episode return")
     fig.suptitle(f"{curve['algo'].upper()} on {curve['env']}")
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    from agents.storage import atomic_write
+
+    with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
+        fig.savefig(fh, dpi=100, format="png")
     plt.close(fig)
     return path

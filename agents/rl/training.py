@@ -40,8 +40,6 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.rl.env_stack import check_setup, make_env, make_vec, vec_kind
 from agents.rl.train_params import (
     ALGOS,
@@ -168,7 +166,9 @@ def train(
         rerun.log_trace(recorder.rollout().trace())
     world_model = vec.get_attr("world_model", indices=[0])[0] if vec.has_attr("world_model") else None
     if world_model is not None:
-        np.savez(out / "world_model.npz", **world_model.state_dict())
+        from agents.storage import savez
+
+        savez(out / "world_model.npz", compress=False, **world_model.state_dict())
     vec.close()
     model_path = out / "model.zip"
     agent.save(model_path)

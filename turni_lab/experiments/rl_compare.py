@@ -45,6 +45,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from agents.storage import write_json, write_text
+
 METHODS = ("passive", "middle", "farlimit", "faradapt", "ppo-shift", "ppo-error", "random", "random-gauss")
 ENVS = ("TurniLinear-v0", "Turni-v0")
 N_HELDOUT = 500
@@ -276,7 +278,9 @@ def compare(
         log(f"rl_compare: {env_id} {method}: {seconds:.0f} s")
         if part is not None:
             part.parent.mkdir(parents=True, exist_ok=True)
-            part.write_text(json.dumps({"steps": steps, "seeds": seeds, "rows": rows[method]}) + "\n")
+            write_text(
+                part, json.dumps({"steps": steps, "seeds": seeds, "rows": rows[method]}) + "\n"
+            )  # read back as is
     return rows
 
 
@@ -389,11 +393,9 @@ def main(
     out.mkdir(parents=True, exist_ok=True)
     seed_list = list(range(1 if quick else seeds))
     results = {env_id: compare(env_id, seed_list, steps, out / "parts", log) for env_id in envs}
-    (out / "rl_compare.json").write_text(
-        json.dumps({"steps": steps, "seeds": seed_list, "results": results}, indent=1) + "\n"
-    )
+    write_json(out / "rl_compare.json", {"steps": steps, "seeds": seed_list, "results": results})
     path = out / "rl_compare.md"
-    path.write_text(report(results, steps, seed_list))
+    write_text(path, report(results, steps, seed_list))
     return path
 
 

@@ -38,6 +38,8 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from agents.storage import write_text
+
 METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform", "random-gauss")
 RANDOM = ("random-uniform", "random-gauss")
 PPO = ("ppo-shift", "ppo-error")  # with ``sb3``: PPO on the intrinsic reward alone (the rl extra)
@@ -393,7 +395,7 @@ def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], se
     lines += ["", "## Where random actions or PPO beat the thesis's strategies, and why", ""]
     lines += beaten(stats, steps)
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")  # atomically
     return path
 
 

@@ -6,6 +6,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from agents.storage import write_text
 from turni_lab.experiments.chapter6.claims import claims
 from turni_lab.experiments.chapter6.figures import fig_6_3, fig_6_4, fig_6_5, fig_6_6, fig_6_7
 from turni_lab.experiments.chapter6.investigations import headline, investigations
@@ -72,7 +73,7 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
     lines += ["## Investigations", ""] + investigations(t, rows, seeds) + (basin_lines or [])
     lines += sb3_section(out)
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")  # atomically
     return path
 
 
