@@ -22,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from agents.storage import savez, write_text
+
 SEED0 = 100  # first seed (the defaults were chosen on seeds 0-9)
 BLOCK = 20  # traces are stored as 20-step block means
 WINDOW = 400  # and the last WINDOW raw steps
@@ -111,9 +113,7 @@ def _save(task: dict[str, Any], trace: Any, record: Any, seeds: list[int]) -> No
             arrays[f"record_{key}"] = getattr(record, key)
     path = trace_path(task)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **arrays)
-    tmp.replace(path)
+    savez(path, compress=False, **arrays)  # atomically (agents.storage)
 
 
 def plan(runs: Path, seeds: int, steps: int, physics_steps: int) -> dict[str, dict[str, Any]]:
@@ -337,7 +337,7 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: dict[str, list[d
     for key, path in figures.items():
         lines += [f"## {key}", "", f"![{key}]({path.relative_to(out)})", ""]
     path = out / "report.md"
-    path.write_text("\n".join(lines) + "\n")
+    write_text(path, "\n".join(lines) + "\n")  # atomically
     return path
 
 
