@@ -65,7 +65,7 @@ def save(loop: Any, path: str | Path) -> Path:
     path.parent.mkdir(parents=True, exist_ok=True)
     from agents.storage import savez
 
-    return savez(path, **arrays)
+    return savez(path, compress=True, **arrays)  # compress named, so no array can be taken for it
 
 
 def _json_default(obj: Any) -> Any:
@@ -75,7 +75,7 @@ def _json_default(obj: Any) -> Any:
         return float(obj)
     if isinstance(obj, np.ndarray):
         return obj.tolist()
-    if dataclasses.is_dataclass(obj):
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):  # an instance (asdict takes no class)
         return dataclasses.asdict(obj)
     raise TypeError(f"checkpoint value of type {type(obj).__name__} is not JSON-serialisable")
 

@@ -23,10 +23,12 @@ import numba
 import numpy as np
 
 from agents.controllers import SineController
+from agents.model import WorldModel
 from agents.strategies import FAR, FARADAPT, MIDDLE, StrategyParams
 from agents.types import Trace
 from agents.world import LinearWorld
 
+learn_kernel: Any  # numba's Dispatcher, or None when worldmodels' kernels cannot be imported
 try:  # worldmodels' public kernel entry (Learner.kernel_args() gives its leading arguments); self-checked
     from worldmodels import learn_kernel
 except ImportError:  # pragma: no cover - the reference loop still works
@@ -180,7 +182,8 @@ def _matches() -> bool:
 
 def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = None) -> None:
     """Run ``steps`` steps of an eligible ``loop`` into ``trace`` rows ``offset..``; the loop advances."""
-    world, model, strategy = loop.world, loop.model, loop.strategy
+    world, strategy = loop.world, loop.strategy
+    model: WorldModel = loop.model  # typed: its learners' kernel_args() give the kernel's first arguments
     env = world.env
     R = loop.R
     A = np.asarray(env.params.A, dtype=np.float64)
@@ -204,16 +207,17 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
             rho_adapt = strategy._rho_adapt[sel].copy()
             y_prev = np.ascontiguousarray(loop.y_prev[sel])
             x = np.ascontiguousarray(loop.obs[sel])
-            st = [
+            codes, rho, limit, pause, beta = (  # named, not a list: mypy can count the kernel's arguments
                 a[sel].copy()
                 for a in (strategy.codes, strategy.rho, strategy.limit, strategy.pause, strategy.beta)
-            ]
+            )
             w_active = strategy._w_active[sel].copy()
             gate = strategy.gate[sel].copy()
             eta_g = np.ascontiguousarray(eta[:, sel])
             _chunk_kernel(
                 *learner.kernel_args(),
-                *st, w_active, gate, counter, off, rho_adapt, yk, eta_g, A, identity, h, loop.t, y_prev, x,
+                codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
+                yk, eta_g, A, identity, h, loop.t, y_prev, x,
                 out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
             )  # fmt: skip
             strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt

@@ -201,6 +201,7 @@ def homeokinesis_gradient(
     cw = np.einsum("rij,rj->ri", C, w)  # C w (R, 2)
     inner = -2.0 * y * a * cw if xi_fixed else a - 2.0 * y * a * cw  # xi_fixed: Der's gradient
     if m.W1 is not None:  # d M / d y (the MLP's curvature), contracted: W1 p
+        assert m.W2 is not None and m.a is not None, "model_terms sets W1, W2 and a together (MLP model)"
         q = gp * cw
         p = (
             np.einsum("rkj,rj->rk", m.W2, v)

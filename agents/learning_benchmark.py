@@ -12,6 +12,8 @@ issue's target is >= 200 k agent-steps/s for homeokinesis. The three runs are in
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
+from typing import Any
 
 SECTION = "controller"
 REPEATS = 2  # interleaved repetitions of the three runs; the best time of each counts
@@ -38,8 +40,10 @@ def run(quick: bool = False) -> dict[str, float]:
     R = seeds * len(PAIRS)
     steps = 1000 if quick else 20000
     _timed(LearningController("homeokinesis"), 2, 50)  # numba caches and imports outside the timing
-    makers = {"fixed_turni": turni, "homeokinesis": lambda: LearningController("homeokinesis"),
-              "prediction": lambda: LearningController("prediction")}  # fmt: skip
+    makers: dict[str, Callable[[], Any]] = {
+        "fixed_turni": turni, "homeokinesis": lambda: LearningController("homeokinesis"),
+        "prediction": lambda: LearningController("prediction"),
+    }  # fmt: skip
     best = dict.fromkeys(makers, float("inf"))
     for _ in range(REPEATS):  # interleaved, best of REPEATS: the peers see the same machine load
         for name, make in makers.items():

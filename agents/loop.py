@@ -76,8 +76,9 @@ class SensorimotorLoop:
         self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
         self.y_prev = np.zeros((R, 2))  # y_{t-1}
         self.x_prev = np.zeros_like(self.obs)  # x_{t-1} (the model's input for 'action+obs')
-        if callable(getattr(controller, "reset", None)):  # a learning controller: tabula rasa per replica
-            controller.reset(self.seeds, self.obs, model)
+        reset = getattr(controller, "reset", None)
+        if callable(reset):  # a learning controller: tabula rasa per replica
+            reset(self.seeds, self.obs, model)
 
     def empty_trace(self, steps: int) -> Trace:
         """A Trace of ``steps`` rows with every field this loop records (pose and contacts on the physics
@@ -118,9 +119,10 @@ class SensorimotorLoop:
             fast_path.run_fast(self, steps, trace, offset, progress)
             return trace
         model, strategy, world = self.model, self.strategy, self.world
-        sine = isinstance(self.controller, SineController)
-        yk_seq = self.controller.sequence(self.t, steps) if sine else None
-        learns = callable(getattr(self.controller, "learn", None))
+        sine = self.controller if isinstance(self.controller, SineController) else None
+        yk_seq = sine.sequence(self.t, steps) if sine is not None else None
+        learn = getattr(self.controller, "learn", None)
+        controller_learn = learn if callable(learn) else None
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
         contact_tr, sensors_tr, predicted_tr = trace.contact, trace.sensors, trace.predicted
@@ -139,8 +141,8 @@ class SensorimotorLoop:
                 err[i] = np.nan
             else:
                 v, e = model.learn(model_input(y_prev, x_prev), x)  # the pattern (u_{t-1}, x_t), step 2
-                if learns:  # a learning controller's step on its last command, with the model after its step
-                    self.controller.learn(model, x)
+                if controller_learn is not None:
+                    controller_learn(model, x)  # its step on its last command, with the model after its step
                 y_K = self._command(k, t, x, yk_seq)  # step 3
                 norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # |v_y|: the controller part
                 y, active = strategy.mix(y_K, y_prev + v[:, :2], norm)  # step 4
@@ -240,12 +242,13 @@ def build_loop(
     model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds), n_obs=world.n_obs)
     loop = SensorimotorLoop(world, controller, model, strategy, seeds)
     sine = controller if isinstance(controller, SineController) else None
+    config = getattr(controller, "config", None)
     loop.config = {  # what agents.checkpoint needs to rebuild this loop (JSON-able)
         "env_id": env_id, "strategies": list(strategies), "learners": list(learners),
         "seeds": [int(s) for s in seeds], "strategy_params": [asdict(p or StrategyParams()) for p in sp],
         "model_params": asdict(model.params), "world_params": asdict(world_params or WorldParams()),
         "env_kwargs": dict(env_kwargs),
-        "controller": controller.config() if callable(getattr(controller, "config", None)) else None
+        "controller": config() if callable(config) else None
         if sine is None else {
             "name": sine.name, "amplitude": sine.amplitude.tolist(), "omega": sine.omega.tolist(),
             "phase": sine.phase.tolist(),

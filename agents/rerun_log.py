@@ -311,6 +311,9 @@ class RerunLog:
     def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
         """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one log per step)."""
         rr = self.rr
+        assert trace.sensors is not None and trace.predicted is not None, (
+            "a trace records sensors and predicted together (Trace.empty)"
+        )
         measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
         predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
         for k in range(measured.shape[1]):

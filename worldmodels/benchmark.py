@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import time
+from typing import Any
 
 import numpy as np
 
@@ -28,7 +29,7 @@ from worldmodels import LearnParams, Network, NetworkSpec, make_learner
 SECTION = "worldmodels"
 RULES_TIMED = ("backprop", "backmodelgiant", "backmodel-fullbp")
 # the shift options (docs/interpretation/worldmodels.md, "Faster shifts"), timed beside the thesis's loop
-OPTIONS = {
+OPTIONS: dict[str, dict[str, Any]] = {
     "linesearch": {"shift_method": "linesearch"},
     "early-stop": {"shift_early_stop": True},
     "linesearch+early-stop": {"shift_method": "linesearch", "shift_early_stop": True},
@@ -55,14 +56,14 @@ def _linear_task(S: int, R: int) -> tuple[NetworkSpec, np.ndarray, np.ndarray, f
 TASKS = {"4-6-1": _parity_task, "2x2": _linear_task}
 
 
-def _params(task: str, **options: object) -> LearnParams:
+def _params(task: str, **options: Any) -> LearnParams:
     return LearnParams(
         eta=0.2 if task == "4-6-1" else 0.1, flat_spot=0.05 if task == "4-6-1" else 0.0, **options
     )
 
 
 def _time_rule(
-    rule: str, task: str, S: int, R: int, reps: int, options: dict | None = None
+    rule: str, task: str, S: int, R: int, reps: int, options: dict[str, Any] | None = None
 ) -> tuple[float, float, float]:
     """(best seconds for S steps of R replicas from a fresh init, mean shift iterations, fraction of
     presentations whose shift hit max_iter)."""

@@ -9,6 +9,7 @@ Everything random takes a numpy Generator.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -37,7 +38,7 @@ class Dataset(NamedTuple):
     x_test: np.ndarray | None = None
     y_test: np.ndarray | None = None
     noise: float = 0.0
-    f: object = None
+    f: Callable[[np.ndarray], np.ndarray] | None = None
 
 
 def hidden_units(n: int) -> int:

@@ -191,6 +191,7 @@ class _Presenter:
                 draw = [rng.integers(0, self.N, _CHUNK * self.S) for rng in self.rngs]
             self.buffer = np.stack(draw, axis=1).reshape(_CHUNK, -1, R)
             self.pos = 0
+        assert self.buffer is not None, "the buffer is drawn on the first call (pos starts at _CHUNK)"
         idx = self.buffer[self.pos]
         self.pos += 1
         return idx[: self.S]
@@ -235,6 +236,7 @@ class _Queries:
                 x, i, q_used = self.strategy.choose(self.last[0], self.last[1], self.last[2], x_reg, i_reg)
             target = np.where((i >= 0)[:, None], data.y[np.maximum(i, 0)], 0.0)
             if (i < 0).any():  # the teacher answers a continuous query (Square): target f(x)
+                assert data.f is not None, "a query off the dataset is continuous: f is checked in __init__"
                 target = np.where((i < 0)[:, None], data.f(x), target)
             if data.noise > 0:
                 target = target + np.stack(
@@ -286,13 +288,14 @@ def train(
     gl = GeneralisationLoss(R, params.gl_alpha, params.gl_k)
     has_val = data.x_val is not None
     curve = [np.full(R, np.nan)]
-    scale = data.x_val.shape[0] if (has_val and params.val_measure == "sse") else 1
+    scale = data.x_val.shape[0] if (data.x_val is not None and params.val_measure == "sse") else 1
 
     def evaluate(mask: np.ndarray) -> np.ndarray:
         """Which replicas of ``mask`` meet the criterion now; appends to the error curve."""
         weights = net.weights()
         out = forward_all(spec, weights, data.x)
         if has_val:
+            assert data.x_val is not None and data.y_val is not None, "a validation set has x_val and y_val"
             err = _mse(forward_all(spec, weights, data.x_val), data.y_val) * scale
         else:
             err = _mse(out, data.y)
@@ -342,8 +345,13 @@ def train(
     weights = net.weights()
     out = forward_all(spec, weights, data.x)
     nan = np.full(R, np.nan)
-    val = _mse(forward_all(spec, weights, data.x_val), data.y_val) if has_val else nan
-    test = _mse(forward_all(spec, weights, data.x_test), data.y_test) if data.x_test is not None else nan
+    val, test = nan, nan
+    if has_val:
+        assert data.x_val is not None and data.y_val is not None, "a validation set has x_val and y_val"
+        val = _mse(forward_all(spec, weights, data.x_val), data.y_val)
+    if data.x_test is not None:
+        assert data.y_test is not None, "a test set has x_test and y_test"
+        test = _mse(forward_all(spec, weights, data.x_test), data.y_test)
     wrong = np.mean(np.any(np.abs(out - data.y[None]) >= params.tolerance, axis=2), axis=1)
     denom = np.maximum(presentations, 1)
     return TrainResult(

@@ -78,7 +78,7 @@ def add_conventions(parser: argparse.ArgumentParser) -> None:
         action = table.get(name)
         for alias in aliases:
             if action is not None and alias not in table:
-                action.option_strings.append(alias)
+                action.option_strings = [*action.option_strings, alias]  # typed Sequence[str] in typeshed
                 table[alias] = action
     if "--no-progress" in table and "--progress" not in table:
         parser.add_argument("--progress", dest=table["--no-progress"].dest, action="store_false",

@@ -80,6 +80,7 @@ def main(args: argparse.Namespace) -> int:
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         out = check_output(option(args, config, "out", "runs/compare"), "--out", "dir")
+        assert out is not None, "--out has a default (runs/compare), so check_output cannot return None"
         backend = option(args, config, "backend", "inline")
         if backend not in ("process", "inline", "ray"):
             raise ValueError(f"backend must be process, inline or ray, got {backend!r}")

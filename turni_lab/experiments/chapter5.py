@@ -41,7 +41,8 @@ def grids(quick: bool) -> dict[str, Any]:
     }
 
 
-QUERIES = [  # (label, query fields) of the §5.2 strategies on a fixed dataset
+# (label, query fields) of the §5.2 strategies on a fixed dataset
+QUERIES: list[tuple[str, dict[str, Any]]] = [
     ("UNEQUAL, nearest", {"strategy": "unequal", "rule": "nearest"}),
     ("UNEQUAL, nearest-other", {"strategy": "unequal", "rule": "nearest-other"}),
     ("UNEQUAL, Boltzmann 1", {"strategy": "unequal", "rule": "boltzmann", "theta": 1.0}),
@@ -51,7 +52,7 @@ QUERIES = [  # (label, query fields) of the §5.2 strategies on a fixed dataset
     ("FAR rho=2.5", {"strategy": "far", "rule": "nearest-other", "rho": 2.5}),
     ("FARLIMIT rho=2.5 k=3", {"strategy": "farlimit", "rule": "nearest-other", "rho": 2.5, "limit": 3}),
 ]
-SQUARE_QUERIES = [
+SQUARE_QUERIES: list[tuple[str, dict[str, Any]]] = [
     ("FAR rho=0.1", {"strategy": "far", "rho": 0.1, "continuous": True}),
     ("FARLIMIT rho=0.1 k=3", {"strategy": "farlimit", "rho": 0.1, "limit": 3, "continuous": True}),
     ("MIDDLE alpha=0.5", {"strategy": "middle", "alpha": 0.5, "continuous": True}),

@@ -202,11 +202,11 @@ def run_tasks(
         raise
     bar.close()
     if failures:
-        key, err = failures[0]
+        key, first = failures[0]
         raise RuntimeError(
             f"{len(failures)} of {len(todo)} tasks failed (finished ones are kept in {path}); "
-            f"first failure, task {todo[key]}: {type(err).__name__}: {err}"
-        ) from err
+            f"first failure, task {todo[key]}: {type(first).__name__}: {first}"
+        ) from first
     return [row for key in dict.fromkeys(keys) for row in done[key]]
 
 

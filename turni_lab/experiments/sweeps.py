@@ -79,7 +79,7 @@ def _normalised(source: bytes) -> bytes:
             and isinstance(body[0].value, ast.Constant)
             and isinstance(body[0].value.value, str)
         ):
-            node.body = body[1:] or [ast.Pass()]
+            body[:] = body[1:] or [ast.Pass()]  # in place: body is the node's own list
     return ast.dump(tree).encode()
 
 
