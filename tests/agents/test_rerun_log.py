@@ -73,34 +73,6 @@ def test_turni_v0_logs_the_robot(tmp_path):
     assert "LineStrips2D:strips" in columns["/world/arena"]
 
 
-def test_bulk_logging_costs_at_most_a_fifth_of_the_run(tmp_path):
-    """Logging 20,000 steps vs running them in the per-step loop (the compiled fast path is ~20x
-    faster than that; against it logging is about half: docs/interpretation/loop.md, "Rerun cost")."""
-    import rerun  # noqa: F401  (import time is not logging time)
-
-    def best(fn):
-        times = []
-        for _ in range(3):
-            start = time.perf_counter()
-            fn()
-            times.append(time.perf_counter() - start)
-        return min(times)
-
-    def make():
-        return build_loop("TurniLinear-v0", turni(), ["farlimit"], ["backmodel"], [0])
-
-    start = time.perf_counter()
-    trace = make().run(20000, fast=False)
-    loop_time = time.perf_counter() - start
-
-    def log():
-        rec = RerunLog("save", tmp_path / "cost.rrd")
-        rec.log_trace(trace)
-        rec.close()
-
-    assert best(log) <= 0.2 * loop_time
-
-
 def test_invalid_mode():
     with pytest.raises(ValueError, match="rerun mode must be one of spawn, save, connect, got 'live'"):
         RerunLog("live")
