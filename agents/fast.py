@@ -143,7 +143,9 @@ def usable() -> bool:
     """Whether the compiled loop equals the reference loop, checked once per process (all rules and
     strategies, 30 steps). numba's on-disk cache is keyed by this file only, so a changed
     ``worldmodels`` kernel would otherwise run stale here: on a mismatch the kernel is recompiled and
-    checked again; if it still differs, or does not compile, the reference loop is used (a warning)."""
+    checked again; if it still differs, or does not compile, the reference loop is used (a warning).
+    A changed kernel that computes the same bits passes the check and stays stale until this file
+    changes (as it did with issue 14's speed-up of the shift helpers in ``worldmodels/kernels.py``)."""
     global _status
     if _status is None:
         _status = False  # while checking, any loop the check builds runs the reference path

@@ -170,7 +170,13 @@ def _clip(eps, lo, hi):
     return lo if eps < lo else (hi if eps > hi else eps)
 
 
-@numba.njit(cache=True, error_model="numpy")
+# The helpers called once per replica and step (_shift_loop, _layerwise_step, _sim_step) are compiled
+# without numba's reference counting (``_nrt=False``, numba's switch for it): they allocate nothing and
+# their callers own every array. With it, each call increfs and decrefs each array argument (LLVM's
+# refcount pruning gives up on these functions: a ``break`` in a loop, an ``if`` holding an array's last
+# use, a call that may raise), a pair of atomic operations per array, ~100 ns per _shift_loop call
+# (measured): more than the whole shift of the chapter-6 2x2 model. Same operations, same results.
+@numba.njit(cache=True, error_model="numpy", _nrt=False)
 def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1, prm):
     """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
 
@@ -408,7 +414,7 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
 # ---------------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", _nrt=False)  # no refcounts: see _shift_loop
 def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
     activations of layer l-1 become the targets of the sub-network below (§4.4.1).
@@ -447,7 +453,7 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aor
     return total, hit
 
 
-@numba.njit(cache=True, error_model="numpy")
+@numba.njit(cache=True, error_model="numpy", _nrt=False)  # no refcounts: see _shift_loop
 def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
     """§4.5.2 BACKMODELSIM: shift the inputs and change the weights together (plain eq. 3.5 steps)
     until eq. 4.7 holds or max_iter, then take back the fraction take_back of the weight change.
