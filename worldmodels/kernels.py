@@ -176,7 +176,10 @@ def _clip(eps, lo, hi):
 # refcount pruning gives up on these functions: a ``break`` in a loop, an ``if`` holding an array's last
 # use, a call that may raise), a pair of atomic operations per array, ~100 ns per _shift_loop call
 # (measured): more than the whole shift of the chapter-6 2x2 model. Same operations, same results.
-@numba.njit(cache=True, error_model="numpy", _nrt=False)
+_njit_no_refcount = numba.njit(cache=True, error_model="numpy", _nrt=False)  # type: ignore[call-overload]  # _nrt is not in numba's stubs
+
+
+@_njit_no_refcount
 def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1, prm):
     """The shift calculation on the sub-network l0 -> l1 (Alg. 3 lines 6-22, eq. 4.24-4.27).
 
@@ -414,7 +417,7 @@ def shift_kernel(W, tab, bias_value, prm, X, T, V, ITER, RATIO, HIT):
 # ---------------------------------------------------------------------------------------------------
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)  # no refcounts: see _shift_loop
+@_njit_no_refcount  # no refcounts: see _shift_loop
 def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aorig, Dpre, v_in, variant):
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
     activations of layer l-1 become the targets of the sub-network below (§4.4.1).
@@ -453,7 +456,7 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aor
     return total, hit
 
 
-@numba.njit(cache=True, error_model="numpy", _nrt=False)  # no refcounts: see _shift_loop
+@_njit_no_refcount  # no refcounts: see _shift_loop
 def _sim_step(W, r, tab, bv, prm, A, Z, D, Abak, v, vnew, xb, y, Wbak, W0):
     """§4.5.2 BACKMODELSIM: shift the inputs and change the weights together (plain eq. 3.5 steps)
     until eq. 4.7 holds or max_iter, then take back the fraction take_back of the weight change.
