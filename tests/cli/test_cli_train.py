@@ -47,6 +47,21 @@ def test_train_writes_outputs_and_records_flags_over_toml(trained: Path) -> None
     assert run["train"]["strategy"] == "faradapt" and run["strategy_params"]["beta"] == 0.1
 
 
+def test_train_config_toml_repeats_the_run_bit_for_bit(trained: Path, tmp_path: Path) -> None:
+    """OUT/config.toml holds every parameter (flags over TOML, the env_kwargs and hyperparams tables);
+    `turni train --config OUT/config.toml` trains the same policy."""
+    import torch
+
+    text = (trained / "config.toml").read_text()
+    assert "intrinsic_coef = 0.5" in text and 'strategy = "faradapt"' in text and "beta = 0.1" in text
+    assert 'env_kwargs = {task = "forward"}' in text and "hyperparams = {clip_range = 0.1}" in text
+    res = _run(["train", "--config", str(trained / "config.toml"), "--out", str(tmp_path / "again")])
+    assert res.returncode == 0, res.stderr
+    first = torch.load(trained / "policy.pt", weights_only=True)
+    again = torch.load(tmp_path / "again" / "policy.pt", weights_only=True)
+    assert first.keys() == again.keys() and all(torch.equal(first[k], again[k]) for k in first)
+
+
 def test_train_records_env_0_for_rerun(trained: Path) -> None:
     """--rerun-save: every training step of env 0 with the world model's det and the strategy's activity."""
     from agents.rerun_log import read_scalars

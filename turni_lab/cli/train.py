@@ -8,7 +8,8 @@
     turni train --env TurniLinear-v0 --intrinsic shift --rerun spawn --out runs/z  # watch env 0 learn
 
 Writes DIR/policy.pt + DIR/policy.json (the policy, weights only: what ``turni enjoy`` loads without
-unpickling), DIR/model.zip (SB3's zip), DIR/run.json (every parameter and the real step count),
+unpickling), DIR/model.zip (SB3's zip), DIR/run.json (every parameter and the real step count), DIR/config.toml (the
+parameters as a TOML that ``--config`` reads back),
 DIR/monitor/*.monitor.csv and DIR/logs/progress.csv (SB3's Monitor and logger), DIR/eval/ and
 DIR/checkpoints/ (every ``--eval-freq`` steps), DIR/curve.json and DIR/curve.png (reward per step and
 episode returns over env steps). ``--steps`` is a minimum: SB3 finishes the rollout it started (PPO:
@@ -160,7 +161,11 @@ def main(args: argparse.Namespace) -> int:
         print(f"turni train: error: {err}", file=sys.stderr)
         return 2
     from agents.rl.training import train
+    from turni_lab.cli.params import write_config
 
+    # every parameter as a TOML that `turni train --config` reads back (tables: env_kwargs, hyperparams)
+    values = {**dataclasses.asdict(params), **dataclasses.asdict(model), **dataclasses.asdict(strategy)}
+    write_config(args.out, {**values, "env_kwargs": env_kwargs, "hyperparams": hyperparams}, "train")
     n_steps = int(hyperparams.get("n_steps", params.n_steps or 2048))
     if params.algo == "ppo" and params.steps < n_steps * params.n_envs / 2:
         _warn(
