@@ -8,8 +8,8 @@
     turni train --env TurniLinear-v0 --intrinsic shift --rerun spawn --out runs/z  # watch env 0 learn
 
 Writes DIR/policy.pt + DIR/policy.json (the policy, weights only: what ``turni enjoy`` loads without
-unpickling), DIR/model.zip (SB3's zip), DIR/run.json (every parameter and the real step count), DIR/config.toml (the
-parameters as a TOML that ``--config`` reads back),
+unpickling), DIR/model.zip (SB3's zip), DIR/run.json (every parameter and the real step count),
+DIR/config.toml (the parameters as a TOML that ``--config`` reads back),
 DIR/monitor/*.monitor.csv and DIR/logs/progress.csv (SB3's Monitor and logger), DIR/eval/ and
 DIR/checkpoints/ (every ``--eval-freq`` steps), DIR/curve.json and DIR/curve.png (reward per step and
 episode returns over env steps). ``--steps`` is a minimum: SB3 finishes the rollout it started (PPO:
