@@ -93,6 +93,7 @@ class TrainResult:
     rollout: int  # SB3's chunk: timesteps is a multiple of it
     zero_reward: bool  # the optimised reward was 0 on every step
     agent: Any = None  # the trained SB3 model (in memory)
+    interrupted: bool = False  # Ctrl-C/SIGTERM stopped learn(): everything up to then is saved
 
 
 def _logger_formats() -> list[str]:
@@ -156,7 +157,11 @@ def train(
         eval_env.seed(params.seed + 10_000)  # its own episodes, reproducible
         callbacks += eval_callbacks(params, eval_env, out, save_policy)
     start = time.perf_counter()
-    agent.learn(total_timesteps=params.steps, callback=CallbackList(callbacks))
+    interrupted = False
+    try:
+        agent.learn(total_timesteps=params.steps, callback=CallbackList(callbacks))
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM (the CLI turns it into one): keep what was trained
+        interrupted = True
     seconds = time.perf_counter() - start
     timesteps = int(agent.num_timesteps)
     agent.logger.close()  # flushes and closes logs/progress.csv (and the TensorBoard writer)
@@ -187,6 +192,7 @@ def train(
         "seconds": seconds,
         "steps_per_s": timesteps / seconds,
         "zero_reward": zero,
+        "interrupted": interrupted,
     }
     _write_json(out / "run.json", run)
     curve_data = {"env": params.env, "algo": params.algo, "intrinsic": params.intrinsic, **curve.data()}
@@ -195,5 +201,5 @@ def train(
     png_path = plot_curve(curve_data, out / "curve.png")
     return TrainResult(
         out, model_path, policy_path, curve_path, png_path, seconds, timesteps, timesteps / seconds, chunk,
-        zero, agent,
+        zero, agent, interrupted,
     )  # fmt: skip

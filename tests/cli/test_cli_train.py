@@ -300,3 +300,31 @@ def test_enjoy_rerun_save_into_a_missing_folder_is_refused(
 ) -> None:
     code, err = _cli(["enjoy", "--model", str(trained), "--rerun-save", "/nonexistent/e.rrd"], capsys)
     assert code == 2 and "--rerun-save '/nonexistent/e.rrd' must be a .rrd file in an existing folder" in err
+
+
+def test_sigterm_of_train_keeps_the_policy_trained_so_far(tmp_path: Path) -> None:
+    """SIGTERM (as Ctrl-C) stops SB3's learn(); policy, model, run.json and curve so far are written."""
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    args = ["train", "--env", "TurniLinear-v0", "--steps", "10000000", "--n-steps", "64", "--no-progress",
+            "--out", str(out)]  # fmt: skip
+    proc = subprocess.Popen(TURNI + args, cwd=ROOT, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    deadline = time.monotonic() + 120
+    while not list((out / "logs").glob("progress.csv")) and time.monotonic() < deadline:
+        time.sleep(0.2)  # the first rollout is trained once SB3's logger has written a row
+    while time.monotonic() < deadline:
+        csv = out / "logs" / "progress.csv"
+        if csv.exists() and len(csv.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted after" in err
+    run = json.loads((out / "run.json").read_text())
+    assert run["interrupted"] is True and 64 <= run["timesteps"] < 10_000_000
+    assert (out / "policy.pt").is_file() and (out / "model.zip").is_file() and (out / "curve.png").is_file()

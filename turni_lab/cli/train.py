@@ -189,7 +189,7 @@ def main(args: argparse.Namespace) -> int:
             log.close()
     rounded = (
         f" (--steps {params.steps} rounded up to whole rollouts of {result.rollout} steps)"
-        if result.timesteps != params.steps
+        if result.timesteps != params.steps and not result.interrupted
         else ""
     )
     print(
@@ -202,4 +202,8 @@ def main(args: argparse.Namespace) -> int:
     )
     if log is not None and log.path is not None:
         print(f"wrote {log.path}")
+    if result.interrupted:
+        print(f"turni train: interrupted after {result.timesteps} env steps; the policy, model, run.json and "
+              f"curve so far are kept in {args.out}", file=sys.stderr)  # fmt: skip
+        return 130
     return 0
