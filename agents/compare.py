@@ -121,7 +121,7 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
         ModelParams(**task["model_params"]),
         WorldParams(**task["world_params"]),
     )
-    det0 = loop.model.det(loop.model.model_input(loop.y_prev, loop.x_prev))  # initial det: the basin
+    det0 = loop.det()  # the initial model's det: its sign is the basin
     trace = loop.run(int(task["steps"]))
     summary = summarize(trace, loop.model.finite())
     path = trace_file(task)

@@ -80,6 +80,11 @@ class SensorimotorLoop:
         if callable(reset):  # a learning controller: tabula rasa per replica
             reset(self.seeds, self.obs, model)
 
+    def det(self) -> np.ndarray:
+        """(R,) det of each replica's model at its current input (u_{t-1}: y_{t-1}, and x_{t-1} for
+        'action+obs' models), as the trace's ``det`` is taken; before the first step, the initial model's."""
+        return self.model.det(self.model.model_input(self.y_prev, self.x_prev))
+
     def empty_trace(self, steps: int) -> Trace:
         """A Trace of ``steps`` rows with every field this loop records (pose and contacts on the physics
         robots, sensors and predictions when ``record_sensors``)."""

@@ -81,7 +81,7 @@ def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
         ModelParams(init=task["init"], damping=float(task["damping"])),
         WorldParams(sigma=float(task["sigma"]), tau=COLOURS[task["noise"]]),
     )  # fmt: skip
-    det0 = loop.model.det(loop.y_prev)
+    det0 = loop.det()  # the initial model's det: its sign is the basin
     s = summarize(loop.run(int(task["steps"])), loop.model.finite())
     return [
         {"strategy": lab, "seed": int(seed), "det0": float(d0), "det_mean": float(d),
