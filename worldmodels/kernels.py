@@ -20,14 +20,17 @@ import numba
 import numpy as np
 
 from worldmodels.params import (
+    N_EPS_SLOTS,
     P_DAMPING,
     P_DECAY,
     P_EARLY_STOP,
     P_EPS0,
+    P_EPS_LAST,
     P_EPS_MAX,
     P_EPS_MIN,
     P_ETA,
     P_FLAT,
+    P_FORWARDS,
     P_GAMMA,
     P_LAMBDA,
     P_MAX_ITER,
@@ -36,6 +39,7 @@ from worldmodels.params import (
     P_SHIFT_METHOD,
     P_TAKE_BACK,
     P_TAU,
+    P_WARM_START,
 )
 
 LINEAR, TANH, SIGMOID = 0, 1, 2  # activation codes (index in network.ACTIVATIONS)
@@ -197,12 +201,19 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
     on that line, clipped to [eps_min, eps_max]: exact for linear sub-networks (F is then quadratic
     along the line), a Gauss-Newton step otherwise; eq. 4.27 is not used then. P_EARLY_STOP = 1 ends a
     shift when EARLY_MISSES consecutive accepted steps predict (from geometrically shrinking decreases)
-    that F cannot reach gamma F(0) within max_iter; it is reported as hit_max.
+    that F cannot reach gamma F(0) within max_iter; it is reported as hit_max. P_WARM_START = 1 starts
+    eq. 4.27 at the stepwidth this replica's previous shift of the same sub-network (column P_EPS_LAST +
+    l1 - 1) ended with, if that shift met eq. 4.7 (else at the one before; eps0 at first).
+    Adds the feed-forward passes computed to prm[r, P_FORWARDS] (iterations counted without being
+    computed, after eps is stuck at eps_min, are not among them).
     """
     n0, u0 = tab[l0, T_SIZE], tab[l0, T_UOFF]
     n1, u1 = tab[l1, T_SIZE], tab[l1, T_UOFF]
     gamma, lam = prm[r, P_GAMMA], prm[r, P_LAMBDA]
     eps, eps_min, eps_max = prm[r, P_EPS0], prm[r, P_EPS_MIN], prm[r, P_EPS_MAX]
+    warm, slot = prm[r, P_WARM_START] != 0.0, P_EPS_LAST + min(l1 - 1, N_EPS_SLOTS - 1)
+    if warm and prm[r, slot] > 0.0:
+        eps = _clip(prm[r, slot], eps_min, eps_max)
     mu, tau, max_iter, flat = prm[r, P_MU], prm[r, P_TAU], int(prm[r, P_MAX_ITER]), prm[r, P_FLAT]
     linesearch, early = prm[r, P_SHIFT_METHOD] == 1.0, prm[r, P_EARLY_STOP] != 0.0
     penalty = lam >= 0.0
@@ -212,7 +223,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
     e0 = _error(A, tab, l1, target)
     F = e0  # F(v), eq. 4.4
     obj = e0  # the objective descended: F, or F_lambda (eq. 4.6)
-    it = 0
+    it, computed = 0, 0
     stale = False  # layers above l0 not at the accepted point (after a rejected step)
     need_line, s_line, scale = linesearch, 0.0, 1.0  # linesearch: step length on the current line
     prev_dec, misses, gave_up = 0.0, 0, False  # early stop: last accepted decrease, failed predictions
@@ -250,6 +261,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
         if not moved:  # Alg. 2: stationary (dv = 0); A is unchanged
             break
         it += 1
+        computed += 1
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
         stale = False
         F_new = _error(A, tab, l1, target)
@@ -324,6 +336,9 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
         _forward(W, r, tab, bias_value, A, Z, l0, l1)
     # hit_max: max_iter reached (or given up) without meeting eq. 4.7 (penalty variant: max_iter reached)
     hit = (it >= max_iter or gave_up) and (penalty or gamma * e0 < F)
+    prm[r, P_FORWARDS] += computed
+    if warm and not hit:
+        prm[r, slot] = eps
     return it, F, e0, hit
 
 

@@ -27,8 +27,14 @@ RULES: tuple[str, ...] = (
 P_ETA, P_GAMMA, P_EPS0, P_EPS_MIN, P_EPS_MAX, P_MU, P_TAU, P_LAMBDA = 0, 1, 2, 3, 4, 5, 6, 7
 P_MOMENTUM, P_DECAY, P_DAMPING, P_FLAT, P_TAKE_BACK, P_MAX_ITER = 8, 9, 10, 11, 12, 13
 P_SHIFT_METHOD, P_EARLY_STOP = 14, 15
-N_PARAMS = 16
+P_WARM_START = 16  # option: 1 = each shift starts at the stepwidth its sub-network's last shift ended with
+# Per-replica state the kernels write (not parameters; LearnParams.pack sets them to 0):
+P_FORWARDS = 17  # diagnostic: feed-forward passes the shift loops computed, summed over presentations
+P_EPS_LAST = 18  # warm start: the stepwidth the last shift of sub-network k ended with, column P_EPS_LAST + k
+N_EPS_SLOTS = 4  # sub-networks with their own slot (deeper ones share the last); 0 = none yet
+N_PARAMS = P_EPS_LAST + N_EPS_SLOTS
 N_PARAMS_V1 = 14  # tables saved before the shift options (their columns: the defaults)
+N_PARAMS_V2 = 16  # tables saved before the warm start and the per-replica state columns
 
 # How a shift step's length is chosen (docs/interpretation/worldmodels.md, "Faster shifts"):
 # "loop": the thesis's stepwidth adaptation eq. 4.27 (the reference); "linesearch": the step that reaches
@@ -71,6 +77,9 @@ def _check(name: str, value: float | np.ndarray, ok: np.ndarray | bool, expected
         raise ValueError(f"{name} must be {expected}, got {value}")
     bad = int(np.flatnonzero(~ok)[0])
     raise ValueError(f"{name} must be {expected}, got {value[bad]} at index {bad}")  # type: ignore[index]
+
+
+_NOT_ARRAYS = ("max_iter", "penalty_lambda", "shift_method", "shift_early_stop", "shift_warm_start")
 
 
 @dataclass(frozen=True)
@@ -154,6 +163,14 @@ class LearnParams:
             "range": "true or false",
         },
     )
+    shift_warm_start: bool = field(
+        default=False,
+        metadata={
+            "help": "start each shift at the stepwidth eps the replica's previous shift of the same "
+            "sub-network ended with, instead of eps0 (eq. 4.27 warm-started; not in the thesis)",
+            "range": "true or false",
+        },
+    )
     take_back: float | np.ndarray = field(
         default=0.9,
         metadata={
@@ -164,7 +181,7 @@ class LearnParams:
 
     def __post_init__(self) -> None:
         for f in fields(self):
-            if f.name in ("max_iter", "penalty_lambda", "shift_method", "shift_early_stop"):
+            if f.name in _NOT_ARRAYS:
                 continue
             object.__setattr__(self, f.name, _as_values(f.name, getattr(self, f.name)))
         if isinstance(self.max_iter, bool) or int(self.max_iter) != self.max_iter or self.max_iter < 1:
@@ -186,6 +203,8 @@ class LearnParams:
             )
         if not isinstance(self.shift_early_stop, (bool, np.bool_)):
             raise ValueError(f"shift_early_stop must be True or False, got {self.shift_early_stop!r}")
+        if not isinstance(self.shift_warm_start, (bool, np.bool_)):
+            raise ValueError(f"shift_warm_start must be True or False, got {self.shift_warm_start!r}")
         v = self
         _check("eta", v.eta, np.isfinite(v.eta) & (np.asarray(v.eta) >= 0), "finite and >= 0")
         _check("gamma", v.gamma, (np.asarray(v.gamma) > 0) & (np.asarray(v.gamma) <= 1), "in (0, 1]")
@@ -236,7 +255,7 @@ class LearnParams:
         n = self.replicas()
         if n is not None and n != R:
             raise ValueError(f"array parameters have length {n} but the network has R = {R} replicas")
-        table = np.empty((R, N_PARAMS), dtype=np.float64)
+        table = np.zeros((R, N_PARAMS), dtype=np.float64)  # the state columns start at 0
         table[:, P_ETA] = self.eta
         table[:, P_GAMMA] = self.gamma
         table[:, P_EPS0] = self.eps0
@@ -253,4 +272,5 @@ class LearnParams:
         table[:, P_MAX_ITER] = self.max_iter
         table[:, P_SHIFT_METHOD] = SHIFT_METHODS.index(self.shift_method)
         table[:, P_EARLY_STOP] = float(self.shift_early_stop)
+        table[:, P_WARM_START] = float(self.shift_warm_start)
         return table

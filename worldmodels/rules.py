@@ -13,7 +13,7 @@ import numpy as np
 
 from worldmodels.kernels import learn_kernel
 from worldmodels.network import Network
-from worldmodels.params import N_PARAMS, N_PARAMS_V1, RULES, LearnParams, check_rule
+from worldmodels.params import N_PARAMS, N_PARAMS_V1, N_PARAMS_V2, P_FORWARDS, RULES, LearnParams, check_rule
 
 
 class LearnInfo(NamedTuple):
@@ -77,6 +77,11 @@ class Learner:
         """The arguments ``learn_kernel`` takes before the patterns (see ``KernelArgs``)."""
         net = self.net
         return KernelArgs(self._code, net.W, self.M, net.table, float(net.spec.bias_value), self._prm)
+
+    def forward_passes(self) -> np.ndarray:
+        """(R,) feed-forward passes the shift loops have computed so far, per replica (a diagnostic of
+        cost: ``LearnInfo.iterations`` also counts the iterations skipped once eps is stuck at eps_min)."""
+        return self._prm[:, P_FORWARDS].copy()
 
     def _active(self, active: np.ndarray | None) -> np.ndarray:
         if active is None:
@@ -164,8 +169,10 @@ class Learner:
         if tuple(int(s) for s in state["sizes"]) != spec.sizes:
             raise ValueError(f"state has sizes {tuple(state['sizes'])}, the network {spec.sizes}")
         params = np.asarray(state["params"], dtype=np.float64)
-        if params.shape == (self.net.R, N_PARAMS_V1):  # saved before the shift options: their defaults (0)
-            params = np.concatenate([params, np.zeros((self.net.R, N_PARAMS - N_PARAMS_V1))], axis=1)
+        if params.shape in ((self.net.R, N_PARAMS_V1), (self.net.R, N_PARAMS_V2)):
+            # saved before the shift options or the warm start: their defaults and empty state (0)
+            pad = np.zeros((self.net.R, N_PARAMS - params.shape[1]))
+            params = np.concatenate([params, pad], axis=1)
         state = {**state, "params": params}
         for key, shape in (("W", self.net.W.shape), ("M", self.M.shape), ("params", (self.net.R, N_PARAMS))):
             if np.shape(state[key]) != shape:
