@@ -9,7 +9,7 @@ in ``__post_init__``; the learners pack them into one ``(R, N_PARAMS)`` float64 
 from __future__ import annotations
 
 import difflib
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -41,6 +41,14 @@ N_PARAMS_V2 = 16  # tables saved before the warm start and the per-replica state
 # gamma F(0) (or the minimum) along the step direction on the sub-network's linearisation, exact for
 # linear sub-networks.
 SHIFT_METHODS: tuple[str, ...] = ("loop", "linesearch")
+# "auto" resolves per rule (LearnParams.for_rule) to the scheme that passed the 4-Parity equivalence rule
+# against the loop (docs/interpretation/worldmodels.md, "Faster shifts"): (shift_method, shift_early_stop).
+# Rules not listed (and any rule with penalty_lambda) get the thesis's loop.
+RULE_SHIFT_DEFAULTS: dict[str, tuple[str, bool]] = {
+    "backmodelgiant": ("loop", True),
+    "backmodel": ("loop", True),
+    "backmodel-fullbp": ("linesearch", True),
+}
 
 
 def did_you_mean(kind: str, name: object, known: tuple[str, ...] | list[str]) -> ValueError:
@@ -149,17 +157,21 @@ class LearnParams:
         },
     )
     shift_method: str = field(
-        default="loop",
+        default="auto",
         metadata={
-            "help": "shift step length: loop (eq. 4.27, the thesis) or linesearch (reaches gamma on the "
-            "sub-network's linearisation: exact for linear sub-networks; docs/interpretation/worldmodels.md)",
-            "range": "loop or linesearch",
+            "help": "shift step length: loop (eq. 4.27, the thesis's loop; with shift_early_stop unset, "
+            "exactly the thesis), linesearch (reaches gamma on the sub-network's linearisation: exact for "
+            "linear sub-networks), or auto: the rule's default, backmodelgiant and backmodel loop + early "
+            "stop, backmodel-fullbp linesearch + early stop, others loop "
+            "(docs/interpretation/worldmodels.md)",
+            "range": "auto, loop or linesearch",
         },
     )
-    shift_early_stop: bool = field(
-        default=False,
+    shift_early_stop: bool | None = field(
+        default=None,
         metadata={
-            "help": "end a shift whose error decreases predict that eq. 4.7 cannot be met (hit_max)",
+            "help": "end a shift whose error decreases predict that eq. 4.7 cannot be met (hit_max); "
+            "unset: the rule's default with shift_method auto, else false",
             "range": "true or false",
         },
     )
@@ -194,15 +206,15 @@ class LearnParams:
                     f"penalty_lambda must be None or a finite number >= 0, got {self.penalty_lambda}"
                 )
             object.__setattr__(self, "penalty_lambda", lam)
-        if self.shift_method not in SHIFT_METHODS:
-            raise did_you_mean("shift_method", self.shift_method, SHIFT_METHODS)
-        if self.shift_method != "loop" and self.penalty_lambda is not None:
+        if self.shift_method not in ("auto", *SHIFT_METHODS):
+            raise did_you_mean("shift_method", self.shift_method, ("auto", *SHIFT_METHODS))
+        if self.shift_method == "linesearch" and self.penalty_lambda is not None:
             raise ValueError(
                 f"shift_method {self.shift_method!r} stops by eq. 4.7; penalty_lambda must be None, "
                 f"got {self.penalty_lambda}"
             )
-        if not isinstance(self.shift_early_stop, (bool, np.bool_)):
-            raise ValueError(f"shift_early_stop must be True or False, got {self.shift_early_stop!r}")
+        if self.shift_early_stop is not None and not isinstance(self.shift_early_stop, (bool, np.bool_)):
+            raise ValueError(f"shift_early_stop must be True, False or None, got {self.shift_early_stop!r}")
         if not isinstance(self.shift_warm_start, (bool, np.bool_)):
             raise ValueError(f"shift_warm_start must be True or False, got {self.shift_warm_start!r}")
         v = self
@@ -239,6 +251,20 @@ class LearnParams:
             "in [0, 1]",
         )
 
+    def for_rule(self, rule: str) -> LearnParams:
+        """These parameters with the shift scheme resolved for ``rule``: shift_method "auto" becomes the
+        rule's default (RULE_SHIFT_DEFAULTS; the thesis's loop with penalty_lambda or for other rules),
+        an unset shift_early_stop that default's (or False beside an explicit shift_method)."""
+        method, early = self.shift_method, self.shift_early_stop
+        if method == "auto":
+            default = RULE_SHIFT_DEFAULTS.get(check_rule(rule), ("loop", False))
+            method, auto_early = ("loop", False) if self.penalty_lambda is not None else default
+            early = auto_early if early is None else early
+        early = bool(early) if early is not None else False
+        if (method, early) == (self.shift_method, self.shift_early_stop):
+            return self
+        return replace(self, shift_method=method, shift_early_stop=early)
+
     def replicas(self) -> int | None:
         """The R the array fields imply (None if all are scalars); ValueError if they disagree."""
         sizes = {
@@ -270,7 +296,9 @@ class LearnParams:
         table[:, P_FLAT] = self.flat_spot
         table[:, P_TAKE_BACK] = self.take_back
         table[:, P_MAX_ITER] = self.max_iter
+        if self.shift_method == "auto":
+            raise ValueError("shift_method 'auto' must be resolved for a rule first (LearnParams.for_rule)")
         table[:, P_SHIFT_METHOD] = SHIFT_METHODS.index(self.shift_method)
-        table[:, P_EARLY_STOP] = float(self.shift_early_stop)
+        table[:, P_EARLY_STOP] = float(bool(self.shift_early_stop))
         table[:, P_WARM_START] = float(self.shift_warm_start)
         return table

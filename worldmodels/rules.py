@@ -68,7 +68,7 @@ class Learner:
         if rule == "backmodel-fullbp" and len(net.spec.sizes) == 2:
             # one sub-network: Alg. 4 + BACKPROP is Alg. 3 step for step (tested), so use its shorter path
             self._code = RULES.index("backmodelgiant")
-        self._prm = params.pack(net.R)
+        self._prm = params.for_rule(rule).pack(net.R)  # shift_method "auto": the rule's default scheme
         self.M = np.zeros_like(net.W)  # momentum state: the last weight change (eq. 3.7)
         self._all = np.ones(net.R, dtype=np.bool_)
         self._n_in, self._n_out = net.spec.n_in, net.spec.n_out

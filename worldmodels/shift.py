@@ -29,6 +29,8 @@ class ShiftResult(NamedTuple):
 def shift(net: Network, x: np.ndarray, target: np.ndarray, params: LearnParams | None = None) -> ShiftResult:
     """Gradient descent on F(v) = |target - psi(x + v)|^2 (eq. 4.4-4.5) with the stepwidth adaptation
     eq. 4.27 and the stopping criterion eq. 4.7 (or the penalty eq. 4.6); the weights are not changed.
+    The shift scheme is BACKMODELGIANT's (``shift_method="auto"``: the loop with the early stop;
+    ``shift_method="loop"``: the thesis's loop).
     x: (R, n_in), target: (R, n_out)."""
     params = LearnParams() if params is None else params
     R, n_in, n_out = net.R, net.spec.n_in, net.spec.n_out
@@ -43,5 +45,6 @@ def shift(net: Network, x: np.ndarray, target: np.ndarray, params: LearnParams |
     ITER = np.empty(R, dtype=np.int64)
     RATIO = np.empty(R)
     HIT = np.empty(R, dtype=np.bool_)
-    shift_kernel(net.W, net.table, net.spec.bias_value, params.pack(R), x, target, V, ITER, RATIO, HIT)
+    prm = params.for_rule("backmodelgiant").pack(R)  # shift_method "auto": BACKMODELGIANT's default
+    shift_kernel(net.W, net.table, net.spec.bias_value, prm, x, target, V, ITER, RATIO, HIT)
     return ShiftResult(V, ITER, RATIO, HIT)

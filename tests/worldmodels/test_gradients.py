@@ -24,7 +24,7 @@ SPECS = {
     "2x2 linear": NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,)),
 }
 ETA, EPS0 = 0.3, 0.05
-ONE_STEP = LearnParams(eta=ETA, gamma=0.01, max_iter=1, eps0=EPS0, flat_spot=0.0)
+ONE_STEP = LearnParams(eta=ETA, gamma=0.01, max_iter=1, eps0=EPS0, flat_spot=0.0, shift_method="loop")
 
 
 def _case(name: str, seed: int = 3):

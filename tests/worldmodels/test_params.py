@@ -36,7 +36,7 @@ def test_bad_learn_params(kwargs, message):
 def test_params_accept_cli_strings_and_arrays():
     p = LearnParams(eta="0.25", gamma=np.array([0.5, 0.7]))
     assert p.eta == 0.25 and p.replicas() == 2
-    table = p.pack(2)
+    table = p.for_rule("backprop").pack(2)
     assert table.shape[0] == 2 and np.array_equal(table[:, 1], [0.5, 0.7])
     with pytest.raises(
         ValueError, match=re.escape("array parameters have length 2 but the network has R = 3")

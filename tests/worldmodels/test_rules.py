@@ -101,10 +101,11 @@ def test_fullbp_equals_giant_without_hidden_layers():
     (which is why the learner then runs the BACKMODELGIANT path; here the layer-wise path is forced)."""
     X, T = _stream(LINEAR, 50, 5)
     a, b = _net(LINEAR), _net(LINEAR)
-    layerwise = make_learner("backmodel-fullbp", a, LearnParams())
+    loop = LearnParams(shift_method="loop")  # the same scheme for both (their defaults differ)
+    layerwise = make_learner("backmodel-fullbp", a, loop)
     layerwise._code = RULES.index("backmodel-fullbp")
     info_a = layerwise.learn_sequence(X, T)
-    info_b = make_learner("backmodelgiant", b, LearnParams()).learn_sequence(X, T)
+    info_b = make_learner("backmodelgiant", b, loop).learn_sequence(X, T)
     assert np.array_equal(a.W, b.W)
     _assert_same(info_a, info_b)
 

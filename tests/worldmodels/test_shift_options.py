@@ -58,7 +58,7 @@ def test_linesearch_on_2x2_models_reaches_gamma_in_fewer_iterations():
     rng = np.random.default_rng(0)
     net = Network.init(SQUARE, [np.random.default_rng(s) for s in range(R)], init=1.0)
     x, t = rng.uniform(-1, 1, (R, 2)), rng.uniform(-1, 1, (R, 2))
-    loop, ls = shift(net, x, t), shift(net, x, t, LS)
+    loop, ls = shift(net, x, t, LearnParams(shift_method="loop")), shift(net, x, t, LS)
     met = ~ls.hit_max
     assert met.mean() > 0.95
     assert np.all(ls.ratio[met] <= 0.5)
@@ -99,7 +99,8 @@ def test_linesearch_meets_eq_4_7_or_reports_hit_on_tanh_networks():
     res = shift(net, x, t, LearnParams(shift_method="linesearch", flat_spot=0.05))
     assert np.all(res.ratio[~res.hit_max] <= 0.5)
     assert np.all(res.ratio <= 1.0)
-    assert res.iterations.mean() < shift(net, x, t, LearnParams(flat_spot=0.05)).iterations.mean()
+    loop = shift(net, x, t, LearnParams(shift_method="loop", flat_spot=0.05))
+    assert res.iterations.mean() < loop.iterations.mean()
 
 
 @pytest.mark.parametrize("method", ["loop", "linesearch"])
@@ -140,7 +141,7 @@ def test_early_stop_leaves_reachable_linear_shifts_alone():
             {"shift_method": "linesearch", "penalty_lambda": 0.1},
             "shift_method 'linesearch' stops by eq. 4.7; penalty_lambda must be None, got 0.1",
         ),
-        ({"shift_early_stop": "yes"}, "shift_early_stop must be True or False, got 'yes'"),
+        ({"shift_early_stop": "yes"}, "shift_early_stop must be True, False or None, got 'yes'"),
     ],
 )
 def test_bad_shift_options(kwargs, message):
@@ -150,7 +151,7 @@ def test_bad_shift_options(kwargs, message):
 
 def test_state_dict_from_before_the_shift_options_loads_with_the_loop():
     net = Network.init(SQUARE, [np.random.default_rng(0)], init=0.5)
-    learner = make_learner("backmodelgiant", net)
+    learner = make_learner("backmodelgiant", net, LearnParams(shift_method="loop"))
     state = learner.state_dict()
     state["params"] = state["params"][:, :N_PARAMS_V1]
     other = make_learner("backmodelgiant", Network.init(SQUARE, [np.random.default_rng(1)], init=0.5))
