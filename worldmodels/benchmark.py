@@ -1,16 +1,19 @@
 """Benchmark of the learning rules (``turni bench --only worldmodels``).
 
-Microseconds per presentation per replica for BACKPROP, BACKMODELGIANT and BACKMODELFULLBP on a 4-6-1
+Microseconds per presentation per replica for BACKPROP, BACKMODELGIANT, BACKMODEL and BACKMODELFULLBP
+(with their default shift schemes, ``shift_method="auto"``) on a 4-6-1
 tanh network learning 4-parity from a small initialisation (§4.6.2: init 0.1, eta 0.2, flat-spot 0.05,
 ordered presentation, from the first epoch on) and on the 2x2 linear model of chapter 6 learning a noisy
 identity, single (R = 1) and batched (R = 1000); the mean shift iterations and the fraction of
-presentations whose shift ran to max_iter (those dominate the cost); the cost ratios against
+presentations whose shift ran to max_iter (those dominate the cost), and the feed-forward passes the
+shifts computed per presentation (``computed_iterations``: the iterations' cost); the cost ratios against
 BACKPROP measured in the same run (the machine is shared, so ratios are the robust figures); and the
-cost of one ``learn`` call of the agents' case (2x2, R = 125). The shift options (``OPTIONS``: linesearch,
-early stop, both) are timed at R = 1000 beside the loop, with their own iteration counts and ratios
-(they are not bit-identical to the loop: their learning success is checked on the 4-Parity grid,
+cost of one ``learn`` call of the agents' case (2x2, R = 125). The shift schemes (``OPTIONS``: the
+thesis's loop, linesearch, early stop, both, warm start) are timed at R = 1000 beside the defaults, all
+alternated in one loop, with their own iteration counts and ratios (``+loop`` is the thesis's loop bit for
+bit; the others are not: their learning success is checked on the 4-Parity grid,
 docs/interpretation/worldmodels.md); and the shift alone of the learned 2x2 model (the chapter-6 case)
-against a BACKPROP step, loop and linesearch. Times are CPU time of this process
+against a BACKPROP step: default, loop and linesearch. Times are CPU time of this process
 (``time.process_time``, best of several runs), so other processes on a shared machine inflate them less.
 Every run starts from a fresh initialisation and presents the same S patterns, so R = 1 and R = 1000
 time the same workload (replica 0 of the batch is the single run).
@@ -27,12 +30,16 @@ import numpy as np
 from worldmodels import LearnParams, Network, NetworkSpec, make_learner
 
 SECTION = "worldmodels"
-RULES_TIMED = ("backprop", "backmodelgiant", "backmodel-fullbp")
-# the shift options (docs/interpretation/worldmodels.md, "Faster shifts"), timed beside the thesis's loop
+RULES_TIMED = ("backprop", "backmodelgiant", "backmodel", "backmodel-fullbp")
+# The rules run with their defaults (shift_method "auto": the per-rule scheme); the shift schemes
+# (docs/interpretation/worldmodels.md, "Faster shifts") are timed beside them at R = 1000, "loop" being the
+# thesis's loop bit for bit.
 OPTIONS: dict[str, dict[str, Any]] = {
-    "linesearch": {"shift_method": "linesearch"},
-    "early-stop": {"shift_early_stop": True},
+    "loop": {"shift_method": "loop"},
+    "linesearch": {"shift_method": "linesearch", "shift_early_stop": False},
+    "early-stop": {"shift_method": "loop", "shift_early_stop": True},
     "linesearch+early-stop": {"shift_method": "linesearch", "shift_early_stop": True},
+    "warm-start": {"shift_method": "loop", "shift_warm_start": True},
 }
 
 
@@ -64,12 +71,13 @@ def _params(task: str, **options: Any) -> LearnParams:
 
 def _time_rule(
     rule: str, task: str, S: int, R: int, reps: int, options: dict[str, Any] | None = None
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, float]:
     """(best seconds for S steps of R replicas from a fresh init, mean shift iterations, fraction of
-    presentations whose shift hit max_iter)."""
+    presentations whose shift hit max_iter, mean feed-forward passes the shift loops computed per
+    presentation: the iterations' cost, without those counted but skipped once eps is stuck at eps_min)."""
     spec, Xs, Ys, init = TASKS[task](S, R)
     params = _params(task, **(options or {}))
-    best, iters, hits = np.inf, 0.0, 0.0
+    best, iters, hits, computed = np.inf, 0.0, 0.0, 0.0
     for _ in range(reps):
         net = Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=init)
         learner = make_learner(rule, net, params)
@@ -77,7 +85,8 @@ def _time_rule(
         info = learner.learn_sequence(Xs, Ys)
         best = min(best, time.process_time() - start)
         iters, hits = float(info.iterations.mean()), float(info.hit_max.mean())
-    return best, iters, hits
+        computed = float(learner.forward_passes().mean()) / S
+    return best, iters, hits, computed
 
 
 def _time_shift_2x2(S: int, R: int, reps: int) -> dict[str, float]:
@@ -94,7 +103,8 @@ def _time_shift_2x2(S: int, R: int, reps: int) -> dict[str, float]:
     out: dict[str, float] = {}
     runs = {
         "backprop": ("backprop", {}),
-        "loop": ("backmodelgiant", {}),
+        "default": ("backmodelgiant", {}),
+        "loop": ("backmodelgiant", {"shift_method": "loop"}),
         "linesearch": ("backmodelgiant", {"shift_method": "linesearch"}),
     }
     best = dict.fromkeys(runs, np.inf)
@@ -108,7 +118,7 @@ def _time_shift_2x2(S: int, R: int, reps: int) -> dict[str, float]:
             iters[name] = float(info.iterations.mean())
     bp = best["backprop"]
     out[f"worldmodels/backprop/2x2-learned/R{R}/us_per_presentation"] = bp / (S * R) * 1e6
-    for method in ("loop", "linesearch"):
+    for method in ("default", "loop", "linesearch"):
         key = f"worldmodels/backmodelgiant+{method}/2x2-learned/R{R}"
         out[f"{key}/us_per_presentation"] = best[method] / (S * R) * 1e6
         out[f"{key}/mean_iterations"] = iters[method]
@@ -139,28 +149,28 @@ def run(quick: bool = False) -> dict[str, float]:
     out: dict[str, float] = {}
     for task in TASKS:
         for R in (1, 1000):
-            for rule in RULES_TIMED:
-                seconds, iters, hits = _time_rule(rule, task, S, R, reps[R])
-                key = f"worldmodels/{rule}/{task}/R{R}"
-                out[f"{key}/us_per_presentation"] = seconds / (S * R) * 1e6
-                if rule != "backprop":
-                    out[f"{key}/mean_iterations"] = iters
-                    out[f"{key}/hit_max_fraction"] = hits
-                if rule == "backprop" or R != 1000:
-                    continue
-                for name, options in OPTIONS.items():  # the options at R = 1000, beside the loop
-                    seconds, iters, hits = _time_rule(rule, task, S, R, reps[R], options)
-                    okey = f"worldmodels/{rule}+{name}/{task}/R{R}"
-                    out[f"{okey}/us_per_presentation"] = seconds / (S * R) * 1e6
-                    out[f"{okey}/mean_iterations"] = iters
-                    out[f"{okey}/hit_max_fraction"] = hits
-            bp = out[f"worldmodels/backprop/{task}/R{R}/us_per_presentation"]
-            for rule in RULES_TIMED[1:]:
-                names = [rule] + ([f"{rule}+{name}" for name in OPTIONS] if R == 1000 else [])
-                for name in names:
-                    ratio = out[f"worldmodels/{name}/{task}/R{R}/us_per_presentation"] / bp
-                    suffix = "" if R == 1000 else f"/R{R}"
-                    out[f"worldmodels/ratio/{name}_over_backprop/{task}{suffix}"] = ratio
+            variants: list[tuple[str, str, dict[str, Any]]] = [(rule, rule, {}) for rule in RULES_TIMED]
+            if R == 1000:  # the shift schemes at R = 1000, beside the defaults
+                variants += [
+                    (rule, f"{rule}+{name}", options)
+                    for rule in RULES_TIMED[1:]
+                    for name, options in OPTIONS.items()
+                ]
+            best = dict.fromkeys([name for _, name, _ in variants], np.inf)
+            for _ in range(reps[R]):  # alternated, so a slow moment of the machine hits all alike
+                for rule, name, options in variants:
+                    seconds, iters, hits, computed = _time_rule(rule, task, S, R, 1, options)
+                    best[name] = min(best[name], seconds)
+                    key = f"worldmodels/{name}/{task}/R{R}"
+                    out[f"{key}/us_per_presentation"] = best[name] / (S * R) * 1e6
+                    if rule != "backprop":
+                        out[f"{key}/mean_iterations"] = iters
+                        out[f"{key}/computed_iterations"] = computed
+                        out[f"{key}/hit_max_fraction"] = hits
+            bp = best["backprop"]
+            for _, name, _ in variants[1:]:
+                suffix = "" if R == 1000 else f"/R{R}"
+                out[f"worldmodels/ratio/{name}_over_backprop/{task}{suffix}"] = best[name] / bp
     out.update(_time_shift_2x2(S, 1000, reps[1000]))
     calls = 2000 if quick else 20000
     for rule in ("backprop", "backmodelgiant"):
