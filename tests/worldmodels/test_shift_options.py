@@ -14,7 +14,13 @@ from hypothesis import strategies as st
 
 from worldmodels import LearnParams, Network, NetworkSpec, make_learner, shift
 from worldmodels.kernels import LS_MARGIN
-from worldmodels.params import N_PARAMS_V1
+from worldmodels.params import (
+    N_PARAMS_V1,
+    P_EARLY_STOP,
+    P_EPS_LAST,
+    P_SHIFT_METHOD,
+    RULE_SHIFT_DEFAULTS,
+)
 
 LINE = NetworkSpec(sizes=(1, 1), activations=("linear",), bias=(True,))
 SQUARE = NetworkSpec(sizes=(2, 2), activations=("linear",), bias=(False,))
@@ -142,6 +148,8 @@ def test_early_stop_leaves_reachable_linear_shifts_alone():
             "shift_method 'linesearch' stops by eq. 4.7; penalty_lambda must be None, got 0.1",
         ),
         ({"shift_early_stop": "yes"}, "shift_early_stop must be True, False or None, got 'yes'"),
+        ({"shift_warm_start": "yes"}, "shift_warm_start must be True or False, got 'yes'"),
+        ({"shift_method": "autp"}, "unknown shift_method 'autp' (did you mean 'auto'?)"),
     ],
 )
 def test_bad_shift_options(kwargs, message):
@@ -157,3 +165,89 @@ def test_state_dict_from_before_the_shift_options_loads_with_the_loop():
     other = make_learner("backmodelgiant", Network.init(SQUARE, [np.random.default_rng(1)], init=0.5))
     other.load_state_dict(state)
     np.testing.assert_array_equal(other.kernel_args().params, learner.kernel_args().params)
+
+
+@pytest.mark.parametrize(
+    ("rule", "scheme"),
+    [
+        ("backprop", ("loop", False)),
+        ("backmodelgiant", ("loop", True)),
+        ("backmodel", ("loop", True)),
+        ("backmodel-nobp", ("loop", False)),
+        ("backmodel-fullbp", ("linesearch", True)),
+        ("backmodelsim", ("loop", False)),
+    ],
+)
+def test_auto_resolves_to_the_rule_default_and_explicit_loop_is_the_thesis(rule, scheme):
+    """shift_method "auto" (the default) is the rule's scheme of RULE_SHIFT_DEFAULTS; an explicit
+    shift_method with shift_early_stop unset never adds the early stop; penalty_lambda gives the loop."""
+    auto = LearnParams().for_rule(rule)
+    assert (auto.shift_method, auto.shift_early_stop) == scheme
+    assert (auto.shift_method, auto.shift_early_stop) == RULE_SHIFT_DEFAULTS.get(rule, ("loop", False))
+    loop = LearnParams(shift_method="loop").for_rule(rule)
+    assert (loop.shift_method, loop.shift_early_stop) == ("loop", False)
+    pen = LearnParams(penalty_lambda=0.1).for_rule(rule)
+    assert (pen.shift_method, pen.shift_early_stop) == ("loop", False)
+    forced = LearnParams(shift_early_stop=False).for_rule(rule)
+    assert (forced.shift_method, forced.shift_early_stop) == (scheme[0], False)
+
+
+def test_learner_packs_the_resolved_scheme_and_keeps_the_given_params():
+    net = Network.init(SQUARE, [np.random.default_rng(0)], init=0.5)
+    learner = make_learner("backmodel-fullbp", net)
+    prm = learner.kernel_args().params
+    assert prm[0, P_SHIFT_METHOD] == 1.0 and prm[0, P_EARLY_STOP] == 1.0
+    assert learner.params.shift_method == "auto"  # dataclasses.replace(learner.params, ...) stays meaningful
+    with pytest.raises(ValueError, match=re.escape("shift_method 'auto' must be resolved for a rule first")):
+        LearnParams().pack(1)
+
+
+def test_forward_passes_count_the_computed_iterations_only():
+    """Learner.forward_passes() sums the feed-forward passes of the shift loops: equal to the counted
+    iterations while no shift gets stuck at eps_min, fewer once iterations are counted but skipped."""
+    spec = NetworkSpec(sizes=(2, 1), activations=("tanh",), bias=(True,))
+    R = 20
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1, 1, (5, R, 2))
+    reach = make_learner("backmodelgiant", _tanh_net(spec, R), LearnParams(shift_method="loop"))
+    info = reach.learn_sequence(x, np.full((5, R, 1), 0.3))
+    np.testing.assert_array_equal(reach.forward_passes(), info.iterations.sum(axis=0))
+    # an unreachable target 3: the loop's steps get rejected down to eps_min and are then skipped
+    stuck = make_learner("backmodelgiant", _tanh_net(spec, R), LearnParams(shift_method="loop", eps0=2.0))
+    info = stuck.learn_sequence(x, np.full((5, R, 1), 3.0))
+    passes, counted = stuck.forward_passes(), info.iterations.sum(axis=0)
+    assert np.all(passes <= counted) and np.all(passes > 0)
+    assert np.any(passes < counted), (passes, counted)
+
+
+def _tanh_net(spec: NetworkSpec, R: int) -> Network:
+    return Network.init(spec, [np.random.default_rng(s) for s in range(R)], init=1.0)
+
+
+def test_warm_start_begins_where_the_last_successful_shift_ended():
+    """shift_warm_start: the second shift starts at the stepwidth the first ended with (stored in the
+    replica's P_EPS_LAST column of its sub-network), not at eps0; a shift that hit max_iter stores
+    nothing; the state is per replica (batch-invariant) and saved with the learner."""
+    R = 8
+    rng = np.random.default_rng(5)
+    x, t = rng.uniform(-1, 1, (2, R, 2)), rng.uniform(-1, 1, (2, R, 2))
+    warm = LearnParams(shift_method="loop", shift_warm_start=True, eta=0.0)
+    nets = [Network.init(SQUARE, [np.random.default_rng(s) for s in range(R)], init=1.0) for _ in range(2)]
+    learner = make_learner("backmodelgiant", nets[0], warm)
+    first = learner.learn(x[0], t[0])
+    eps_last = learner.kernel_args().params[:, P_EPS_LAST].copy()  # 2x2: one sub-network, ending at layer 1
+    stored = ~first.hit_max & (first.iterations > 0)
+    assert np.all(eps_last[stored] > 0) and np.all(eps_last[~stored & (first.iterations > 0)] == 0)
+    assert np.any(eps_last[stored] != 0.5)
+    second = learner.learn(x[1], t[1])
+    # the same second shift from eps_last by hand: eps0 set per replica, no warm start, weights unchanged
+    eps0 = np.where(eps_last > 0, eps_last, 0.5)
+    by_hand = make_learner("backmodelgiant", nets[1], LearnParams(shift_method="loop", eps0=eps0, eta=0.0))
+    by_hand.learn(x[0], t[0])
+    again = by_hand.learn(x[1], t[1])
+    np.testing.assert_array_equal(second.v, again.v)
+    np.testing.assert_array_equal(second.iterations, again.iterations)
+    alone_net = Network.init(SQUARE, [np.random.default_rng(3)], init=1.0)  # replica 3 alone
+    alone = make_learner("backmodelgiant", alone_net, warm)
+    alone.learn(x[0, 3:4], t[0, 3:4])
+    np.testing.assert_array_equal(alone.learn(x[1, 3:4], t[1, 3:4]).v, second.v[3:4])
