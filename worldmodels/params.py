@@ -42,11 +42,11 @@ N_PARAMS_V2 = 16  # tables saved before the warm start and the per-replica state
 # linear sub-networks.
 SHIFT_METHODS: tuple[str, ...] = ("loop", "linesearch")
 # "auto" resolves per rule (LearnParams.for_rule) to the scheme that passed the 4-Parity equivalence rule
-# against the loop (docs/interpretation/worldmodels.md, "Faster shifts"): (shift_method, shift_early_stop).
-# Rules not listed (and any rule with penalty_lambda) get the thesis's loop.
+# against the loop and left the chapter-4 Encoder and Square verdicts unchanged (docs/interpretation/
+# worldmodels.md, "Faster shifts"): (shift_method, shift_early_stop). Rules not listed (and any rule with
+# penalty_lambda) get the thesis's loop; BACKMODEL's early stop passed the grid but changed chapter 6.
 RULE_SHIFT_DEFAULTS: dict[str, tuple[str, bool]] = {
     "backmodelgiant": ("loop", True),
-    "backmodel": ("loop", True),
     "backmodel-fullbp": ("linesearch", True),
 }
 
@@ -161,8 +161,8 @@ class LearnParams:
         metadata={
             "help": "shift step length: loop (eq. 4.27, the thesis's loop; with shift_early_stop unset, "
             "exactly the thesis), linesearch (reaches gamma on the sub-network's linearisation: exact for "
-            "linear sub-networks), or auto: the rule's default, backmodelgiant and backmodel loop + early "
-            "stop, backmodel-fullbp linesearch + early stop, others loop "
+            "linear sub-networks), or auto: the rule's default, backmodelgiant loop + early stop, "
+            "backmodel-fullbp linesearch + early stop, others loop "
             "(docs/interpretation/worldmodels.md)",
             "range": "auto, loop or linesearch",
         },

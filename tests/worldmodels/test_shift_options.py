@@ -172,7 +172,7 @@ def test_state_dict_from_before_the_shift_options_loads_with_the_loop():
     [
         ("backprop", ("loop", False)),
         ("backmodelgiant", ("loop", True)),
-        ("backmodel", ("loop", True)),
+        ("backmodel", ("loop", False)),
         ("backmodel-nobp", ("loop", False)),
         ("backmodel-fullbp", ("linesearch", True)),
         ("backmodelsim", ("loop", False)),
