@@ -44,10 +44,10 @@ SHIFT_METHODS: tuple[str, ...] = ("loop", "linesearch")
 # "auto" resolves per rule (LearnParams.for_rule) to the scheme that passed the 4-Parity equivalence rule
 # against the loop and left the chapter-4 Encoder and Square verdicts unchanged (docs/interpretation/
 # worldmodels.md, "Faster shifts"): (shift_method, shift_early_stop). Rules not listed (and any rule with
-# penalty_lambda) get the thesis's loop; BACKMODEL's early stop passed the grid but changed chapter 6.
+# penalty_lambda) get the thesis's loop: BACKMODEL's early stop passed the grid but changed chapter 6,
+# BACKMODELFULLBP's linesearch + early stop passed it but flipped a chapter-4 Square verdict.
 RULE_SHIFT_DEFAULTS: dict[str, tuple[str, bool]] = {
     "backmodelgiant": ("loop", True),
-    "backmodel-fullbp": ("linesearch", True),
 }
 
 
@@ -162,7 +162,7 @@ class LearnParams:
             "help": "shift step length: loop (eq. 4.27, the thesis's loop; with shift_early_stop unset, "
             "exactly the thesis), linesearch (reaches gamma on the sub-network's linearisation: exact for "
             "linear sub-networks), or auto: the rule's default, backmodelgiant loop + early stop, "
-            "backmodel-fullbp linesearch + early stop, others loop "
+            "every other rule loop "
             "(docs/interpretation/worldmodels.md)",
             "range": "auto, loop or linesearch",
         },

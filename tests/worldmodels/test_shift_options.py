@@ -174,7 +174,7 @@ def test_state_dict_from_before_the_shift_options_loads_with_the_loop():
         ("backmodelgiant", ("loop", True)),
         ("backmodel", ("loop", False)),
         ("backmodel-nobp", ("loop", False)),
-        ("backmodel-fullbp", ("linesearch", True)),
+        ("backmodel-fullbp", ("loop", False)),
         ("backmodelsim", ("loop", False)),
     ],
 )
@@ -194,9 +194,9 @@ def test_auto_resolves_to_the_rule_default_and_explicit_loop_is_the_thesis(rule,
 
 def test_learner_packs_the_resolved_scheme_and_keeps_the_given_params():
     net = Network.init(SQUARE, [np.random.default_rng(0)], init=0.5)
-    learner = make_learner("backmodel-fullbp", net)
+    learner = make_learner("backmodelgiant", net, LearnParams(shift_method="auto"))
     prm = learner.kernel_args().params
-    assert prm[0, P_SHIFT_METHOD] == 1.0 and prm[0, P_EARLY_STOP] == 1.0
+    assert prm[0, P_SHIFT_METHOD] == 0.0 and prm[0, P_EARLY_STOP] == 1.0
     assert learner.params.shift_method == "auto"  # dataclasses.replace(learner.params, ...) stays meaningful
     with pytest.raises(ValueError, match=re.escape("shift_method 'auto' must be resolved for a rule first")):
         LearnParams().pack(1)
