@@ -195,7 +195,7 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
     After a rejected step only the sub-network's inputs are put back; the layers above are
     recomputed once, when the loop ends there (the next step's feed-forward overwrites them anyway).
 
-    Options (prm columns; the defaults are the thesis's loop): P_SHIFT_METHOD = 1 ("linesearch") takes
+    Options (prm columns; all 0 is the thesis's loop): P_SHIFT_METHOD = 1 ("linesearch") takes
     the step along the same direction whose length reaches gamma F(0) on the sub-network's
     linearisation (its tangent pass, into ``dA``), or the line minimum if gamma F(0) is not reachable
     on that line, clipped to [eps_min, eps_max]: exact for linear sub-networks (F is then quadratic
@@ -292,9 +292,12 @@ def _shift_loop(W, r, tab, bias_value, A, Z, D, dA, v, vnew, x0, target, l0, l1,
             for i in range(n0):
                 slope += ((D[u0 + i] - lam * vnew[i]) if penalty else D[u0 + i]) * (vnew[i] - v[i])
                 v[i] = vnew[i]
+            # the loop ends before its next step (eq. 4.7 met or max_iter): the next stepwidth would be
+            # unused, so eq. 4.27's exp is skipped (same v, F, iterations, bit for bit); kept for warm start
+            ends = it >= max_iter or obj_new <= 0.0 or (not penalty and gamma * e0 >= F_new)
             if linesearch:
                 need_line = True
-            else:
+            elif warm or not ends:
                 if slope < 0.0:
                     # choice: oscillation ("k negative", §4.5.1): the signed error ratio -sqrt(k) in eq. 4.27
                     k = -math.sqrt(k)
