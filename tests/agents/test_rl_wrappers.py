@@ -91,7 +91,7 @@ def test_intrinsic_reward_is_the_shift_norm_of_an_independent_copy(rule: str) ->
     )
     env.reset(seed=3)
     env.action_space.seed(3)
-    lp = LearnParams(eta=0.1, gamma=0.5, damping=0.0, max_iter=100)
+    lp = LearnParams(eta=0.1, gamma=0.5, damping=0.0, max_iter=100).for_rule(rule)  # the rule's shift scheme
     nonzero = 0
     for _ in range(60):
         twin = _copy_model(env.world_model)
