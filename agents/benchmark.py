@@ -9,9 +9,9 @@ bit-identical; the fast path with the shift option ``shift_method="linesearch"``
 docs/interpretation/worldmodels.md), with the mean shift iterations of both. ``quick`` runs 1,000 steps.
 
 Also: agent-steps/s of the fast path against R = 1 .. 10,000 replicas (farlimit/backmodel, ~2 M
-agent-steps per point, fewer for small R), and the cost of Rerun logging (agents/rerun_log.py: open a
-recording, bulk-log one replica's trace, close it) of a 200,000-step single-replica run against that
-run's compiled loop time.
+agent-steps per point, fewer for small R), and the cost of Rerun logging (agents/rerun_log.py: a
+200,000-step single-replica run streamed into a recording chunk by chunk as ``turni run --rerun-save``
+does, end to end with open and close) against the same run's compiled loop alone, in one process.
 
 Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2 shift iterations,
 eq. 6.1 world, strategy mix): ~150 flops of scalar code (forward, backward, update and each shift
@@ -112,35 +112,101 @@ def _scaling(quick: bool) -> dict[str, float]:
     return out
 
 
-def _rerun_cost(steps: int) -> dict[str, float]:
-    """One replica, ``steps`` steps: the compiled loop alone, then open + bulk-log + close its trace."""
+RERUN_CHUNK = 20_000  # steps per loop.run call between two log_trace calls, as turni run's RUN_CHUNK
+
+
+def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
+    """One replica, ``steps`` steps: the wall time a user pays for saving a Rerun recording.
+
+    Alternated ``repeats`` times, best of each (a fresh loop every time, the same seed):
+    the compiled loop alone in one call (the peer); the loop alone in ``RERUN_CHUNK``-step calls;
+    the loop streamed into a recording as ``turni run --rerun-save`` does it (open, then per chunk
+    ``loop.run`` + ``log_trace``, then close), end to end; and the whole trace logged after the run
+    (``bulk``). ``logging_over_loop`` = (streamed - alone) / alone, wall time; ``cpu_over_loop`` the
+    same with the process's CPU time (all threads: the SDK's writer thread too), the cost on a machine
+    without a free second core. Per phase of the streamed run: open, the log_trace calls, close.
+    """
     t_import = time.perf_counter()
     import rerun  # noqa: F401  (a fixed cost of the first recording in a process, reported apart)
 
     from agents.rerun_log import RerunLog
 
     import_s = time.perf_counter() - t_import
-    loop = _loop(1, PAIRS[3:4])
-    start = time.perf_counter()
-    trace = loop.run(steps, fast=True)
-    run_s = time.perf_counter() - start
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        log = RerunLog("save", Path(tmp) / "run.rrd")
-        t1 = time.perf_counter()
-        log.log_trace(trace)
-        t2 = time.perf_counter()
+    chunks = [(s, min(RERUN_CHUNK, steps - s)) for s in range(0, steps, RERUN_CHUNK)]
+
+    def alone() -> tuple[float, float]:
+        loop = _loop(1, PAIRS[3:4])
+        w, c = time.perf_counter(), time.process_time()
+        loop.run(steps, fast=True)
+        return time.perf_counter() - w, time.process_time() - c
+
+    def alone_chunked() -> tuple[float, float]:
+        loop = _loop(1, PAIRS[3:4])
+        trace = loop.empty_trace(steps)
+        w, c = time.perf_counter(), time.process_time()
+        for s, n in chunks:
+            loop.run(n, trace=trace, offset=s, fast=True)
+        return time.perf_counter() - w, time.process_time() - c
+
+    def streamed(tmp: str) -> tuple[float, float, float, float, float]:
+        loop = _loop(1, PAIRS[3:4])
+        trace = loop.empty_trace(steps)
+        w, c = time.perf_counter(), time.process_time()
+        log = RerunLog("save", Path(tmp) / "streamed.rrd")
+        opened = time.perf_counter()
+        send = 0.0
+        for s, n in chunks:
+            loop.run(n, trace=trace, offset=s, fast=True)
+            t = time.perf_counter()
+            log.log_trace(trace, steps=slice(s, s + n))
+            send += time.perf_counter() - t
+        t = time.perf_counter()
         log.close()
-        t3 = time.perf_counter()
+        end = time.perf_counter()
+        return end - w, time.process_time() - c, opened - w, send, end - t
+
+    def bulk(tmp: str) -> tuple[float, float]:
+        loop = _loop(1, PAIRS[3:4])
+        w, c = time.perf_counter(), time.process_time()
+        log = RerunLog("save", Path(tmp) / "bulk.rrd")
+        log.log_trace(loop.run(steps, fast=True))
+        log.close()
+        return time.perf_counter() - w, time.process_time() - c
+
+    best: dict[str, tuple[float, ...]] = {}
+
+    def keep(name: str, result: tuple[float, ...]) -> None:
+        if name not in best or result[0] < best[name][0]:
+            best[name] = result
+
+    cpu: dict[str, float] = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        streamed(tmp)  # the first recording of a process loads the SDK's lazy parts: not timed
+        for _ in range(repeats):
+            for name, fn in (("alone", alone), ("alone_chunked", alone_chunked),
+                             ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp))):  # fmt: skip
+                result = fn()
+                keep(name, result)
+                cpu[name] = min(cpu.get(name, np.inf), result[1])
+        size = (Path(tmp) / "streamed.rrd").stat().st_size
+    loop_s = best["alone"][0]
+    _, _, open_s, send_s, close_s = best["streamed"]
     prefix = f"loop/rerun/TurniLinear/R1/{steps}steps"
     return {
-        f"{prefix}/loop_seconds": round(run_s, 4),
+        f"{prefix}/loop_seconds": round(loop_s, 4),
+        f"{prefix}/loop_in_{RERUN_CHUNK}_step_chunks_seconds": round(best["alone_chunked"][0], 4),
+        f"{prefix}/streamed/seconds": round(best["streamed"][0], 4),
+        f"{prefix}/streamed/logging_over_loop": round((best["streamed"][0] - loop_s) / loop_s, 3),
+        f"{prefix}/streamed/cpu_over_loop": round((cpu["streamed"] - cpu["alone"]) / cpu["alone"], 3),
+        f"{prefix}/streamed/open_seconds": round(open_s, 4),
+        f"{prefix}/streamed/send_columns_seconds": round(send_s, 4),
+        f"{prefix}/streamed/close_seconds": round(close_s, 4),
+        f"{prefix}/streamed/send_columns_over_loop": round(send_s / loop_s, 3),
+        f"{prefix}/streamed/recording_megabytes": round(size / 1e6, 2),
+        f"{prefix}/bulk_after_run/logging_over_loop": round((best["bulk"][0] - loop_s) / loop_s, 3),
+        f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),
-        f"{prefix}/open_seconds": round(t1 - t0, 4),
-        f"{prefix}/send_columns_seconds": round(t2 - t1, 4),
-        f"{prefix}/close_seconds": round(t3 - t2, 4),
-        f"{prefix}/logging_over_loop": round((t3 - t0) / run_s, 3),
-        f"{prefix}/send_columns_over_loop": round((t2 - t1) / run_s, 3),
+        f"{prefix}/repeats": repeats,
     }
 
 

@@ -16,9 +16,13 @@ Entity paths (one replica per recording)::
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
-bulk with ``send_columns`` (one call per series per chunk of steps): ~20 ms per 20,000 steps
-(~1 µs per step) instead of ~1 s for 20,000 ``log`` calls; that is <= 20 % of the per-step Python loop,
-though about half of a one-replica run of the compiled fast path (agents/fast.py), which is ~50 ms.
+bulk with ``send_columns``, one call per series per chunk of steps, streamed chunk by chunk as the loop
+computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
+(``turni bench --only loop``, ``loop/rerun/...``): the calling thread pays ~0.2 µs per series-step
+(building the columns, Rerun's row ids); the SDK's file writer thread pays ~0.5 µs per series-step
+(LZ4 compression, writing) in the background, where it overlaps the loop's next chunk on a second core,
+so ``close`` waits only for the last chunk. Columns are built from one ``ScalarBatch`` with unit
+offsets (:func:`_scalar_column`, the column ``rr.Scalars.columns`` builds, at about half its cost).
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
@@ -286,7 +290,11 @@ class RerunLog:
             self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
-        """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""
+        """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``.
+
+        Streaming: call it after each chunk of a run (``steps=slice(done, done + n)``); the SDK encodes and
+        writes a chunk in its own thread while the caller computes the next one.
+        """
         rr = self.rr
         rows = steps or slice(0, trace.steps)
         n = len(range(*rows.indices(trace.steps)))
@@ -295,8 +303,8 @@ class RerunLog:
         first = start + (rows.start or 0)
         times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
         for path, (field, _) in SERIES.items():
-            values = np.asarray(getattr(trace, field)[rows, replica], dtype=np.float64)
-            self.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+            values = getattr(trace, field)[rows, replica]
+            self.rec.send_columns(path, indexes=times, columns=_scalar_column(rr, values))
         if self.world and trace.pose is not None:
             pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
             xy = pose[:, :2]
@@ -320,7 +328,7 @@ class RerunLog:
             name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
             for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
                 self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
-                                      columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+                                      columns=_scalar_column(rr, values))  # fmt: skip
         if not (self.world and trace.pose is not None and measured.shape[1] == 10):
             return
         from turni_env.ir import IRArray
@@ -364,6 +372,15 @@ class RerunLog:
                 print(f"rerun: could not stream to the viewer ({err}); is it running? "
                       "--rerun-save FILE.rrd records without one.", file=sys.stderr)  # fmt: skip
         self.rr.disconnect(recording=self.rec)
+
+
+def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:
+    """One scalar per step as a ``Scalars`` column for ``send_columns``: the column (schema, metadata,
+    values) that ``rr.Scalars.columns(scalars=values)`` builds, from one ``ScalarBatch`` (float64; a
+    float32 trace converts exactly) with unit offsets given, not derived from the input's shape."""
+    batch = rr.components.ScalarBatch(np.asarray(values, dtype=np.float64))
+    offsets = np.arange(len(values) + 1, dtype=np.int32)
+    return [rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)]
 
 
 def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -437,5 +454,5 @@ def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0)
     times = [rr.TimeColumn("step", sequence=steps)]
     for path, (name, _) in CONTROLLER_SERIES.items():
         values = np.asarray(getattr(record, name)[sel, replica], dtype=np.float64)
-        log.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+        log.rec.send_columns(path, indexes=times, columns=_scalar_column(rr, values))
     return int(steps[-1]) + 1

@@ -9,7 +9,7 @@ import pytest
 
 from agents.controllers import turni
 from agents.loop import build_loop
-from agents.rerun_log import RerunLog, read_scalars
+from agents.rerun_log import SERIES, RerunLog, read_scalars
 
 
 @pytest.fixture(scope="module")
@@ -42,6 +42,30 @@ def test_chunked_logging_equals_one_bulk_call(tmp_path, run):
     steps, values = read_scalars(path)["model/det"]
     np.testing.assert_array_equal(steps, np.arange(3000))
     np.testing.assert_array_equal(values.astype(np.float32), run.det[:, 0])
+
+
+@pytest.mark.parametrize("chunk", [1000, 1700])
+def test_streamed_recording_holds_every_value_of_every_series(tmp_path, run, chunk):
+    """Logged chunk by chunk while the loop runs (as turni run --rerun-save does): every step of every
+    series reads back equal to the trace's value (float32 -> float64 is exact), and the streamed trace
+    is the one-call run's (same seed)."""
+    loop = build_loop("TurniLinear-v0", turni(), ["farlimit"], ["backmodel"], [0])
+    steps = 3000
+    trace = loop.empty_trace(steps)
+    log = RerunLog("save", tmp_path / "streamed.rrd")
+    for done in range(0, steps, chunk):
+        n = min(chunk, steps - done)
+        loop.run(n, trace=trace, offset=done)
+        log.log_trace(trace, steps=slice(done, done + n))
+    log.close()
+    data = read_scalars(tmp_path / "streamed.rrd")
+    assert set(SERIES) <= set(data)
+    for entity, (field, _) in SERIES.items():
+        steps_read, values = data[entity]
+        np.testing.assert_array_equal(steps_read, np.arange(steps), err_msg=entity)
+        expected = getattr(trace, field)[:, 0].astype(np.float64)
+        np.testing.assert_array_equal(values, expected, err_msg=entity)
+        np.testing.assert_array_equal(expected, getattr(run, field)[:, 0].astype(np.float64), err_msg=entity)
 
 
 def test_spawn_without_display_falls_back_to_saving(tmp_path, monkeypatch, capsys, run):
