@@ -115,6 +115,30 @@ def _scaling(quick: bool) -> dict[str, float]:
 RERUN_CHUNK = 20_000  # steps per loop.run call between two log_trace calls, as turni run's RUN_CHUNK
 
 
+def _second_core_speedup(megabytes: int = 4, rounds: int = 20) -> float:
+    """Speed-up of two threads hashing (hashlib releases the GIL) over one doing the same work: ~2 when
+    a second core is free now, ~1 when other processes use it (the writer thread cannot overlap)."""
+    import hashlib
+    import threading
+
+    data = b"\0" * (megabytes << 20)
+
+    def work() -> None:
+        for _ in range(rounds):
+            hashlib.sha256(data).digest()
+
+    start = time.perf_counter()
+    work()
+    one = time.perf_counter() - start
+    threads = [threading.Thread(target=work) for _ in range(2)]
+    start = time.perf_counter()
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return 2 * one / (time.perf_counter() - start)
+
+
 def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
     """One replica, ``steps`` steps: the wall time a user pays for saving a Rerun recording.
 
@@ -125,6 +149,7 @@ def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
     (``bulk``). ``logging_over_loop`` = (streamed - alone) / alone, wall time; ``cpu_over_loop`` the
     same with the process's CPU time (all threads: the SDK's writer thread too), the cost on a machine
     without a free second core. Per phase of the streamed run: open, the log_trace calls, close.
+    ``second_core_speedup_before/after``: whether a second core was free around the measurement.
     """
     t_import = time.perf_counter()
     import rerun  # noqa: F401  (a fixed cost of the first recording in a process, reported apart)
@@ -180,6 +205,7 @@ def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
             best[name] = result
 
     cpu: dict[str, float] = {}
+    speedup_before = _second_core_speedup()
     with tempfile.TemporaryDirectory() as tmp:
         streamed(tmp)  # the first recording of a process loads the SDK's lazy parts: not timed
         for _ in range(repeats):
@@ -189,6 +215,7 @@ def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
                 keep(name, result)
                 cpu[name] = min(cpu.get(name, np.inf), result[1])
         size = (Path(tmp) / "streamed.rrd").stat().st_size
+    speedup_after = _second_core_speedup()
     loop_s = best["alone"][0]
     _, _, open_s, send_s, close_s = best["streamed"]
     prefix = f"loop/rerun/TurniLinear/R1/{steps}steps"
@@ -207,6 +234,8 @@ def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
         f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),
         f"{prefix}/repeats": repeats,
+        f"{prefix}/second_core_speedup_before": round(speedup_before, 2),
+        f"{prefix}/second_core_speedup_after": round(speedup_after, 2),
     }
 
 

@@ -18,11 +18,14 @@ Styles (colours, names) are logged once with ``static=True``; the time line is `
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
 bulk with ``send_columns``, one call per series per chunk of steps, streamed chunk by chunk as the loop
 computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
-(``turni bench --only loop``, ``loop/rerun/...``): the calling thread pays ~0.2 µs per series-step
-(building the columns, Rerun's row ids); the SDK's file writer thread pays ~0.5 µs per series-step
-(LZ4 compression, writing) in the background, where it overlaps the loop's next chunk on a second core,
-so ``close`` waits only for the last chunk. Columns are built from one ``ScalarBatch`` with unit
-offsets (:func:`_scalar_column`, the column ``rr.Scalars.columns`` builds, at about half its cost).
+(``turni bench --only loop``, ``loop/rerun/...``; 7 series, 200,000 steps = 1.4 M values): the
+calling thread pays ~30 ns per value (building the columns, Rerun's row ids: ~40 ms, ~0.13 of the
+compiled one-replica loop); the SDK's file-writer thread ~70 ns per value (LZ4 compression, which
+rerun-sdk 0.41 does not let a Python caller switch off, and writing: ~100 ms) in the background, where
+it overlaps the loop's next chunk if a second core is free, so ``close`` then waits only for the last
+chunk. Without a free core the user pays both: CPU ~0.5 of the loop. Columns are built from one
+``ScalarBatch`` with unit offsets (:func:`_scalar_column`: the column ``rr.Scalars.columns`` builds, at
+about half its Python cost).
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
