@@ -139,7 +139,7 @@ def _second_core_speedup(megabytes: int = 4, rounds: int = 20) -> float:
     return 2 * one / (time.perf_counter() - start)
 
 
-def _rerun_cost(steps: int, repeats: int = 5) -> dict[str, float]:
+def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     """One replica, ``steps`` steps: the wall time a user pays for saving a Rerun recording.
 
     Alternated ``repeats`` times, best of each (a fresh loop every time, the same seed):

@@ -1,13 +1,19 @@
 """All Rerun calls of the project, behind one small layer (rerun-sdk 0.41).
 
-Entity paths (one replica per recording)::
+Entity paths (one replica per recording). The loop's seven series are one entity, ``trace``: one
+``Scalars`` batch of seven values per step (Rerun's idiom for several series; they share the row ids
+and the time column, which costs half the CPU and makes the file 2.6x smaller than seven entities),
+named in the legend as listed; each plot shows its series through a ``SeriesLines(visible_series=...)``
+blueprint override (the others stay in its legend, hidden). :func:`read_scalars` returns them by name::
 
-    model/det          det W, or det of the model's Jacobian (MLP)
-    speed/forward      (x1 + x2) / 2
-    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
-    shift/norm         |v|
-    shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
-    strategy/active    1 while the virtual value drives the robot, else 0
+    trace              the series, in this order:
+      model/det          det W, or det of the model's Jacobian (MLP)
+      speed/forward      (x1 + x2) / 2
+      speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
+      shift/norm         |v|
+      shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
+      strategy/active    1 while the virtual value drives the robot, else 0
+      model/error        the model's prediction error E
     world/arena        the walls (Turni-v0, static)
     world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
     world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
@@ -16,16 +22,16 @@ Entity paths (one replica per recording)::
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
-bulk with ``send_columns``, one call per series per chunk of steps, streamed chunk by chunk as the loop
+bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
 computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
-(``turni bench --only loop``, ``loop/rerun/...``; 7 series, 200,000 steps = 1.4 M values): the
-calling thread pays ~30 ns per value (building the columns, Rerun's row ids: ~40 ms, ~0.13 of the
-compiled one-replica loop); the SDK's file-writer thread ~70 ns per value (LZ4 compression, which
-rerun-sdk 0.41 does not let a Python caller switch off, and writing: ~100 ms) in the background, where
-it overlaps the loop's next chunk if a second core is free, so ``close`` then waits only for the last
-chunk. Without a free core the user pays both: CPU ~0.5 of the loop. Columns are built from one
-``ScalarBatch`` with unit offsets (:func:`_scalar_column`: the column ``rr.Scalars.columns`` builds, at
-about half its Python cost).
+(``turni bench --only loop``, ``loop/rerun/...``; 200,000 steps): the calling thread pays ~0.1-0.25 µs
+per step (the column, Rerun's row ids: ~20-50 ms, ~0.1 of the compiled one-replica loop); the SDK's
+file-writer thread about as much again (LZ4 compression, which rerun-sdk 0.41 does not let a Python
+caller switch off, and writing) in the background, where it overlaps the loop's next chunk if a
+second core is free, so ``close`` then waits only for the last chunk. Without a free core the user
+pays both: CPU ~0.2-0.3 of the loop (seven entities: ~0.54, and 2.6x the file). Columns are built from
+one ``ScalarBatch`` with the offsets given (:func:`_scalar_column`: the column ``rr.Scalars.columns``
+builds, at about half its Python cost).
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
@@ -52,7 +58,8 @@ import numpy as np
 from agents.types import Trace
 
 MODES = ("spawn", "save", "connect")
-SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace field, colour)
+TRACE_ENTITY = "trace"  # the entity holding the SERIES, one value of each per step, in this order
+SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # series name -> (trace field, colour)
     "model/det": ("det", (0, 0, 0)),
     "speed/forward": ("forward", (220, 40, 40)),
     "speed/turn": ("turn", (40, 80, 220)),
@@ -201,17 +208,28 @@ def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str
 SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
 
 
+def _series_view(names: list[str], title: str) -> Any:
+    """A time-series view of the ``trace`` entity showing the SERIES ``names`` only."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    visible = [name in names for name in SERIES]
+    path = f"/{TRACE_ENTITY}"
+    return rrb.TimeSeriesView(origin=path, contents=[path], name=title,
+                              overrides={path: rr.SeriesLines(visible_series=visible)})  # fmt: skip
+
+
 def blueprint(world: bool = False, sensors: bool = False) -> Any:
     """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
     with the robot's trajectory and heading for Turni-v0."""
     import rerun.blueprint as rrb
 
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/model", contents=["/model/det"], name="model: det W"),
-        rrb.TimeSeriesView(origin="/speed", name="forward and turning speed"),
-        rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
-        rrb.TimeSeriesView(origin="/strategy", name="active learning"),
-        rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
+        _series_view(["model/det"], "model: det W"),
+        _series_view(["speed/forward", "speed/turn"], "forward and turning speed"),
+        _series_view(["shift/norm", "shift/threshold"], "shift norm and threshold"),
+        _series_view(["strategy/active"], "active learning"),
+        _series_view(["model/error"], "prediction error E"),
         *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
@@ -277,8 +295,9 @@ class RerunLog:
 
     def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
-        for path, (name, colour) in SERIES.items():
-            self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+        styles = rr.SeriesLines(colors=[c for _, c in SERIES.values()], names=list(SERIES),
+                                widths=[1.5] * len(SERIES))  # fmt: skip
+        self.rec.log(TRACE_ENTITY, styles, static=True)
         if self.world:
             h = arena_size / 2
             square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
@@ -305,9 +324,10 @@ class RerunLog:
             return
         first = start + (rows.start or 0)
         times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
-        for path, (field, _) in SERIES.items():
-            values = getattr(trace, field)[rows, replica]
-            self.rec.send_columns(path, indexes=times, columns=_scalar_column(rr, values))
+        values = np.empty((n, len(SERIES)))  # step-major: row t holds the seven values of step t
+        for k, (field, _) in enumerate(SERIES.values()):
+            values[:, k] = getattr(trace, field)[rows, replica]
+        self.rec.send_columns(TRACE_ENTITY, indexes=times, columns=_scalar_column(rr, values))
         if self.world and trace.pose is not None:
             pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
             xy = pose[:, :2]
@@ -350,13 +370,13 @@ class RerunLog:
     ) -> None:
         """Log one step with ``rr.log`` (for callers that step by hand; the loop logs in bulk).
 
-        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``).
+        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``); a series not given
+        is NaN at this step (a gap in its plot).
         """
         rr = self.rr
         self.rec.set_time("step", sequence=int(t))
-        for path, (field, _) in SERIES.items():
-            if field in values:
-                self.rec.log(path, rr.Scalars(float(values[field])))
+        row = [float(values[field]) if field in values else np.nan for field, _ in SERIES.values()]
+        self.rec.log(TRACE_ENTITY, rr.Scalars(row))
         if self.world and pose is not None:
             x, y, theta = pose
             self.rec.log(
@@ -378,16 +398,24 @@ class RerunLog:
 
 
 def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:
-    """One scalar per step as a ``Scalars`` column for ``send_columns``: the column (schema, metadata,
-    values) that ``rr.Scalars.columns(scalars=values)`` builds, from one ``ScalarBatch`` (float64; a
-    float32 trace converts exactly) with unit offsets given, not derived from the input's shape."""
-    batch = rr.components.ScalarBatch(np.asarray(values, dtype=np.float64))
-    offsets = np.arange(len(values) + 1, dtype=np.int32)
+    """A ``Scalars`` column for ``send_columns``: ``values`` (n,) one scalar per step, or (n, k) a batch
+    of k per step. The column (schema, metadata, values) that ``rr.Scalars.columns(scalars=values)``
+    builds, from one ``ScalarBatch`` (float64; a float32 trace converts exactly) with the offsets given,
+    not derived from the input's shape (about half the Python cost)."""
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    k = 1 if values.ndim == 1 else values.shape[1]
+    batch = rr.components.ScalarBatch(values.reshape(-1))
+    offsets = np.arange(0, n * k + 1, k, dtype=np.int32)
     return [rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)]
 
 
 def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Read a saved recording back with the SDK's reader: entity path -> (steps, values), sorted."""
+    """Read a saved recording back with the SDK's reader: series -> (steps, values), sorted by step.
+
+    A series is an entity path with one scalar per step, or one of the SERIES of the ``trace`` entity
+    (its k-th value per step; NaN where a step did not log it)."""
+    import pyarrow.compute as pc
     from rerun.chunk import RrdReader
 
     parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -397,10 +425,12 @@ def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         if "Scalars:scalars" not in names or "step" not in names:
             continue
         steps = np.asarray(batch.column("step").to_numpy(zero_copy_only=False), dtype=np.int64)
-        values = np.array(
-            [np.nan if v is None else v[0] for v in batch.column("Scalars:scalars").to_pylist()]
-        )
-        parts.setdefault(str(chunk.entity_path).lstrip("/"), []).append((steps, values))
+        column = batch.column("Scalars:scalars")
+        entity = str(chunk.entity_path).lstrip("/")
+        series = list(SERIES) if entity == TRACE_ENTITY else [entity]
+        for k, name in enumerate(series):
+            values = pc.list_element(column, k).to_numpy(zero_copy_only=False)  # null -> NaN
+            parts.setdefault(name, []).append((steps, np.asarray(values, dtype=np.float64)))
     out = {}
     for entity, chunks in parts.items():
         steps = np.concatenate([c[0] for c in chunks])

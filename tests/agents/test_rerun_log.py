@@ -79,6 +79,35 @@ def test_spawn_without_display_falls_back_to_saving(tmp_path, monkeypatch, capsy
     assert "no display" in capsys.readouterr().err
     data = read_scalars(tmp_path / "fallback.rrd")
     assert data["model/det"][0].tolist() == [7] and data["speed/forward"][1].tolist() == [0.25]
+    assert np.isnan(data["speed/turn"][1]).all()  # a series log_step was not given: a gap at step 7
+
+
+def test_the_seven_series_are_one_entity_and_each_view_shows_its_own(tmp_path, run):
+    """The trace's series share one entity (one Scalars batch per step, in SERIES order); every view
+    of the default blueprint makes visible exactly the series it names."""
+    from rerun.chunk import RrdReader
+
+    from agents.rerun_log import TRACE_ENTITY, blueprint
+
+    log = RerunLog("save", tmp_path / "one.rrd")
+    log.log_trace(run, steps=slice(0, 100))
+    log.close()
+    scalar_entities = {str(c.entity_path) for c in RrdReader(str(tmp_path / "one.rrd")).stream().to_chunks()
+                       if "Scalars:scalars" in c.to_record_batch().schema.names}  # fmt: skip
+    assert scalar_entities == {f"/{TRACE_ENTITY}"}
+    views = blueprint().root_container.contents
+    shown = {}
+    for view in views:
+        (override,) = view.visualizer_overrides.values()
+        mask = override.visible_series.as_arrow_array().to_pylist()
+        shown[view.name] = [name for name, on in zip(SERIES, mask, strict=True) if on]
+    assert shown == {
+        "model: det W": ["model/det"],
+        "forward and turning speed": ["speed/forward", "speed/turn"],
+        "shift norm and threshold": ["shift/norm", "shift/threshold"],
+        "active learning": ["strategy/active"],
+        "prediction error E": ["model/error"],
+    }
 
 
 def test_turni_v0_logs_the_robot(tmp_path):
