@@ -126,6 +126,44 @@ def test_turni_v0_logs_the_robot(tmp_path):
     assert "LineStrips2D:strips" in columns["/world/arena"]
 
 
+def test_turni_ir_rays_are_logged_at_every_step_as_the_sensor_model_draws_them(tmp_path):
+    """TurniIR-v0's eight rays go to Rerun as one column: every step holds the eight (start, end)
+    segments of IRArray.rays at the traced pose (the vectorised ir_rays equals it), coloured by
+    the reading."""
+    from rerun.chunk import RrdReader
+
+    from agents.rerun_log import ir_rays
+    from turni_env.ir import IRArray
+    from turni_env.turni import BODY_RADIUS
+
+    loop = build_loop("TurniIR-v0", turni(), ["farlimit"], ["backmodel"], [0])
+    loop.record_sensors = True
+    trace = loop.run(40)
+    pose = trace.pose[:, 0].astype(np.float64)
+    ir = IRArray(BODY_RADIUS, 0.05, 0.01)
+    reference = np.array([ir.rays(x, y, np.cos(th), np.sin(th)) for x, y, th in pose])
+    np.testing.assert_array_equal(ir_rays(ir, pose), reference)
+    log = RerunLog("save", tmp_path / "ir.rrd", world=True, arena_size=loop.world.arena_size, sensors=True)
+    log.log_trace(trace)
+    log.close()
+    rows = {}
+    for chunk in RrdReader(str(tmp_path / "ir.rrd")).stream().to_chunks():
+        if str(chunk.entity_path) == "/world/ir":
+            batch = chunk.to_record_batch()
+            columns = [
+                batch.column(name).to_pylist()
+                for name in ("step", "LineStrips2D:strips", "LineStrips2D:colors")
+            ]
+            for t, strips, colours in zip(*columns, strict=True):
+                rows[t] = (np.array(strips), colours)
+    assert sorted(rows) == list(range(40))
+    for t, (strips, colours) in rows.items():
+        np.testing.assert_array_equal(strips, reference[t].astype(np.float32), err_msg=f"step {t}")
+        reading = trace.sensors[t, 0, 2:].astype(np.float64)
+        red = (80 + 175 * np.clip(reading, 0.0, 1.0)).astype(np.uint8)
+        assert colours == [(int(r) << 24) | (60 << 16) | (60 << 8) | 255 for r in red], f"step {t}"
+
+
 def test_invalid_mode():
     with pytest.raises(ValueError, match="rerun mode must be one of spawn, save, connect, got 'live'"):
         RerunLog("live")
