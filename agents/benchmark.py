@@ -11,7 +11,8 @@ docs/interpretation/worldmodels.md), with the mean shift iterations of both. ``q
 Also: agent-steps/s of the fast path against R = 1 .. 10,000 replicas (farlimit/backmodel, ~2 M
 agent-steps per point, fewer for small R), and the cost of Rerun logging (agents/rerun_log.py: a
 200,000-step single-replica run streamed into a recording chunk by chunk as ``turni run --rerun-save``
-does, end to end with open and close) against the same run's compiled loop alone, in one process.
+does, end to end with open and close) against the same run's compiled loop alone, in one process;
+and a 2,000-step TurniIR-v0 run (per-step loop) with the arena, robot, sensors and IR rays recorded.
 
 Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2 shift iterations,
 eq. 6.1 world, strategy mix): ~150 flops of scalar code (forward, backward, update and each shift
@@ -207,7 +208,7 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     cpu: dict[str, float] = {}
     speedup_before = _second_core_speedup()
     with tempfile.TemporaryDirectory() as tmp:
-        streamed(tmp)  # the first recording of a process loads the SDK's lazy parts: not timed
+        first = streamed(tmp)[0]  # the process's first recording loads the SDK's lazy parts: apart
         for _ in range(repeats):
             for name, fn in (("alone", alone), ("alone_chunked", alone_chunked),
                              ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp))):  # fmt: skip
@@ -233,9 +234,45 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         f"{prefix}/bulk_after_run/logging_over_loop": round((best["bulk"][0] - loop_s) / loop_s, 3),
         f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),
+        f"{prefix}/streamed/first_in_process_seconds": round(first, 4),
         f"{prefix}/repeats": repeats,
         f"{prefix}/second_core_speedup_before": round(speedup_before, 2),
         f"{prefix}/second_core_speedup_after": round(speedup_after, 2),
+    }
+
+
+def _rerun_cost_ir(steps: int, repeats: int = 3) -> dict[str, float]:
+    """TurniIR-v0 (the per-step loop: pymunk, IR ray casts), one replica with sensors traced: the loop
+    alone against loop + a saved recording with the arena, the robot, the 20 sensor series and the IR
+    rays (``turni run --env TurniIR-v0 --rerun-save``), best of ``repeats`` alternated, wall time."""
+    from agents.controllers import turni
+    from agents.loop import build_loop
+    from agents.rerun_log import RerunLog
+
+    def loop():  # noqa: ANN202
+        lp = build_loop("TurniIR-v0", turni(), ["farlimit"], ["backmodel"], [0])
+        lp.record_sensors = True
+        return lp
+
+    alone, logged = np.inf, np.inf
+    with tempfile.TemporaryDirectory() as tmp:
+        for _ in range(repeats):
+            lp = loop()
+            start = time.perf_counter()
+            lp.run(steps)
+            alone = min(alone, time.perf_counter() - start)
+            lp = loop()
+            start = time.perf_counter()
+            log = RerunLog("save", Path(tmp) / "ir.rrd", world=True, arena_size=lp.world.arena_size,
+                           sensors=True, geometry=getattr(lp.world, "geometry", None))  # fmt: skip
+            log.log_trace(lp.run(steps))
+            log.close()
+            logged = min(logged, time.perf_counter() - start)
+    prefix = f"loop/rerun/TurniIR/R1/{steps}steps"
+    return {
+        f"{prefix}/loop_seconds": round(alone, 4),
+        f"{prefix}/with_recording_seconds": round(logged, 4),
+        f"{prefix}/logging_over_loop": round((logged - alone) / alone, 3),
     }
 
 
@@ -278,6 +315,7 @@ def run(quick: bool = False) -> dict[str, float]:
         )
     out.update(_scaling(quick))
     out.update(_rerun_cost(20000 if quick else 200000))
+    out.update(_rerun_cost_ir(500 if quick else 2000))
     return out
 
 
