@@ -35,6 +35,7 @@ except ImportError:  # pragma: no cover - the reference loop still works
     learn_kernel = None
 
 CHUNK = 4096  # steps per kernel call (noise pulled from the env per chunk)
+OUTPUTS = ("det", "shift_norm", "active", "threshold", "error", "y", "forward", "turn")  # kernel order
 
 
 def eligible(loop: Any) -> bool:
@@ -56,12 +57,14 @@ def _clip1(a: float) -> float:
 def _chunk_kernel(rule, W, M, tab, bv, prm,
                   codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
                   yk, eta, A, identity, h, t0, y_prev, x,
-                  det, shift, act, thr, err, ys, obs):  # fmt: skip
+                  det, shift, act, thr, err, ys, fwd, trn):  # fmt: skip
     """C steps of Rg replicas of one rule group.
 
     yk (C, 2) controller values; eta (C, Rg, 2) noise; y_prev, x (Rg, 2) updated in place; strategy
     state counter, off, rho_adapt (Rg,) updated in place; gate (Rg,) bool, the remedy
-    (StrategyParams.gate); outputs (C, Rg) and ys, obs (C, Rg, 2).
+    (StrategyParams.gate). Outputs: the trace's own rows (views (C, Rg), ys (C, Rg, 2), float32 but
+    ``act``), written in place, so no per-chunk copies follow; float64 values are rounded to float32 on
+    the store, as numpy's assignment rounds them.
     """
     C, Rg = yk.shape[0], W.shape[0]
     X1 = np.empty((1, Rg, 2))  # the pattern (y_{t-1}, x_t) of every replica, one learn_kernel call per step
@@ -134,7 +137,11 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 z1 = a21 * y0 + a22 * y1 + eta[s, r, 1]
             o0 = np.float32(min(max(z0, -h), h))
             o1 = np.float32(min(max(z1, -h), h))
-            obs[s, r, 0], obs[s, r, 1] = o0, o1
+            # (x1 + x2) / 2 and (x2 - x1) / 2 of the float32 observation, as agents.loop computes them in
+            # float32: the float64 sum of two float32 values is exact, so its rounding is the float32 sum,
+            # and halving is exact
+            fwd[s, r] = 0.5 * (np.float64(o0) + np.float64(o1))
+            trn[s, r] = 0.5 * (np.float64(o1) - np.float64(o0))
             y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = y0, y1, np.float64(o0), np.float64(o1)
 
 
@@ -187,7 +194,6 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
     world, strategy = loop.world, loop.strategy
     model: WorldModel = loop.model  # typed: its learners' kernel_args() give the kernel's first arguments
     env = world.env
-    R = loop.R
     A = np.asarray(env.params.A, dtype=np.float64)
     identity = bool(env.params.A == (1.0, 0.0, 0.0, 1.0))
     h = float(env.params.obs_high)
@@ -196,14 +202,8 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
         C = min(CHUNK, steps - done)
         yk = np.ascontiguousarray(loop.controller.sequence(loop.t, C))
         eta = env.draw_noise(C)  # the env's noise stream (its values, its order); its clock advances
-        obs = np.empty((C, R, 2), np.float32)
         rows = slice(offset + done, offset + done + C)
-        for (_, idx, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
-            Rg = len(idx)
-            out = {k: np.empty((C, Rg), np.float64) for k in ("det", "shift", "thr", "err")}
-            act = np.empty((C, Rg), np.bool_)
-            ys = np.empty((C, Rg, 2))
-            ob = np.empty((C, Rg, 2), np.float32)
+        for (_, _, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
             counter = strategy.counter[sel].copy()
             off = strategy.off[sel].copy()
             rho_adapt = strategy._rho_adapt[sel].copy()
@@ -215,24 +215,18 @@ def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = N
             )
             w_active = strategy._w_active[sel].copy()
             gate = strategy.gate[sel].copy()
-            eta_g = np.ascontiguousarray(eta[:, sel])
+            # a contiguous group writes into views of the trace's rows; an interleaved one into copies
+            outputs = tuple(getattr(trace, name)[rows, sel] for name in OUTPUTS)
             _chunk_kernel(
                 *learner.kernel_args(),
                 codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
-                yk, eta_g, A, identity, h, loop.t, y_prev, x,
-                out["det"], out["shift"], act, out["thr"], out["err"], ys, ob,
+                yk, eta[:, sel], A, identity, h, loop.t, y_prev, x, *outputs,
             )  # fmt: skip
+            if not isinstance(sel, slice):  # the outputs were copies (fancy indexing): store them
+                for name, values in zip(OUTPUTS, outputs, strict=True):
+                    getattr(trace, name)[rows, sel] = values
             strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt
             loop.y_prev[sel], loop.obs[sel] = y_prev, x
-            trace.det[rows, sel] = out["det"]
-            trace.shift_norm[rows, sel] = out["shift"]
-            trace.threshold[rows, sel] = out["thr"]
-            trace.error[rows, sel] = out["err"]
-            trace.active[rows, sel] = act
-            trace.y[rows, sel] = ys
-            obs[:, sel] = ob
-        trace.forward[rows] = 0.5 * (obs[:, :, 0] + obs[:, :, 1])
-        trace.turn[rows] = 0.5 * (obs[:, :, 1] - obs[:, :, 0])  # (x2 - x1) / 2, as agents.loop
         loop.t += C
         done += C
         if progress is not None:

@@ -119,9 +119,7 @@ class TurniLinearVectorEnv(VectorEnv):
                 f"steps={steps} would run past max_episode_steps={self.max_episode_steps} "
                 f"(at step {self._t}); draw_noise does not truncate episodes"
             )
-        eta = np.empty((int(steps), self.num_envs, 2))
-        for s in range(int(steps)):
-            eta[s] = self._noise.next()
+        eta = self._noise.take(int(steps))
         self._t += int(steps)
         return eta
 

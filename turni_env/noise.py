@@ -193,6 +193,34 @@ class VectorNoiseStream:
         self._k += 1
         return self.eta
 
+    def take(self, steps: int) -> np.ndarray:
+        """The next ``steps`` noise values at once, ``(steps, R, n)`` float64: the values ``steps`` calls
+        of :meth:`next` would give, in their order. White noise: the rest of the buffered block, then
+        the remaining steps drawn straight from each sub-env's Generator (a Generator gives the same
+        stream however its draws are chunked, so the next refill continues it); coloured noise runs the
+        recurrence step by step."""
+        out = np.empty((steps, self.num_envs, self.n))
+        if self._a != 0.0:
+            for s in range(steps):
+                out[s] = self.next()
+            return out
+        n = min(steps, self.block - self._k)  # what is left of the buffered block
+        out[:n] = self._scaled[self._k : self._k + n]
+        self._k += n
+        m = steps - n
+        if m:
+            raw = np.empty((self.num_envs, m, self.n))
+            for i, rng in enumerate(self._rngs):
+                if self.params.noise == "uniform":
+                    raw[i] = draw_innovations(rng, "uniform", (m, self.n))
+                else:
+                    rng.standard_normal(out=raw[i])  # draw_innovations' values, without a copy
+            np.multiply(raw.transpose(1, 0, 2), self._bs, out=out[n:])
+            self._k = self.block  # the buffer is used up; the next draw refills it from the streams
+        if steps:
+            self.eta = out[-1].copy()
+        return out
+
     def next(self) -> np.ndarray:
         """The next noise values, ``(R, n)`` float64 (a view or a fresh array: do not keep it)."""
         if self._k >= self.block:

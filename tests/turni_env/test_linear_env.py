@@ -233,3 +233,19 @@ def test_draw_noise_continues_the_stream_that_step_would_use() -> None:
     limited.reset(seed=0)
     with pytest.raises(ValueError, match=r"steps=4 would run past max_episode_steps=3"):
         limited.draw_noise(4)
+
+
+@pytest.mark.parametrize(("noise", "tau"), [("gaussian", 1.0), ("uniform", 1.0), ("gaussian", 3.0)])
+def test_draw_noise_across_buffer_refills_equals_stepping(noise: str, tau: float) -> None:
+    """White noise is taken from the rest of the buffer, then drawn straight from the Generators: across
+    refills (a block of 3 steps) it gives the values ``step`` would use, as the coloured recurrence does."""
+    stepped = TurniLinearVectorEnv(num_envs=2, noise=noise, tau=tau, noise_block=3)
+    drawn = TurniLinearVectorEnv(num_envs=2, noise=noise, tau=tau, noise_block=3)
+    stepped.reset(seed=3)
+    drawn.reset(seed=3)
+    y = np.zeros((2, 2))  # A y = 0: the observation is the (clipped) noise itself
+    want = np.stack([stepped.step(y)[0] for _ in range(9)])
+    eta = np.concatenate([drawn.draw_noise(1), drawn.draw_noise(5), drawn.draw_noise(0), drawn.draw_noise(2)])
+    h = drawn.params.obs_high
+    np.testing.assert_array_equal(np.clip(eta, -h, h).astype(np.float32), want[:8])
+    np.testing.assert_array_equal(drawn.step(y)[0], want[8])
