@@ -5,7 +5,9 @@ pairs x 25 seeds: passive/backprop, passive/backmodel, middle/backmodel, farlimi
 faradapt/backmodel) in one batch, 20,000 steps each = 2.5 M agent-steps (env step + shift + learning +
 strategy + traces). Measured: the compiled fast path (agents/fast.py) and, as the peer in the same run,
 the reference loop (one batched numpy step per time step, the same numba learner), whose traces are
-bit-identical; the fast path with the shift option ``shift_method="linesearch"`` (not bit-identical:
+bit-identical; the fast path with its replicas cut into 2 parts run in 2 threads (``threads=2``,
+the same trace: a user's single-process run on 2 cores; pooled sweeps use the cores with processes);
+the fast path with the shift option ``shift_method="linesearch"`` (not bit-identical:
 docs/interpretation/worldmodels.md), with the mean shift iterations of both. ``quick`` runs 1,000 steps.
 
 Also: agent-steps/s of the fast path against R = 1 .. 10,000 replicas (farlimit/backmodel, ~2 M
@@ -76,10 +78,10 @@ def _with_shift_method(loop, method: str):  # noqa: ANN001, ANN202
     return loop
 
 
-def _timed(seeds: int, steps: int, fast: bool, method: str = "loop") -> float:
+def _timed(seeds: int, steps: int, fast: bool, method: str = "loop", threads: int = 1) -> float:
     loop = _with_shift_method(_loop(seeds), method)
     start = time.perf_counter()
-    loop.run(steps, fast=fast)
+    loop.run(steps, fast=fast, threads=threads)
     return time.perf_counter() - start
 
 
@@ -152,9 +154,10 @@ def run(quick: bool = False) -> dict[str, float]:
     _timed(2, 50, True)  # compile / load the numba caches and run the self-check outside the timing
     _timed(2, 50, False)
     _timed(2, 50, True, "linesearch")
-    fast, ref, fast_ls = np.inf, np.inf, np.inf
-    for _ in range(1 if quick else 2):  # alternated: a slow moment of the machine hits all three
+    fast, ref, fast_ls, fast_2 = np.inf, np.inf, np.inf, np.inf
+    for _ in range(1 if quick else 3):  # alternated: a slow moment of the machine hits all four
         fast = min(fast, _timed(seeds, steps, True))
+        fast_2 = min(fast_2, _timed(seeds, steps, True, threads=2))
         fast_ls = min(fast_ls, _timed(seeds, steps, True, "linesearch"))
         ref = min(ref, _timed(seeds, ref_steps, False))
     fast_rate = R * steps / fast
@@ -167,6 +170,8 @@ def run(quick: bool = False) -> dict[str, float]:
         f"{prefix}/fast_over_reference": round(fast_rate / ref_rate, 2),
         f"{prefix}/fast/seconds_for_2.5M_agent_steps": round(2.5e6 / fast_rate, 2),
         f"{prefix}/reference/seconds_for_2.5M_agent_steps": round(2.5e6 / ref_rate, 2),
+        f"{prefix}/fast+2threads/seconds_for_2.5M_agent_steps": round(2.5e6 / (R * steps / fast_2), 2),
+        f"{prefix}/fast+2threads_speedup": round(fast / fast_2, 3),
         f"{prefix}/fast+linesearch/agent_steps_per_s": round(ls_rate, 1),
         f"{prefix}/fast+linesearch/seconds_for_2.5M_agent_steps": round(2.5e6 / ls_rate, 2),
         f"{prefix}/fast+linesearch_over_fast": round(ls_rate / fast_rate, 3),

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numba
@@ -30,7 +31,7 @@ from agents.world import LinearWorld
 
 learn_kernel: Any  # numba's Dispatcher, or None when worldmodels' kernels cannot be imported
 try:  # worldmodels' public kernel entry (Learner.kernel_args() gives its leading arguments); self-checked
-    from worldmodels import learn_kernel
+    from worldmodels import KernelArgs, learn_kernel
 except ImportError:  # pragma: no cover - the reference loop still works
     learn_kernel = None
 
@@ -53,7 +54,7 @@ def _clip1(a: float) -> float:
     return min(max(a, -1.0), 1.0)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, nogil=True)  # nogil: parts of a batch run in threads (run_fast)
 def _chunk_kernel(rule, W, M, tab, bv, prm,
                   codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
                   yk, eta, A, identity, h, t0, y_prev, x,
@@ -189,45 +190,85 @@ def _matches() -> bool:
     return all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in fast.arrays().items())
 
 
-def run_fast(loop: Any, steps: int, trace: Trace, offset: int, progress: Any = None) -> None:
-    """Run ``steps`` steps of an eligible ``loop`` into ``trace`` rows ``offset..``; the loop advances."""
+def _parts(sel: slice | np.ndarray, n: int, threads: int) -> list[tuple[slice, slice | np.ndarray]]:
+    """The ``n`` replicas of a group (``sel``: its selector into the batch) cut into at most ``threads``
+    contiguous parts: (the part's rows in the group's arrays, its selector into the batch)."""
+    bounds = np.linspace(0, n, min(threads, n) + 1).round().astype(int)
+    cuts = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:], strict=True) if b > a]
+    if isinstance(sel, slice):
+        return [(c, slice(sel.start + c.start, sel.start + c.stop)) for c in cuts]
+    return [(c, sel[c]) for c in cuts]
+
+
+def run_fast(
+    loop: Any, steps: int, trace: Trace, offset: int, progress: Any = None, threads: int = 1
+) -> None:
+    """Run ``steps`` steps of an eligible ``loop`` into ``trace`` rows ``offset..``; the loop advances.
+
+    ``threads`` > 1 cuts every rule group into that many parts of replicas and runs the parts' kernels
+    in threads (the kernel releases the GIL). A replica touches only its own rows of the weights, the
+    strategy state and the trace, so the trace is the same bit for bit whatever ``threads`` is (tested).
+    """
     world, strategy = loop.world, loop.strategy
     model: WorldModel = loop.model  # typed: its learners' kernel_args() give the kernel's first arguments
     env = world.env
     A = np.asarray(env.params.A, dtype=np.float64)
     identity = bool(env.params.A == (1.0, 0.0, 0.0, 1.0))
     h = float(env.params.obs_high)
-    done = 0
-    while done < steps:
-        C = min(CHUNK, steps - done)
-        yk = np.ascontiguousarray(loop.controller.sequence(loop.t, C))
-        eta = env.draw_noise(C)  # the env's noise stream (its values, its order); its clock advances
-        rows = slice(offset + done, offset + done + C)
-        for (_, _, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
-            counter = strategy.counter[sel].copy()
-            off = strategy.off[sel].copy()
-            rho_adapt = strategy._rho_adapt[sel].copy()
-            y_prev = np.ascontiguousarray(loop.y_prev[sel])
-            x = np.ascontiguousarray(loop.obs[sel])
-            codes, rho, limit, pause, beta = (  # named, not a list: mypy can count the kernel's arguments
-                a[sel].copy()
-                for a in (strategy.codes, strategy.rho, strategy.limit, strategy.pause, strategy.beta)
-            )
-            w_active = strategy._w_active[sel].copy()
-            gate = strategy.gate[sel].copy()
-            # a contiguous group writes into views of the trace's rows; an interleaved one into copies
-            outputs = tuple(getattr(trace, name)[rows, sel] for name in OUTPUTS)
-            _chunk_kernel(
-                *learner.kernel_args(),
-                codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
-                yk, eta[:, sel], A, identity, h, loop.t, y_prev, x, *outputs,
-            )  # fmt: skip
-            if not isinstance(sel, slice):  # the outputs were copies (fancy indexing): store them
-                for name, values in zip(OUTPUTS, outputs, strict=True):
-                    getattr(trace, name)[rows, sel] = values
-            strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt
-            loop.y_prev[sel], loop.obs[sel] = y_prev, x
-        loop.t += C
-        done += C
-        if progress is not None:
-            progress(C)
+    jobs: list[
+        tuple[KernelArgs, slice | np.ndarray]
+    ] = []  # (the learner's kernel arguments of the part's replicas, the part's selector into the batch)
+    for (_, _, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
+        rule, W, M, tab, bv, prm = learner.kernel_args()
+        for rows_g, part in _parts(sel, W.shape[0], threads):  # rows of the group's arrays: views
+            jobs.append((KernelArgs(rule, W[rows_g], M[rows_g], tab, bv, prm[rows_g]), part))
+
+    def run_part(
+        args: KernelArgs, sel: slice | np.ndarray, rows: slice, yk: np.ndarray, eta: np.ndarray
+    ) -> None:
+        counter = strategy.counter[sel].copy()
+        off = strategy.off[sel].copy()
+        rho_adapt = strategy._rho_adapt[sel].copy()
+        y_prev = np.ascontiguousarray(loop.y_prev[sel])
+        x = np.ascontiguousarray(loop.obs[sel])
+        codes, rho, limit, pause, beta = (  # named, not a list: mypy can count the kernel's arguments
+            a[sel].copy()
+            for a in (strategy.codes, strategy.rho, strategy.limit, strategy.pause, strategy.beta)
+        )
+        w_active = strategy._w_active[sel].copy()
+        gate = strategy.gate[sel].copy()
+        # a contiguous part writes into views of the trace's rows; an interleaved one into copies
+        outputs = tuple(getattr(trace, name)[rows, sel] for name in OUTPUTS)
+        det, shift, act, thr, err, ys, fwd, trn = outputs  # named: mypy can count the kernel's arguments
+        _chunk_kernel(
+            *args,
+            codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
+            yk, eta[:, sel], A, identity, h, loop.t, y_prev, x, det, shift, act, thr, err, ys, fwd, trn,
+        )  # fmt: skip
+        if not isinstance(sel, slice):  # the outputs were copies (fancy indexing): store them
+            for name, values in zip(OUTPUTS, outputs, strict=True):
+                getattr(trace, name)[rows, sel] = values
+        strategy.counter[sel], strategy.off[sel], strategy._rho_adapt[sel] = counter, off, rho_adapt
+        loop.y_prev[sel], loop.obs[sel] = y_prev, x
+
+    pool = ThreadPoolExecutor(threads) if threads > 1 and len(jobs) > 1 else None
+    try:
+        done = 0
+        while done < steps:
+            C = min(CHUNK, steps - done)
+            yk = np.ascontiguousarray(loop.controller.sequence(loop.t, C))
+            eta = env.draw_noise(C)  # the env's noise stream (its values, its order); its clock advances
+            rows = slice(offset + done, offset + done + C)
+            if pool is None:
+                for args, sel in jobs:
+                    run_part(args, sel, rows, yk, eta)
+            else:  # .result() re-raises a part's error here
+                for future in [pool.submit(run_part, args, sel, rows, yk, eta) for args, sel in jobs]:
+                    future.result()
+            loop.t += C
+            done += C
+            if progress is not None:
+                progress(C)
+    finally:
+        if pool is not None:
+            pool.shutdown()

@@ -100,13 +100,18 @@ class SensorimotorLoop:
         offset: int = 0,
         progress: Callable[[int], None] | None = None,
         fast: bool | None = None,
+        threads: int = 1,
     ) -> Trace:
         """Run ``steps`` steps; write them into ``trace`` rows ``offset..`` (a new Trace if None).
 
         progress: called with the number of steps done (every 1000 steps, or per chunk).
         fast: use the compiled path of :mod:`agents.fast` (None: wherever it applies); both paths give
         bit-identical traces.
+        threads: the compiled path runs parts of the batch's replicas in this many threads (same trace
+        bit for bit; 1 inside a process pool's workers, which already use the cores).
         """
+        if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
+            raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
         R = self.R
         if trace is None:
             trace = self.empty_trace(steps)
@@ -121,7 +126,7 @@ class SensorimotorLoop:
         elif fast and not fast_path.usable():
             raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
         if fast:
-            fast_path.run_fast(self, steps, trace, offset, progress)
+            fast_path.run_fast(self, steps, trace, offset, progress, int(threads))
             return trace
         model, strategy, world = self.model, self.strategy, self.world
         sine = self.controller if isinstance(self.controller, SineController) else None

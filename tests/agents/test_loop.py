@@ -153,6 +153,31 @@ def test_fast_path_equals_reference_with_per_replica_parameters():
     _equal(a.run(800, fast=True), b.run(800, fast=False))
 
 
+@pytest.mark.parametrize("interleaved", [False, True])
+def test_threads_give_the_same_trace_and_state(interleaved):
+    """Parts of every rule group run in threads; contiguous groups (views) and interleaved ones (copies)
+    give the single-threaded trace and leave the same weights and strategy state, across chunks."""
+    from agents import fast
+
+    names = ["middle", "farlimit", "faradapt", "passive", "far", "middle+gate", "farlimit"]
+    learners = (["backprop", "backmodel"] * 4)[:7] if interleaved else ["backprop"] * 3 + ["backmodel"] * 4
+    strategies = [n.split("+")[0] for n in names]
+    params = [StrategyParams(gate="+gate" in n) for n in names]
+
+    def make():
+        return build_loop("TurniLinear-v0", turni(), strategies, learners, list(range(7)), params)
+
+    steps = fast.CHUNK + 300  # two chunks
+    one, three = make(), make()
+    _equal(one.run(steps, fast=True), three.run(steps, fast=True, threads=3))
+    for (_, _, net1, _), (_, _, net3, _) in zip(one.model.groups, three.model.groups, strict=True):
+        np.testing.assert_array_equal(net1.W, net3.W)
+    for name in ("counter", "off", "_rho_adapt"):
+        np.testing.assert_array_equal(getattr(one.strategy, name), getattr(three.strategy, name))
+    with pytest.raises(ValueError, match="threads must be an integer >= 1, got 0"):
+        make().run(10, threads=0)
+
+
 def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
     from agents import fast
 
