@@ -148,8 +148,10 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     Alternated ``repeats`` times, best of each (a fresh loop every time, the same seed):
     the compiled loop alone in one call (the peer); the loop alone in ``RERUN_CHUNK``-step calls;
     the loop streamed into a recording as ``turni run --rerun-save`` does it (open, then per chunk
-    ``loop.run`` + ``log_trace``, then close), end to end; and the whole trace logged after the run
-    (``bulk``). ``logging_over_loop`` = (streamed - alone) / alone, wall time; ``cpu_over_loop`` the
+    ``loop.run`` + ``log_trace``, then close), end to end, with the columns built in the calling thread
+    (``streamed``) and in RerunLog's worker thread (``streamed_background``, overlapping the nogil
+    kernel's next chunk); and the whole trace logged after the run (``bulk``).
+    ``logging_over_loop`` = (streamed - alone) / alone, wall time; ``cpu_over_loop`` the
     same with the process's CPU time (all threads: the SDK's writer thread too), the cost on a machine
     without a free second core. Per phase of the streamed run: open, the log_trace calls, close.
     ``second_core_speedup_before/after``: whether a second core was free around the measurement.
@@ -176,11 +178,11 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
             loop.run(n, trace=trace, offset=s, fast=True)
         return time.perf_counter() - w, time.process_time() - c
 
-    def streamed(tmp: str) -> tuple[float, float, float, float, float]:
+    def streamed(tmp: str, background: bool = False) -> tuple[float, float, float, float, float]:
         loop = _loop(1, PAIRS[3:4])
         trace = loop.empty_trace(steps)
         w, c = time.perf_counter(), time.process_time()
-        log = RerunLog("save", Path(tmp) / "streamed.rrd")
+        log = RerunLog("save", Path(tmp) / "streamed.rrd", background=background)
         opened = time.perf_counter()
         send = 0.0
         for s, n in chunks:
@@ -213,7 +215,8 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         first = streamed(tmp)[0]  # the process's first recording loads the SDK's lazy parts: apart
         for _ in range(repeats):
             for name, fn in (("alone", alone), ("alone_chunked", alone_chunked),
-                             ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp))):  # fmt: skip
+                             ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp)),
+                             ("background", lambda: streamed(tmp, background=True))):  # fmt: skip
                 result = fn()
                 keep(name, result)
                 cpu[name] = min(cpu.get(name, np.inf), result[1])
@@ -233,6 +236,14 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         f"{prefix}/streamed/close_seconds": round(close_s, 4),
         f"{prefix}/streamed/send_columns_over_loop": round(send_s / loop_s, 3),
         f"{prefix}/streamed/recording_megabytes": round(size / 1e6, 2),
+        f"{prefix}/streamed_background/seconds": round(best["background"][0], 4),
+        f"{prefix}/streamed_background/logging_over_loop": round(
+            (best["background"][0] - loop_s) / loop_s, 3
+        ),
+        f"{prefix}/streamed_background/cpu_over_loop": round(
+            (cpu["background"] - cpu["alone"]) / cpu["alone"], 3
+        ),
+        f"{prefix}/streamed_background/close_seconds": round(best["background"][4], 4),
         f"{prefix}/bulk_after_run/logging_over_loop": round((best["bulk"][0] - loop_s) / loop_s, 3),
         f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),

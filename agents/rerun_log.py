@@ -249,6 +249,11 @@ class RerunLog:
 
     mode: ``spawn``, ``save`` (``target`` = .rrd path) or ``connect`` (``target`` = gRPC URL or None for
     the default). world: log the Turni-v0 arena (``arena_size`` in m) and robot.
+    background: :meth:`log_trace` hands its rows to one worker thread and returns at once, so building
+    the columns overlaps the caller's next chunk where that releases the GIL (the compiled fast path's
+    kernel does); the caller must not write those rows again before :meth:`close` (a loop writing
+    its next rows is fine). Chunks are sent in call order; a worker's error is raised by the next
+    call or by ``close``.
     """
 
     def __init__(
@@ -261,6 +266,7 @@ class RerunLog:
         recording_id: str | None = None,
         sensors: bool = False,
         geometry: Any = None,
+        background: bool = False,
     ) -> None:
         import rerun as rr
 
@@ -292,6 +298,12 @@ class RerunLog:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
         self._styles(arena_size, geometry)
+        self._worker: Any = None
+        self._pending: list[Any] = []
+        if background:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._worker = ThreadPoolExecutor(1, thread_name_prefix="rerun-log")
 
     def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
@@ -315,8 +327,21 @@ class RerunLog:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``.
 
         Streaming: call it after each chunk of a run (``steps=slice(done, done + n)``); the SDK encodes and
-        writes a chunk in its own thread while the caller computes the next one.
+        writes a chunk in its own thread while the caller computes the next one (with ``background``,
+        the columns are built in a worker thread too).
         """
+        if self._worker is None:
+            self._log_rows(trace, replica, start, steps)
+            return
+        self._raise_done()
+        self._pending.append(self._worker.submit(self._log_rows, trace, replica, start, steps))
+
+    def _raise_done(self) -> None:
+        """Re-raise the error of a finished background chunk (in call order); drop the finished ones."""
+        while self._pending and self._pending[0].done():
+            self._pending.pop(0).result()
+
+    def _log_rows(self, trace: Trace, replica: int, start: int, steps: slice | None) -> None:
         rr = self.rr
         rows = steps or slice(0, trace.steps)
         n = len(range(*rows.indices(trace.steps)))
@@ -389,7 +414,18 @@ class RerunLog:
 
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
-        reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
+        reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message.
+        With ``background``, first waits for the chunks still being built (their error is raised)."""
+        if self._worker is not None:
+            self._worker.shutdown(wait=True)
+            self._worker = None
+            pending, self._pending = self._pending, []
+            try:
+                for future in pending:
+                    future.result()
+            except BaseException:
+                self.rr.disconnect(recording=self.rec)
+                raise
         if self.mode in ("connect", "spawn"):
             try:
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)

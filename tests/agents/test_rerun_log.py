@@ -44,15 +44,17 @@ def test_chunked_logging_equals_one_bulk_call(tmp_path, run):
     np.testing.assert_array_equal(values.astype(np.float32), run.det[:, 0])
 
 
+@pytest.mark.parametrize("background", [False, True])
 @pytest.mark.parametrize("chunk", [1000, 1700])
-def test_streamed_recording_holds_every_value_of_every_series(tmp_path, run, chunk):
-    """Logged chunk by chunk while the loop runs (as turni run --rerun-save does): every step of every
-    series reads back equal to the trace's value (float32 -> float64 is exact), and the streamed trace
-    is the one-call run's (same seed)."""
+def test_streamed_recording_holds_every_value_of_every_series(tmp_path, run, chunk, background):
+    """Logged chunk by chunk while the loop runs (as turni run --rerun-save does), the columns built in
+    the caller or in the worker thread while the loop writes the next rows: every step of every series
+    reads back equal to the trace's value (float32 -> float64 is exact), and the streamed trace is the
+    one-call run's (same seed)."""
     loop = build_loop("TurniLinear-v0", turni(), ["farlimit"], ["backmodel"], [0])
     steps = 3000
     trace = loop.empty_trace(steps)
-    log = RerunLog("save", tmp_path / "streamed.rrd")
+    log = RerunLog("save", tmp_path / "streamed.rrd", background=background)
     for done in range(0, steps, chunk):
         n = min(chunk, steps - done)
         loop.run(n, trace=trace, offset=done)
@@ -66,6 +68,14 @@ def test_streamed_recording_holds_every_value_of_every_series(tmp_path, run, chu
         expected = getattr(trace, field)[:, 0].astype(np.float64)
         np.testing.assert_array_equal(values, expected, err_msg=entity)
         np.testing.assert_array_equal(expected, getattr(run, field)[:, 0].astype(np.float64), err_msg=entity)
+
+
+def test_a_background_chunk_that_fails_raises_at_close(tmp_path, run):
+    log = RerunLog("save", tmp_path / "bad.rrd", background=True)
+    log.log_trace(run, replica=5, steps=slice(0, 10))  # the trace holds one replica
+    with pytest.raises(IndexError):
+        log.close()
+    assert (tmp_path / "bad.rrd").exists()  # the recording is ended all the same
 
 
 def test_spawn_without_display_falls_back_to_saving(tmp_path, monkeypatch, capsys, run):
