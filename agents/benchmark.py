@@ -212,6 +212,7 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     cpu: dict[str, float] = {}
     speedup_before = _second_core_speedup()
     with tempfile.TemporaryDirectory() as tmp:
+        alone()  # the fast path's once-per-process self-check and caches, outside the figures
         first = streamed(tmp)[0]  # the process's first recording loads the SDK's lazy parts: apart
         for _ in range(repeats):
             for name, fn in (("alone", alone), ("alone_chunked", alone_chunked),
@@ -247,7 +248,7 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         f"{prefix}/bulk_after_run/logging_over_loop": round((best["bulk"][0] - loop_s) / loop_s, 3),
         f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),
-        f"{prefix}/streamed/first_in_process_seconds": round(first, 4),
+        f"{prefix}/streamed/first_in_process_extra_seconds": round(first - best["streamed"][0], 4),
         f"{prefix}/repeats": repeats,
         f"{prefix}/second_core_speedup_before": round(speedup_before, 2),
         f"{prefix}/second_core_speedup_after": round(speedup_after, 2),
