@@ -24,12 +24,13 @@ Styles (colours, names) are logged once with ``static=True``; the time line is `
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
 bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
 computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
-(``turni bench --only loop``, ``loop/rerun/...``; 200,000 steps): the calling thread pays ~0.1-0.25 µs
-per step (the column, Rerun's row ids: ~20-50 ms, ~0.1 of the compiled one-replica loop); the SDK's
+(``turni bench --only loop``, ``loop/rerun/...``; 200,000 steps): the calling thread pays ~0.1-0.3 µs
+per step (the column, Rerun's row ids: ~20-60 ms, ~0.1-0.25 of the compiled one-replica loop); the SDK's
 file-writer thread about as much again (LZ4 compression, which rerun-sdk 0.41 does not let a Python
 caller switch off, and writing) in the background, where it overlaps the loop's next chunk if a
 second core is free, so ``close`` then waits only for the last chunk. Without a free core the user
-pays both: CPU ~0.2-0.3 of the loop (seven entities: ~0.54, and 2.6x the file). Columns are built from
+pays both: ~0.06-0.09 s CPU per 200,000 steps, ~0.25-0.4 of the loop (seven entities: ~2x that,
+and 2.6x the file). Columns are built from
 one ``ScalarBatch`` with the offsets given (:func:`_scalar_column`: the column ``rr.Scalars.columns``
 builds, at about half its Python cost).
 An explicit :class:`rerun.RecordingStream` is used,
