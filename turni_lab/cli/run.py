@@ -254,7 +254,8 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
         log = RerunLog(rerun[0], rerun[1], world=loop.world.has_pose,
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
-                       geometry=getattr(loop.world, "geometry", None))  # fmt: skip
+                       geometry=getattr(loop.world, "geometry", None),
+                       background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t
     label = f"{values['strategy']}/{values['learner']}"
