@@ -1,13 +1,19 @@
 """All Rerun calls of the project, behind one small layer (rerun-sdk 0.41).
 
-Entity paths (one replica per recording)::
+Entity paths (one replica per recording). The loop's seven series are one entity, ``trace``: one
+``Scalars`` batch of seven values per step (Rerun's idiom for several series; they share the row ids
+and the time column, which costs half the CPU and makes the file 2.6x smaller than seven entities),
+named in the legend as listed; each plot shows its series through a ``SeriesLines(visible_series=...)``
+blueprint override (the others stay in its legend, hidden). :func:`read_scalars` returns them by name::
 
-    model/det          det W, or det of the model's Jacobian (MLP)
-    speed/forward      (x1 + x2) / 2
-    speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
-    shift/norm         |v|
-    shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
-    strategy/active    1 while the virtual value drives the robot, else 0
+    trace              the series, in this order:
+      model/det          det W, or det of the model's Jacobian (MLP)
+      speed/forward      (x1 + x2) / 2
+      speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
+      shift/norm         |v|
+      shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
+      strategy/active    1 while the virtual value drives the robot, else 0
+      model/error        the model's prediction error E
     world/arena        the walls (Turni-v0, static)
     world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
     world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
@@ -16,9 +22,17 @@ Entity paths (one replica per recording)::
 
 Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
 (``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
-bulk with ``send_columns`` (one call per series per chunk of steps): ~20 ms per 20,000 steps
-(~1 µs per step) instead of ~1 s for 20,000 ``log`` calls; that is <= 20 % of the per-step Python loop,
-though about half of a one-replica run of the compiled fast path (agents/fast.py), which is ~50 ms.
+bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
+computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
+(``turni bench --only loop``, ``loop/rerun/...``; 200,000 steps): the calling thread pays ~0.1-0.3 µs
+per step (the column, Rerun's row ids: ~20-60 ms, ~0.1-0.25 of the compiled one-replica loop); the SDK's
+file-writer thread about as much again (LZ4 compression, which rerun-sdk 0.41 does not let a Python
+caller switch off, and writing) in the background, where it overlaps the loop's next chunk if a
+second core is free, so ``close`` then waits only for the last chunk. Without a free core the user
+pays both: ~0.06-0.09 s CPU per 200,000 steps, ~0.25-0.4 of the loop (seven entities: ~2x that,
+and 2.6x the file). Columns are built from
+one ``ScalarBatch`` with the offsets given (:func:`_scalar_column`: the column ``rr.Scalars.columns``
+builds, at about half its Python cost).
 An explicit :class:`rerun.RecordingStream` is used,
 never the global one, so tests can save and read back a recording.
 
@@ -45,7 +59,8 @@ import numpy as np
 from agents.types import Trace
 
 MODES = ("spawn", "save", "connect")
-SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # entity path -> (trace field, colour)
+TRACE_ENTITY = "trace"  # the entity holding the SERIES, one value of each per step, in this order
+SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # series name -> (trace field, colour)
     "model/det": ("det", (0, 0, 0)),
     "speed/forward": ("forward", (220, 40, 40)),
     "speed/turn": ("turn", (40, 80, 220)),
@@ -194,17 +209,28 @@ def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str
 SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
 
 
+def _series_view(names: list[str], title: str) -> Any:
+    """A time-series view of the ``trace`` entity showing the SERIES ``names`` only."""
+    import rerun as rr
+    import rerun.blueprint as rrb
+
+    visible = [name in names for name in SERIES]
+    path = f"/{TRACE_ENTITY}"
+    return rrb.TimeSeriesView(origin=path, contents=[path], name=title,
+                              overrides={path: rr.SeriesLines(visible_series=visible)})  # fmt: skip
+
+
 def blueprint(world: bool = False, sensors: bool = False) -> Any:
     """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
     with the robot's trajectory and heading for Turni-v0."""
     import rerun.blueprint as rrb
 
     plots = rrb.Vertical(
-        rrb.TimeSeriesView(origin="/model", contents=["/model/det"], name="model: det W"),
-        rrb.TimeSeriesView(origin="/speed", name="forward and turning speed"),
-        rrb.TimeSeriesView(origin="/shift", name="shift norm and threshold"),
-        rrb.TimeSeriesView(origin="/strategy", name="active learning"),
-        rrb.TimeSeriesView(origin="/model", contents=["/model/error"], name="prediction error E"),
+        _series_view(["model/det"], "model: det W"),
+        _series_view(["speed/forward", "speed/turn"], "forward and turning speed"),
+        _series_view(["shift/norm", "shift/threshold"], "shift norm and threshold"),
+        _series_view(["strategy/active"], "active learning"),
+        _series_view(["model/error"], "prediction error E"),
         *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
@@ -224,6 +250,11 @@ class RerunLog:
 
     mode: ``spawn``, ``save`` (``target`` = .rrd path) or ``connect`` (``target`` = gRPC URL or None for
     the default). world: log the Turni-v0 arena (``arena_size`` in m) and robot.
+    background: :meth:`log_trace` hands its rows to one worker thread and returns at once, so building
+    the columns overlaps the caller's next chunk where that releases the GIL (the compiled fast path's
+    kernel does); the caller must not write those rows again before :meth:`close` (a loop writing
+    its next rows is fine). Chunks are sent in call order; a worker's error is raised by the next
+    call or by ``close``.
     """
 
     def __init__(
@@ -236,6 +267,7 @@ class RerunLog:
         recording_id: str | None = None,
         sensors: bool = False,
         geometry: Any = None,
+        background: bool = False,
     ) -> None:
         import rerun as rr
 
@@ -267,11 +299,18 @@ class RerunLog:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
         self._styles(arena_size, geometry)
+        self._worker: Any = None
+        self._pending: list[Any] = []
+        if background:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._worker = ThreadPoolExecutor(1, thread_name_prefix="rerun-log")
 
     def _styles(self, arena_size: float, geometry: Any = None) -> None:
         rr = self.rr
-        for path, (name, colour) in SERIES.items():
-            self.rec.log(path, rr.SeriesLines(colors=[colour], names=[name], widths=[1.5]), static=True)
+        styles = rr.SeriesLines(colors=[c for _, c in SERIES.values()], names=list(SERIES),
+                                widths=[1.5] * len(SERIES))  # fmt: skip
+        self.rec.log(TRACE_ENTITY, styles, static=True)
         if self.world:
             h = arena_size / 2
             square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
@@ -286,7 +325,24 @@ class RerunLog:
             self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
-        """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``."""
+        """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``.
+
+        Streaming: call it after each chunk of a run (``steps=slice(done, done + n)``); the SDK encodes and
+        writes a chunk in its own thread while the caller computes the next one (with ``background``,
+        the columns are built in a worker thread too).
+        """
+        if self._worker is None:
+            self._log_rows(trace, replica, start, steps)
+            return
+        self._raise_done()
+        self._pending.append(self._worker.submit(self._log_rows, trace, replica, start, steps))
+
+    def _raise_done(self) -> None:
+        """Re-raise the error of a finished background chunk (in call order); drop the finished ones."""
+        while self._pending and self._pending[0].done():
+            self._pending.pop(0).result()
+
+    def _log_rows(self, trace: Trace, replica: int, start: int, steps: slice | None) -> None:
         rr = self.rr
         rows = steps or slice(0, trace.steps)
         n = len(range(*rows.indices(trace.steps)))
@@ -294,9 +350,10 @@ class RerunLog:
             return
         first = start + (rows.start or 0)
         times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
-        for path, (field, _) in SERIES.items():
-            values = np.asarray(getattr(trace, field)[rows, replica], dtype=np.float64)
-            self.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+        values = np.empty((n, len(SERIES)))  # step-major: row t holds the seven values of step t
+        for k, (field, _) in enumerate(SERIES.values()):
+            values[:, k] = getattr(trace, field)[rows, replica]
+        self.rec.send_columns(TRACE_ENTITY, indexes=times, columns=_scalar_column(rr, values))
         if self.world and trace.pose is not None:
             pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
             xy = pose[:, :2]
@@ -309,7 +366,8 @@ class RerunLog:
             self._log_sensors(trace, replica, rows, times, first)
 
     def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
-        """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one log per step)."""
+        """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one column of eight
+        strips per step)."""
         rr = self.rr
         assert trace.sensors is not None and trace.predicted is not None, (
             "a trace records sensors and predicted together (Trace.empty)"
@@ -320,7 +378,7 @@ class RerunLog:
             name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
             for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
                 self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
-                                      columns=rr.Scalars.columns(scalars=values))  # fmt: skip
+                                      columns=_scalar_column(rr, values))  # fmt: skip
         if not (self.world and trace.pose is not None and measured.shape[1] == 10):
             return
         from turni_env.ir import IRArray
@@ -328,24 +386,25 @@ class RerunLog:
 
         ir = IRArray(BODY_RADIUS, 0.05, 0.01)
         pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
-        for i, (x, y, theta) in enumerate(pose):
-            rays = ir.rays(x, y, np.cos(theta), np.sin(theta))
-            colours = [(int(80 + 175 * min(max(v, 0.0), 1.0)), 60, 60) for v in measured[i, 2:]]
-            self.rec.set_time("step", sequence=first + i)
-            self.rec.log("world/ir", rr.LineStrips2D([list(r) for r in rays], colors=colours))
+        rays = ir_rays(ir, pose)  # (n, 8, 2, 2)
+        n, k = rays.shape[:2]
+        red = (80 + 175 * np.clip(measured[:, 2:], 0.0, 1.0)).astype(np.uint8).reshape(-1)
+        colours = np.stack([red, np.full_like(red, 60), np.full_like(red, 60)], axis=1)
+        strips = rr.LineStrips2D.columns(strips=rays.reshape(n * k, 2, 2), colors=colours)
+        self.rec.send_columns("world/ir", indexes=times, columns=strips.partition(np.full(n, k)))
 
     def log_step(
         self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None
     ) -> None:
         """Log one step with ``rr.log`` (for callers that step by hand; the loop logs in bulk).
 
-        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``).
+        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``); a series not given
+        is NaN at this step (a gap in its plot).
         """
         rr = self.rr
         self.rec.set_time("step", sequence=int(t))
-        for path, (field, _) in SERIES.items():
-            if field in values:
-                self.rec.log(path, rr.Scalars(float(values[field])))
+        row = [float(values[field]) if field in values else np.nan for field, _ in SERIES.values()]
+        self.rec.log(TRACE_ENTITY, rr.Scalars(row))
         if self.world and pose is not None:
             x, y, theta = pose
             self.rec.log(
@@ -356,7 +415,18 @@ class RerunLog:
 
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
-        reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message."""
+        reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message.
+        With ``background``, first waits for the chunks still being built (their error is raised)."""
+        if self._worker is not None:
+            self._worker.shutdown(wait=True)
+            self._worker = None
+            pending, self._pending = self._pending, []
+            try:
+                for future in pending:
+                    future.result()
+            except BaseException:
+                self.rr.disconnect(recording=self.rec)
+                raise
         if self.mode in ("connect", "spawn"):
             try:
                 self.rec.flush(timeout_sec=FLUSH_TIMEOUT)
@@ -366,8 +436,39 @@ class RerunLog:
         self.rr.disconnect(recording=self.rec)
 
 
+def ir_rays(ir: Any, pose: np.ndarray) -> np.ndarray:
+    """(n, 8, 2, 2) start and end points of the eight full-range rays of
+    :meth:`turni_env.ir.IRArray.rays` at each of the n poses (x, y, theta), vectorised (the same
+    operations in the same order), so a run's rays go to Rerun in one ``send_columns`` call."""
+    mount, beam = np.asarray(ir.mount), np.asarray(ir.beam)  # (8, 2) each, body frame
+    x, y = pose[:, 0:1], pose[:, 1:2]
+    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+    sx = x + c * mount[:, 0] - s * mount[:, 1]
+    sy = y + s * mount[:, 0] + c * mount[:, 1]
+    ex = sx + ir.range * (c * beam[:, 0] - s * beam[:, 1])
+    ey = sy + ir.range * (s * beam[:, 0] + c * beam[:, 1])
+    return np.stack([np.stack([sx, sy], axis=-1), np.stack([ex, ey], axis=-1)], axis=2)
+
+
+def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:
+    """A ``Scalars`` column for ``send_columns``: ``values`` (n,) one scalar per step, or (n, k) a batch
+    of k per step. The column (schema, metadata, values) that ``rr.Scalars.columns(scalars=values)``
+    builds, from one ``ScalarBatch`` (float64; a float32 trace converts exactly) with the offsets given,
+    not derived from the input's shape (about half the Python cost)."""
+    values = np.asarray(values, dtype=np.float64)
+    n = len(values)
+    k = 1 if values.ndim == 1 else values.shape[1]
+    batch = rr.components.ScalarBatch(values.reshape(-1))
+    offsets = np.arange(0, n * k + 1, k, dtype=np.int32)
+    return [rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)]
+
+
 def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Read a saved recording back with the SDK's reader: entity path -> (steps, values), sorted."""
+    """Read a saved recording back with the SDK's reader: series -> (steps, values), sorted by step.
+
+    A series is an entity path with one scalar per step, or one of the SERIES of the ``trace`` entity
+    (its k-th value per step; NaN where a step did not log it)."""
+    import pyarrow.compute as pc
     from rerun.chunk import RrdReader
 
     parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
@@ -377,10 +478,12 @@ def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         if "Scalars:scalars" not in names or "step" not in names:
             continue
         steps = np.asarray(batch.column("step").to_numpy(zero_copy_only=False), dtype=np.int64)
-        values = np.array(
-            [np.nan if v is None else v[0] for v in batch.column("Scalars:scalars").to_pylist()]
-        )
-        parts.setdefault(str(chunk.entity_path).lstrip("/"), []).append((steps, values))
+        column = batch.column("Scalars:scalars")
+        entity = str(chunk.entity_path).lstrip("/")
+        series = list(SERIES) if entity == TRACE_ENTITY else [entity]
+        for k, name in enumerate(series):
+            values = pc.list_element(column, k).to_numpy(zero_copy_only=False)  # null -> NaN
+            parts.setdefault(name, []).append((steps, np.asarray(values, dtype=np.float64)))
     out = {}
     for entity, chunks in parts.items():
         steps = np.concatenate([c[0] for c in chunks])
@@ -437,5 +540,5 @@ def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0)
     times = [rr.TimeColumn("step", sequence=steps)]
     for path, (name, _) in CONTROLLER_SERIES.items():
         values = np.asarray(getattr(record, name)[sel, replica], dtype=np.float64)
-        log.rec.send_columns(path, indexes=times, columns=rr.Scalars.columns(scalars=values))
+        log.rec.send_columns(path, indexes=times, columns=_scalar_column(rr, values))
     return int(steps[-1]) + 1
