@@ -169,10 +169,19 @@ def threshold_stop_epoch(curve: np.ndarray, threshold: float) -> int | None:
 
 # --- presentation --------------------------------------------------------------------------------------
 class _Presenter:
-    """Per-replica presentation indices for one epoch: (S, R) ints into the dataset."""
+    """Per-replica presentation indices for one epoch: (S, R) ints into the dataset.
 
-    def __init__(self, order: str, N: int, S: int, rngs: list[np.random.Generator], m: float) -> None:
+    ``chunked`` (PROPSELECTION only): draw the uniform numbers of ``_CHUNK`` epochs at once per replica.
+    ``Generator.choice(N, S, p=p)`` is ``cdf.searchsorted(rng.random(S), side="right")`` with ``cdf =
+    p.cumsum() / p.sum()``, and ``random(a)`` then ``random(b)`` is ``random(a + b)``, so the indices are
+    the same as one ``choice`` per epoch, bit for bit (tested), as long as nothing else draws from the
+    replica's Generator in between (no epoch noise, no queries: ``train`` decides)."""
+
+    def __init__(
+        self, order: str, N: int, S: int, rngs: list[np.random.Generator], m: float, chunked: bool = False
+    ) -> None:
         self.order, self.N, self.S, self.rngs, self.m = order, N, S, rngs, m
+        self.chunked = chunked
         self.buffer: np.ndarray | None = None
         self.pos = _CHUNK
         self.shift = np.zeros((len(rngs), N))  # |v| of the last presentation of each pattern (PROPSELECTION)
@@ -183,7 +192,22 @@ class _Presenter:
             return np.broadcast_to((np.arange(self.S) % self.N)[:, None], (self.S, R))
         if self.order == "propselection":
             p = propselection_probabilities(self.shift, self.m)  # (R, N)
-            return np.stack([rng.choice(self.N, self.S, p=p[r]) for r, rng in enumerate(self.rngs)], axis=1)
+            if not self.chunked:
+                return np.stack(
+                    [rng.choice(self.N, self.S, p=p[r]) for r, rng in enumerate(self.rngs)], axis=1
+                )
+            if self.pos >= _CHUNK:
+                self.buffer = np.stack([rng.random(_CHUNK * self.S) for rng in self.rngs]).reshape(
+                    R, _CHUNK, -1
+                )
+                self.pos = 0
+            assert self.buffer is not None, "the buffer is drawn on the first call (pos starts at _CHUNK)"
+            u = self.buffer[:, self.pos]  # (R, S)
+            self.pos += 1
+            cdf = np.cumsum(p, axis=1)  # what Generator.choice does with p, row by row
+            cdf /= cdf[:, -1:]
+            # searchsorted(cdf, u, side="right") = how many cdf entries are <= u (cdf is non-decreasing)
+            return np.count_nonzero(cdf[:, None, :] <= u[:, :, None], axis=2).T
         if self.pos >= _CHUNK:  # draw _CHUNK epochs at once per replica
             if self.order == "shuffled":
                 draw = [np.concatenate([rng.permutation(self.N) for _ in range(_CHUNK)]) for rng in self.rngs]
@@ -200,9 +224,12 @@ class _Presenter:
         """Remember the shift sizes (S, R) of an epoch's presentations (later ones override)."""
         if self.order != "propselection":
             return
-        for s in range(idx.shape[0]):
-            r = np.flatnonzero(active)
-            self.shift[r, idx[s, r]] = size[s, r]
+        S = idx.shape[0]
+        hit = idx[:, :, None] == np.arange(self.N)  # (S, R, N): pattern i presented at step s
+        last = S - 1 - np.argmax(hit[::-1], axis=0)  # (R, N) the last step that presented pattern i
+        seen = hit.any(axis=0) & active[:, None]
+        replica = np.arange(size.shape[1])[:, None]
+        self.shift = np.where(seen, size[last, replica], self.shift)
 
 
 def _mse(out: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -277,7 +304,9 @@ def train(
     if params.stop in ("threshold", "gl") and data.x_val is None:
         raise ValueError(f"stop={params.stop!r} needs a validation set, but dataset {data.name!r} has none")
     S = params.epoch_size or N
-    presenter = _Presenter(params.order, N, S, list(rngs), params.m)
+    # PROPSELECTION's draws come in chunks only where nothing else draws from the replicas' Generators
+    chunked = data.noise == 0 and query is None
+    presenter = _Presenter(params.order, N, S, list(rngs), params.m, chunked=chunked)
     queries = _Queries(query, data, list(rngs)) if query is not None else None
     queried_sum = np.zeros(R)
     active = np.ones(R, dtype=bool)
@@ -289,27 +318,37 @@ def train(
     has_val = data.x_val is not None
     curve = [np.full(R, np.nan)]
     scale = data.x_val.shape[0] if (data.x_val is not None and params.val_measure == "sse") else 1
+    need_train_out = params.stop == "tolerance" or not has_val
 
     def evaluate(mask: np.ndarray) -> np.ndarray:
-        """Which replicas of ``mask`` meet the criterion now; appends to the error curve."""
+        """Which replicas of ``mask`` meet the criterion now; appends to the error curve. Only the
+        replicas of ``mask`` are evaluated: ``forward_all`` of a subset of replicas gives their rows
+        of the whole batch, bit for bit (tested), and the others are not looked at."""
+        rows = np.flatnonzero(mask)
         weights = net.weights()
-        out = forward_all(spec, weights, data.x)
+        if rows.size < R:
+            weights = [w[rows] for w in weights]
+        out = forward_all(spec, weights, data.x) if need_train_out else None
         if has_val:
             assert data.x_val is not None and data.y_val is not None, "a validation set has x_val and y_val"
-            err = _mse(forward_all(spec, weights, data.x_val), data.y_val) * scale
+            err_m = _mse(forward_all(spec, weights, data.x_val), data.y_val) * scale
         else:
-            err = _mse(out, data.y)
-        curve[-1] = np.where(mask, err, np.nan)
+            assert out is not None, "without a validation set the training outputs are computed"
+            err_m = _mse(out, data.y)
+        err = np.full(R, np.nan)
+        err[rows] = err_m
+        curve[-1] = err
+        met = np.zeros(R, dtype=bool)
         if params.stop == "tolerance":
-            met = within_tolerance(out, data.y, params.tolerance)
+            assert out is not None, "stop='tolerance' computes the training outputs"
+            met[rows] = within_tolerance(out, data.y, params.tolerance)
         elif params.stop == "threshold":
-            met = err < params.threshold
+            met[rows] = err_m < params.threshold
         elif params.stop == "gl":
             met = gl.update(np.where(mask, err, gl.best))
-        else:
-            met = np.zeros(R, dtype=bool)
         return met & mask
 
+    ordered_xt = None  # ordered presentation: the same (X, T) every full epoch
     met = evaluate(active)  # before training (for gl: epoch 0 seeds the minimum of eq. 4.30)
     solved |= met
     active &= ~met
@@ -319,8 +358,13 @@ def train(
             break
         idx = presenter.next()[: min(S, left)]
         if queries is None:
-            X = data.x[idx]  # (S, R, n_in)
-            T = data.y[idx]
+            if params.order == "ordered" and idx.shape[0] == S:
+                if ordered_xt is None:
+                    ordered_xt = (data.x[idx], data.y[idx])
+                X, T = ordered_xt
+            else:
+                X = data.x[idx]  # (S, R, n_in)
+                T = data.y[idx]
             if data.noise > 0:  # §4.6.4: fresh noise every epoch
                 noise = np.stack([rng.uniform(-data.noise, data.noise, T.shape[::2]) for rng in rngs], axis=1)
                 T = T + noise
