@@ -39,6 +39,20 @@ def propselection_probabilities(shift: np.ndarray, m: float) -> np.ndarray:
     return q / q.sum(axis=-1, keepdims=True)
 
 
+def choice_rows(p: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``rngs[r].choice(N, size, p=p[r])`` for every row r at once, given the uniforms that call draws.
+
+    p: (R, N) probabilities; u: (R,) or (R, S) uniforms, ``rngs[r].random(size)``. ``Generator.choice``
+    with ``p`` returns ``cdf.searchsorted(u, side="right")`` with ``cdf = p.cumsum() / its last entry``:
+    the number of cdf entries <= u (the cdf does not decrease), the same indices bit for bit (tested).
+    Returns int64 indices of u's shape."""
+    cdf = np.cumsum(p, axis=1)
+    cdf /= cdf[:, -1:]
+    u = np.asarray(u)
+    flat = u.reshape(u.shape[0], -1)
+    return np.count_nonzero(cdf[:, None, :] <= flat[:, :, None], axis=2).reshape(u.shape)
+
+
 def boltzmann_probabilities(d: np.ndarray, theta: float) -> np.ndarray:
     """eq. 5.1: p_i = exp(-theta d_i) / sum_j exp(-theta d_j). d: (R, N) distances -> (R, N).
 
@@ -80,7 +94,8 @@ def nearest_pattern(
     if rngs is None or len(rngs) != d.shape[0]:
         raise ValueError(f"rule 'boltzmann' needs one Generator per replica ({d.shape[0]}), got {rngs!r:.40}")
     p = boltzmann_probabilities(d, theta)
-    return np.array([rng.choice(d.shape[1], p=p[r]) for r, rng in enumerate(rngs)])
+    # = [rng.choice(N, p=p[r]) for r, rng in enumerate(rngs)], one uniform per replica (choice_rows)
+    return choice_rows(p, np.array([rng.random() for rng in rngs]))
 
 
 @dataclass(frozen=True)

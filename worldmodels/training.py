@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 
 from worldmodels.params import did_you_mean
-from worldmodels.selection import QueryParams, QueryStrategy, propselection_probabilities
+from worldmodels.selection import QueryParams, QueryStrategy, choice_rows, propselection_probabilities
 from worldmodels.tasks import TOLERANCE, Dataset, forward_all
 
 ORDERS: tuple[str, ...] = ("ordered", "shuffled", "sampled", "propselection")
@@ -192,10 +192,8 @@ class _Presenter:
             return np.broadcast_to((np.arange(self.S) % self.N)[:, None], (self.S, R))
         if self.order == "propselection":
             p = propselection_probabilities(self.shift, self.m)  # (R, N)
-            if not self.chunked:
-                return np.stack(
-                    [rng.choice(self.N, self.S, p=p[r]) for r, rng in enumerate(self.rngs)], axis=1
-                )
+            if not self.chunked:  # one rng.choice(N, S, p=p[r]) per replica (choice_rows)
+                return choice_rows(p, np.stack([rng.random(self.S) for rng in self.rngs])).T
             if self.pos >= _CHUNK:
                 self.buffer = np.stack([rng.random(_CHUNK * self.S) for rng in self.rngs]).reshape(
                     R, _CHUNK, -1
@@ -204,10 +202,7 @@ class _Presenter:
             assert self.buffer is not None, "the buffer is drawn on the first call (pos starts at _CHUNK)"
             u = self.buffer[:, self.pos]  # (R, S)
             self.pos += 1
-            cdf = np.cumsum(p, axis=1)  # what Generator.choice does with p, row by row
-            cdf /= cdf[:, -1:]
-            # searchsorted(cdf, u, side="right") = how many cdf entries are <= u (cdf is non-decreasing)
-            return np.count_nonzero(cdf[:, None, :] <= u[:, :, None], axis=2).T
+            return choice_rows(p, u).T
         if self.pos >= _CHUNK:  # draw _CHUNK epochs at once per replica
             if self.order == "shuffled":
                 draw = [np.concatenate([rng.permutation(self.N) for _ in range(_CHUNK)]) for rng in self.rngs]
