@@ -13,6 +13,7 @@ from worldmodels.selection import (
     QueryParams,
     QueryStrategy,
     boltzmann_probabilities,
+    choice_rows,
     nearest_pattern,
     propselection_probabilities,
 )
@@ -95,3 +96,18 @@ def test_strategies():
     assert list(idx) == [-1, -1]
     with pytest.raises(ValueError, match="only for a fixed dataset"):
         QueryParams("unequal", continuous=True)
+
+
+@pytest.mark.parametrize("theta", [0.0, 1.0, 60.0])  # 60: probabilities that underflow to 0
+def test_choice_rows_is_generator_choice_bit_for_bit(theta):
+    draw = np.random.default_rng(7)
+    for _ in range(200):
+        N = int(draw.integers(2, 17))
+        p = boltzmann_probabilities(np.abs(draw.normal(size=(3, N))), theta)
+        seeds = draw.integers(0, 2**32, 3)
+        a, b = ([np.random.default_rng(s) for s in seeds] for _ in range(2))
+        one = np.array([rng.choice(N, p=p[r]) for r, rng in enumerate(a)])
+        assert np.array_equal(choice_rows(p, np.array([rng.random() for rng in b])), one)
+        many = np.stack([rng.choice(N, 9, p=p[r]) for r, rng in enumerate(a)])
+        assert np.array_equal(choice_rows(p, np.stack([rng.random(9) for rng in b])), many)
+        assert all(x.random() == y.random() for x, y in zip(a, b, strict=True))  # streams in step
