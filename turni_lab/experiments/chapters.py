@@ -19,6 +19,14 @@ def start(out_dir: str | Path, quick: bool, seeds: int) -> tuple[Path, int]:
     return out, min(seeds, QUICK_SEEDS) if quick else seeds
 
 
+def pool_order(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The order the pool gets the tasks: query runs first (they step one pattern at a time, the longest
+    tasks of chapter 5, which came last in its plan and ran alone at the end: the pool's tail), the rest
+    in plan order (the plans list their heaviest families first). Only the order of work depends on it,
+    never a number a task computes."""
+    return sorted(tasks, key=lambda t: t.get("strategy") is None)  # stable: plan order within each group
+
+
 def rows_of(
     tasks: list[dict[str, Any]],
     out: Path,
@@ -39,7 +47,13 @@ def rows_of(
         tasks = [t for t in tasks if task_key(t) in done]
         rows = [r for group in done.values() for r in group]
     else:
-        rows = run_tasks(run_config, tasks, out / "runs", backend=backend, workers=workers, desc=desc)
+        ran = run_tasks(
+            run_config, pool_order(tasks), out / "runs", backend=backend, workers=workers, desc=desc
+        )
+        by_task: dict[str, list[dict[str, Any]]] = {}
+        for row in ran:
+            by_task.setdefault(row["task_key"], []).append(row)
+        rows = [r for key in dict.fromkeys(task_key(t) for t in tasks) for r in by_task[key]]  # plan order
     write_summary(out / "runs", tasks, rows)
     return rows
 
