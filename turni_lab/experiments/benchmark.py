@@ -93,31 +93,43 @@ def _time_grid_ray(tasks: list[dict], workers: int = 2) -> tuple[float, float]:
     return started, wall
 
 
-def _chapter_seconds(chapter: int, quick: bool) -> float:
-    """Wall seconds of ``turni figures --chapter N [--quick]`` into a fresh folder, in a subprocess (its
-    imports and numba cache loads included, as a user pays them; the cache is warm from the sections
-    above)."""
+def _chapter_seconds(chapter: int, quick: bool) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of ``turni figures --chapter N [--quick]`` into a fresh folder, in a
+    subprocess (its imports and numba cache loads included, as a user pays them; the cache is warm from
+    the sections above). CPU seconds are user + system time of the subprocess and its pool workers:
+    CPU / wall is how well the run used the cores (2 at the most here)."""
+    import resource
     import subprocess
     import sys
 
+    def children_cpu() -> float:
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
     with tempfile.TemporaryDirectory() as tmp:
         cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", str(chapter), "--out", tmp]
-        start = time.perf_counter()
+        cpu0, start = children_cpu(), time.perf_counter()
         done = subprocess.run(cmd + (["--quick"] if quick else []), capture_output=True, text=True)
+        wall, cpu = time.perf_counter() - start, children_cpu() - cpu0
         if done.returncode != 0:
             tail = done.stderr.strip().splitlines()[-1:] or ["(no message)"]
             raise RuntimeError(f"turni figures --chapter {chapter} failed: {tail[0]}")
-        return time.perf_counter() - start
+        return wall, cpu
 
 
 def chapters(quick: bool = False) -> dict[str, float]:
     """The thesis's chapters as a user runs them: chapters 5 and 6 at full size (targets 30 s and 20 s),
     chapter 4 as its --quick proxy (the full run, ~9 min before issue 14, is too long for the bench;
-    target 3 min). ``quick``: every chapter --quick."""
+    target 3 min; the ratio full / quick measured once is in docs/interpretation/experiments.md).
+    ``quick``: every chapter --quick. Per chapter the wall seconds, the CPU seconds of the run and its
+    pool workers, and CPU / wall (the cores used on average)."""
     out: dict[str, float] = {}
     for chapter in (6, 5, 4):
         size = "quick" if quick or chapter == 4 else "full"
-        out[f"chapters/{chapter}/{size}/seconds"] = round(_chapter_seconds(chapter, size == "quick"), 2)
+        wall, cpu = _chapter_seconds(chapter, size == "quick")
+        out[f"chapters/{chapter}/{size}/seconds"] = round(wall, 2)
+        out[f"chapters/{chapter}/{size}/cpu_seconds"] = round(cpu, 2)
+        out[f"chapters/{chapter}/{size}/cores_used"] = round(cpu / wall, 3)
     return out
 
 
