@@ -44,3 +44,13 @@ def test_code_fingerprint_ignores_layout_comments_and_docstrings():
     assert _normalised(b'def f(x):  # identity\n    """Doc."""\n\n    return (x)\n') == plain
     assert _normalised(b"def f(x):\n    return x + 1\n") != plain
     assert _normalised(b'"""Module doc."""\nA = 1\n') == _normalised(b"A = 1\n")
+
+
+def test_code_fingerprint_reads_every_source():
+    """Every file of CODE_FILES is found (a path that misses, as the worldmodels files did after the move
+    of the experiments into turni_lab, silently drops that file from the fingerprint)."""
+    from turni_lab.experiments.sweeps import CODE_FILES, _source
+
+    missing = [name for name in CODE_FILES if not _source(name).is_file()]
+    assert missing == []
+    assert {_source(name).name for name in CODE_FILES} >= {"kernels.py", "training.py", "sweeps.py"}

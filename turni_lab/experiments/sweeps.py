@@ -53,7 +53,7 @@ from worldmodels.training import TrainParams, TrainResult, train
 
 TASK_PARAMS: dict[str, type] = {"parity": ParityParams, "encoder": EncoderParams, "square": SquareParams}
 
-# The sources whose content decides a row's numbers (worldmodels modules, and this file).
+# The sources whose content decides a row's numbers (worldmodels modules, and this file), by package path.
 CODE_FILES: tuple[str, ...] = (
     "worldmodels/kernels.py",
     "worldmodels/network.py",
@@ -63,7 +63,7 @@ CODE_FILES: tuple[str, ...] = (
     "worldmodels/shift.py",
     "worldmodels/tasks.py",
     "worldmodels/training.py",
-    "experiments/sweeps.py",
+    "turni_lab/experiments/sweeps.py",
 )
 
 
@@ -83,12 +83,19 @@ def _normalised(source: bytes) -> bytes:
     return ast.dump(tree).encode()
 
 
+def _source(name: str) -> Path:
+    """The file of a CODE_FILES name, found through its top-level package (both are imported here), so
+    the path holds for a checkout and an installed copy alike."""
+    top = sys.modules[name.split("/")[0]]
+    assert top.__file__ is not None, f"package {top.__name__} has a file"
+    return Path(top.__file__).resolve().parent.parent / name
+
+
 def _fingerprint() -> str:
     """The first 12 hex digits of SHA-1 over CODE_FILES (name and syntax tree), read now."""
-    root = Path(__file__).resolve().parents[1]
     digest = hashlib.sha1()
     for name in CODE_FILES:
-        path = root / name
+        path = _source(name)
         digest.update(name.encode())
         digest.update(_normalised(path.read_bytes()) if path.exists() else b"<missing>")
     return digest.hexdigest()[:12]
