@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
+from math import isfinite
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,9 @@ def select(rows: Iterable[dict[str, Any]], **conditions: Any) -> list[dict[str, 
         for k, v in conditions.items():
             have = row.get(k)
             if isinstance(v, float) and isinstance(have, (int, float)):
-                if not np.isclose(have, v, rtol=1e-9, atol=0):
+                # np.isclose(have, v, rtol=1e-9, atol=0) for two scalars, without its array machinery
+                # (millions of calls in a chapter-4 report): infinities only equal to themselves, NaN never
+                if not (have == v or (isfinite(have) and isfinite(v) and abs(have - v) <= 1e-9 * abs(v))):
                     return False
             elif have != v:
                 return False
