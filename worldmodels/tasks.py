@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from worldmodels.forward_kernels import layer_product
 from worldmodels.network import NetworkSpec
 
 TASKS: tuple[str, ...] = ("parity", "encoder", "square")
@@ -207,7 +208,8 @@ def forward_all(spec: NetworkSpec, weights: list[np.ndarray], x: np.ndarray) -> 
     for act, bias, W in zip(spec.activations, spec.bias, weights, strict=True):
         if bias:
             a = np.concatenate([a, np.full((*a.shape[:2], 1), spec.bias_value)], axis=2)
-        a = np.einsum("rni,rio->rno", a, W)
+        # the compiled loop gives einsum's bits for more than one output (forward_kernels), einsum else
+        a = layer_product(a, W) if W.shape[2] > 1 else np.einsum("rni,rio->rno", a, W)
         if act == "tanh":
             a = np.tanh(a)
         elif act == "sigmoid":

@@ -89,3 +89,37 @@ def test_forward_all_matches_network_forward():
     out = forward_all(spec, net.weights(), data.x)
     for i, x in enumerate(data.x):
         np.testing.assert_allclose(out[:, i], net.forward(np.repeat(x[None], 3, axis=0)), rtol=1e-12)
+
+
+def _forward_all_einsum(spec, weights, x):
+    """forward_all as it was before the compiled layer product: einsum on every layer."""
+    a = np.broadcast_to(np.asarray(x, dtype=np.float64), (weights[0].shape[0], *np.shape(x)))
+    for act, bias, W in zip(spec.activations, spec.bias, weights, strict=True):
+        if bias:
+            a = np.concatenate([a, np.full((*a.shape[:2], 1), spec.bias_value)], axis=2)
+        a = np.einsum("rni,rio->rno", a, W)
+        if act == "tanh":
+            a = np.tanh(a)
+        elif act == "sigmoid":
+            a = 1.0 / (1.0 + np.exp(-a))
+    return a
+
+
+@pytest.mark.parametrize("layers", [1, 3, 6])
+def test_forward_all_is_einsum_bit_for_bit(layers):
+    """The compiled layer product changes no bit of the evaluation (so no stop and no row moves)."""
+    from worldmodels.tasks import forward_all
+
+    draw = np.random.default_rng(layers)
+    cases = [
+        (parity_spec(ParityParams(n=4)), parity(4).x),
+        (encoder_spec(EncoderParams(n=10, hidden=5, hidden_layers=layers)), encoder(10).x),
+        (square_spec(SquareParams()), np.linspace(-3, 3, 150)[:, None]),
+    ]
+    for spec, x in cases:
+        for init in (0.01, 0.3, 1.0, 5.0):
+            R = int(draw.integers(1, 60))
+            net = Network.init(spec, [np.random.default_rng([layers, r]) for r in range(R)], init=init)
+            assert np.array_equal(
+                forward_all(spec, net.weights(), x), _forward_all_einsum(spec, net.weights(), x)
+            )

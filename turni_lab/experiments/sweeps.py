@@ -55,6 +55,7 @@ TASK_PARAMS: dict[str, type] = {"parity": ParityParams, "encoder": EncoderParams
 
 # The sources whose content decides a row's numbers (worldmodels modules, and this file), by package path.
 CODE_FILES: tuple[str, ...] = (
+    "worldmodels/forward_kernels.py",
     "worldmodels/kernels.py",
     "worldmodels/network.py",
     "worldmodels/params.py",
