@@ -26,7 +26,7 @@ from gymnasium.utils import RecordConstructorArgs
 from agents.rl.world_model import OnlineWorldModel, Transition, WorldModelParams
 
 INTRINSIC = ("shift", "error", "none")
-# info keys, named like the Rerun entity paths (turni enjoy logs them through agents.rerun_log)
+# info keys, named like the Rerun recording's series (agents.rerun_log; turni enjoy logs them through it)
 INFO_DET, INFO_SHIFT, INFO_ERROR = "model/det", "model/shift", "model/error"
 INFO_VIRTUAL = "model/virtual_action"
 INFO_INTRINSIC, INFO_TASK = "reward/intrinsic", "reward/task"
