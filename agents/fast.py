@@ -215,9 +215,8 @@ def run_fast(
     A = np.asarray(env.params.A, dtype=np.float64)
     identity = bool(env.params.A == (1.0, 0.0, 0.0, 1.0))
     h = float(env.params.obs_high)
-    jobs: list[
-        tuple[KernelArgs, slice | np.ndarray]
-    ] = []  # (the learner's kernel arguments of the part's replicas, the part's selector into the batch)
+    # per part: the learner's kernel arguments of the part's replicas, the part's selector into the batch
+    jobs: list[tuple[KernelArgs, slice | np.ndarray]] = []
     for (_, _, _, learner), sel in zip(model.groups, model._contiguous, strict=True):
         rule, W, M, tab, bv, prm = learner.kernel_args()
         for rows_g, part in _parts(sel, W.shape[0], threads):  # rows of the group's arrays: views

@@ -96,11 +96,20 @@ class NoiseParams:
         return 10.0 * self.sigma
 
 
-def draw_innovations(rng: np.random.Generator, kind: str, shape: tuple[int, ...]) -> np.ndarray:
-    """Unit-variance innovations ``w`` of the given shape, float64."""
+def draw_innovations(
+    rng: np.random.Generator, kind: str, shape: tuple[int, ...], out: np.ndarray | None = None
+) -> np.ndarray:
+    """Unit-variance innovations ``w`` of the given shape, float64; into ``out`` (C-contiguous, of that
+    shape) if given: the same values (Gaussian draws are written there without a copy)."""
     if kind == "uniform":
-        return rng.uniform(-SQRT3, SQRT3, size=shape)
-    return rng.standard_normal(shape)
+        w = rng.uniform(-SQRT3, SQRT3, size=shape)
+        if out is None:
+            return w
+        out[...] = w
+        return out
+    if out is None:
+        return rng.standard_normal(shape)
+    return rng.standard_normal(out=out)
 
 
 class NoiseStream:
@@ -211,10 +220,7 @@ class VectorNoiseStream:
         if m:
             raw = np.empty((self.num_envs, m, self.n))
             for i, rng in enumerate(self._rngs):
-                if self.params.noise == "uniform":
-                    raw[i] = draw_innovations(rng, "uniform", (m, self.n))
-                else:
-                    rng.standard_normal(out=raw[i])  # draw_innovations' values, without a copy
+                draw_innovations(rng, self.params.noise, (m, self.n), out=raw[i])
             np.multiply(raw.transpose(1, 0, 2), self._bs, out=out[n:])
             self._k = self.block  # the buffer is used up; the next draw refills it from the streams
         if steps:
