@@ -386,7 +386,7 @@ class RerunLog:
 
         ir = IRArray(BODY_RADIUS, 0.05, 0.01)
         pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
-        rays = ir_rays(ir, pose)  # (n, 8, 2, 2)
+        rays = ir.rays_at(pose)  # (n, 8, 2, 2)
         n, k = rays.shape[:2]
         red = (80 + 175 * np.clip(measured[:, 2:], 0.0, 1.0)).astype(np.uint8).reshape(-1)
         colours = np.stack([red, np.full_like(red, 60), np.full_like(red, 60)], axis=1)
@@ -434,20 +434,6 @@ class RerunLog:
                 print(f"rerun: could not stream to the viewer ({err}); is it running? "
                       "--rerun-save FILE.rrd records without one.", file=sys.stderr)  # fmt: skip
         self.rr.disconnect(recording=self.rec)
-
-
-def ir_rays(ir: Any, pose: np.ndarray) -> np.ndarray:
-    """(n, 8, 2, 2) start and end points of the eight full-range rays of
-    :meth:`turni_env.ir.IRArray.rays` at each of the n poses (x, y, theta), vectorised (the same
-    operations in the same order), so a run's rays go to Rerun in one ``send_columns`` call."""
-    mount, beam = np.asarray(ir.mount), np.asarray(ir.beam)  # (8, 2) each, body frame
-    x, y = pose[:, 0:1], pose[:, 1:2]
-    c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
-    sx = x + c * mount[:, 0] - s * mount[:, 1]
-    sy = y + s * mount[:, 0] + c * mount[:, 1]
-    ex = sx + ir.range * (c * beam[:, 0] - s * beam[:, 1])
-    ey = sy + ir.range * (s * beam[:, 0] + c * beam[:, 1])
-    return np.stack([np.stack([sx, sy], axis=-1), np.stack([ex, ey], axis=-1)], axis=2)
 
 
 def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:

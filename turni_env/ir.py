@@ -98,6 +98,19 @@ class IRArray:
             out.append(((sx, sy), (sx + r * (c * bx - s * by), sy + r * (s * bx + c * by))))
         return out
 
+    def rays_at(self, pose: np.ndarray) -> np.ndarray:
+        """(n, 8, 2, 2) start and end world points of the eight rays at full range at each of the n
+        poses (x, y, theta): :meth:`rays` vectorised (the same operations in the same order), so a run's
+        rays can be drawn in one call (agents.rerun_log logs them as one column)."""
+        mount, beam = np.asarray(self.mount), np.asarray(self.beam)  # (8, 2) each, body frame
+        x, y = pose[:, 0:1], pose[:, 1:2]
+        c, s = np.cos(pose[:, 2:3]), np.sin(pose[:, 2:3])
+        sx = x + c * mount[:, 0] - s * mount[:, 1]
+        sy = y + s * mount[:, 0] + c * mount[:, 1]
+        ex = sx + self.range * (c * beam[:, 0] - s * beam[:, 1])
+        ey = sy + self.range * (s * beam[:, 0] + c * beam[:, 1])
+        return np.stack([np.stack([sx, sy], axis=-1), np.stack([ex, ey], axis=-1)], axis=2)
+
     def distances(self, space: pymunk.Space, x: float, y: float, c: float, s: float) -> list[float]:
         """(8,) distances in m, ``ir_range`` where a ray hits nothing."""
         r = self.range

@@ -138,11 +138,10 @@ def test_turni_v0_logs_the_robot(tmp_path):
 
 def test_turni_ir_rays_are_logged_at_every_step_as_the_sensor_model_draws_them(tmp_path):
     """TurniIR-v0's eight rays go to Rerun as one column: every step holds the eight (start, end)
-    segments of IRArray.rays at the traced pose (the vectorised ir_rays equals it), coloured by
+    segments of IRArray.rays at the traced pose (the vectorised IRArray.rays_at equals it), coloured by
     the reading."""
     from rerun.chunk import RrdReader
 
-    from agents.rerun_log import ir_rays
     from turni_env.ir import IRArray
     from turni_env.turni import BODY_RADIUS
 
@@ -152,7 +151,7 @@ def test_turni_ir_rays_are_logged_at_every_step_as_the_sensor_model_draws_them(t
     pose = trace.pose[:, 0].astype(np.float64)
     ir = IRArray(BODY_RADIUS, 0.05, 0.01)
     reference = np.array([ir.rays(x, y, np.cos(th), np.sin(th)) for x, y, th in pose])
-    np.testing.assert_array_equal(ir_rays(ir, pose), reference)
+    np.testing.assert_array_equal(ir.rays_at(pose), reference)
     log = RerunLog("save", tmp_path / "ir.rrd", world=True, arena_size=loop.world.arena_size, sensors=True)
     log.log_trace(trace)
     log.close()
