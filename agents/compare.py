@@ -73,11 +73,13 @@ def make_task(
     traces: str | Path | None,
     label: str = "",
     learning_params: Any = None,
+    first_seed: int = 0,
 ) -> dict[str, Any]:
     """The JSON-able task of one pair (its key covers every parameter). ``strategy`` may end in
     ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``.
     ``learning_params`` only for a learnt controller, so the keys of the fixed controllers' tasks stay
-    as they were."""
+    as they were. ``first_seed`` K runs the seeds K .. K + seeds - 1 (stored only when K != 0, so the
+    keys of the runs on seeds 0 .. N-1 stay as they were)."""
     from agents.learning import LEARNING_RULES
 
     base, gate = split_strategy(strategy)
@@ -88,6 +90,8 @@ def make_task(
     extra = {}
     if str(controller).strip().lower() in LEARNING_RULES:
         extra["learning_params"] = asdict(learning_params or LearningParams())
+    if int(first_seed) != 0:
+        extra["first_seed"] = int(first_seed)
     return {**extra,
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
@@ -106,7 +110,8 @@ def trace_file(task: dict[str, Any]) -> Path | None:
 
 def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Run one pair over its seeds; write its traces; return one row per seed."""
-    seeds = list(range(int(task["seeds"])))
+    first = int(task.get("first_seed", 0))
+    seeds = list(range(first, first + int(task["seeds"])))
     loop = build_loop(
         task["env"],
         make_any_controller(

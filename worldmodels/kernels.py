@@ -44,7 +44,8 @@ from worldmodels.params import (
 
 LINEAR, TANH, SIGMOID = 0, 1, 2  # activation codes (index in network.ACTIVATIONS)
 T_SIZE, T_UOFF, T_ACT, T_BIAS, T_WOFF = 0, 1, 2, 3, 4  # columns of the layout table
-R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM = 0, 1, 2, 3, 4, 5  # index in params.RULES
+# index in params.RULES
+R_BACKPROP, R_GIANT, R_BACKMODEL, R_NOBP, R_FULLBP, R_SIM, R_QUERY = 0, 1, 2, 3, 4, 5, 6
 PENALTY_TOL = 1e-6  # eq. 4.6 variant: stop when a step lowers F_lambda by less than this fraction
 ACCEPT_TOL = 1e-9  # a shift step must lower F by more than this fraction to count as a decrease
 LS_MARGIN = 1e-6  # linesearch aims at gamma F(0) (1 - LS_MARGIN), so rounding cannot leave F a hair above it
@@ -440,7 +441,9 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aor
     """Alg. 4: BACKMODELGIANT on each 2-layer sub-network, output layer first; the virtual
     activations of layer l-1 become the targets of the sub-network below (§4.4.1).
     On entry A, Z are the activations at the real input. Returns (iterations summed over the
-    sub-networks, hit_max of any); v_in: the input shift. BACKMODELFULLBP's BACKPROP step is the caller's."""
+    sub-networks, hit_max of any); v_in: the input shift. BACKMODELFULLBP's BACKPROP step is the caller's.
+    variant R_QUERY (backmodel-query, not in the thesis): the same shifts, no weight step at all here (the
+    caller takes BACKPROP's step at the real input)."""
     L, n0 = tab.shape[0] - 1, tab[0, T_SIZE]
     flat, eta, alpha, decay = prm[r, P_FLAT], prm[r, P_ETA], prm[r, P_MOMENTUM], prm[r, P_DECAY]
     for u in range(A.shape[0]):
@@ -460,7 +463,8 @@ def _layerwise_step(W, M, r, tab, bv, prm, A, Z, D, dA, v, vnew, x0, y, tgt, Aor
         it, F, e0, hit_l = _shift_loop(W, r, tab, bv, A, Z, D, dA, v, vnew, x0, tgt, l - 1, l, prm)
         total += it
         hit = hit or hit_l
-        _update(W, M, r, tab, bv, A, D, l, eta, alpha, decay)  # eq. 4.26 on this sub-network
+        if variant != R_QUERY:  # backmodel-query: the shift is only a query, no step at the virtual input
+            _update(W, M, r, tab, bv, A, D, l, eta, alpha, decay)  # eq. 4.26 on this sub-network
         if variant == R_BACKMODEL:
             _update(W, M, r, tab, bv, Aorig, Dpre, l, eta, alpha, decay)
         if l > 1:
@@ -576,7 +580,9 @@ def learn_kernel(rule, W, M, tab, bv, prm, X, T, active, V, ITER, ERR, HIT):
             if rule in (R_GIANT, R_FULLBP):  # re-activate at the real input (§4.5.1)
                 _set_input(A, Z, xb, n0)
                 _forward(W, r, tab, bv, A, Z, 0, L)
-            if rule in (R_BACKPROP, R_GIANT, R_FULLBP):  # Alg. 1 lines 7-11
+            # backmodel-query: the weights did not change, and _layerwise_step restored the activations at
+            # the real input, so BACKPROP's step follows on them directly
+            if rule in (R_BACKPROP, R_GIANT, R_FULLBP, R_QUERY):  # Alg. 1 lines 7-11
                 _out_delta(A, D, tab, L, y, flat)
                 _backward(W, r, tab, A, D, 1, L, flat)
                 _update_all(W, M, r, tab, bv, A, D, prm)

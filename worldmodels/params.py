@@ -21,6 +21,9 @@ RULES: tuple[str, ...] = (
     "backmodel-nobp",
     "backmodel-fullbp",
     "backmodelsim",
+    # not in the thesis (issue 20): BACKPROP's step at the real input (y_{t-1}, x_t); BACKMODEL's layer-wise
+    # shift only as the query that gives the virtual value (docs/interpretation/worldmodels.md)
+    "backmodel-query",
 )
 
 # Columns of the packed per-replica parameter table; the kernels read them by these indices.

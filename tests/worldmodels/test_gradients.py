@@ -122,19 +122,20 @@ def _layerwise_reference(variant: str, spec, w, x, y):
 
         u = -EPS0 / 2 * slope * ref.fd_grad(lambda u, w=w, f=sub_error: f(w, u), np.zeros_like(a))
         w_before = w.copy()
-        w = w - ETA / 2 * ref.fd_grad(lambda q, u=u, f=sub_error: f(q, u), w, mask)  # eq. 4.26 here
+        if variant != "backmodel-query":  # the query-only learner takes no step at the virtual input
+            w = w - ETA / 2 * ref.fd_grad(lambda q, u=u, f=sub_error: f(q, u), w, mask)  # eq. 4.26 here
         if variant == "backmodel":  # local BP step with the error before shifting
             w = w - ETA / 2 * ref.fd_grad(lambda q, u=u, f=sub_error: f(q, 0 * u), w_before, mask)
         if l > 1:
             target = a + u
         else:
             v_in = u
-    if variant == "backmodel-fullbp":
+    if variant in ("backmodel-fullbp", "backmodel-query"):
         w = _bp(spec, w, x, y)
     return w, v_in
 
 
-@pytest.mark.parametrize("variant", ["backmodel", "backmodel-nobp", "backmodel-fullbp"])
+@pytest.mark.parametrize("variant", ["backmodel", "backmodel-nobp", "backmodel-fullbp", "backmodel-query"])
 @pytest.mark.parametrize("name", list(SPECS))
 def test_layerwise_rules(variant, name):
     spec, w, x, y = _case(name)

@@ -185,3 +185,21 @@ def test_backward_modelling_solves_4_parity_from_small_weights_where_backprop_do
     }
     assert solved["backprop"] == 0.0
     assert solved["backmodel-fullbp"] >= 0.75
+
+
+@pytest.mark.parametrize("spec", [SPEC, LINEAR])
+def test_backmodel_query_learns_as_backprop_and_shifts_as_backmodel(spec):
+    """backmodel-query (issue 20): its weights follow BACKPROP on the same stream bit for bit, and the
+    shift it reports at every step is BACKMODEL's shift for the weights before that step."""
+    X, T = _stream(spec, 15, 5)
+    query, bp = _net(spec), _net(spec)
+    lq = make_learner("backmodel-query", query, LearnParams())
+    lb = make_learner("backprop", bp, LearnParams())
+    for s in range(15):
+        probe = Network(spec, query.W.copy())
+        want = make_learner("backmodel", probe, LearnParams()).learn(X[s], T[s])
+        got = lq.learn(X[s], T[s])
+        lb.learn(X[s], T[s])
+        assert np.array_equal(query.W, bp.W)
+        _assert_same(got, want)
+    assert np.abs(got.v).max() > 0  # it did shift

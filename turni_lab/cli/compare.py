@@ -42,7 +42,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         help="comma-separated strategy/learner pairs; a strategy with the suffix +gate "
         f"runs with the remedy (--gate, e.g. middle+gate/backmodel). Default: {DEFAULT_RUNS}.",
     )
-    parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (0 .. N-1). Default: 25.")
+    parser.add_argument("--seeds", type=int, default=None, help="seeds per pair (K .. K+N-1). Default: 25.")
+    parser.add_argument(
+        "--first-seed",
+        type=int,
+        default=None,
+        metavar="K",
+        help="first seed K: the seeds K .. K+N-1 (a held-out run is one flag). Default: 0.",
+    )
     parser.add_argument("--out", default=None, metavar="DIR", help="output folder. Default: runs/compare.")
     parser.add_argument("--backend", default=None, choices=["process", "inline", "ray"],
                         help="where the pairs run: a local process pool, this process, or Ray (a local "
@@ -64,7 +71,8 @@ def main(args: argparse.Namespace) -> int:
     from agents.world import check_env_id
 
     try:
-        allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "out": 0, "backend": 0, "workers": 0, "sb3_seeds": 0}
+        allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "first_seed": 0, "out": 0, "backend": 0, "workers": 0,
+                   "sb3_seeds": 0}  # fmt: skip
         config = read_config(args, allowed)
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
@@ -78,6 +86,9 @@ def main(args: argparse.Namespace) -> int:
             )
         pairs = parse_pairs(runs)
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
+        first_seed = option(args, config, "first_seed", 0)
+        if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
+            raise ValueError(f"first-seed must be an integer >= 0, got {first_seed!r}")
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         out = check_output(option(args, config, "out", "runs/compare"), "--out", "dir")
         assert out is not None, "--out has a default (runs/compare), so check_output cannot return None"
@@ -105,11 +116,26 @@ def main(args: argparse.Namespace) -> int:
     from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
     tasks = [
-        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp)
+        make_task(
+            env,
+            controller,
+            s,
+            lr,
+            seeds,
+            steps,
+            sp,
+            mp,
+            wp,
+            cp,
+            out / "traces",
+            learning_params=lp,
+            first_seed=first_seed,
+        )
         for s, lr in pairs
     ]
     params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
-              "seeds": seeds, "steps": steps, "backend": backend, "workers": workers, "sb3_seeds": sb3_seeds,
+              "seeds": seeds, "first_seed": first_seed, "steps": steps, "backend": backend,
+              "workers": workers, "sb3_seeds": sb3_seeds,
               **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp)}  # fmt: skip
     write_config(out, params, "compare")
     finished = set(read_results(out, repair=False)) if (out / RESULTS).exists() else set()
@@ -130,14 +156,18 @@ def main(args: argparse.Namespace) -> int:
     wall = time.perf_counter() - start
     entries = summarize_pairs(tasks, result_rows)
     summary = {
-        "env": env, "controller": controller, "seeds": seeds, "steps": steps, "wall_seconds": round(wall, 2),
+        "env": env, "controller": controller, "seeds": seeds,
+        "seed_range": [first_seed, first_seed + seeds - 1],
+        "steps": steps, "wall_seconds": round(wall, 2),
         "reused_pairs": reused,
         "averages": "second half of each run; mean and std over seeds; diverged = count of replicas with a "
                     "non-finite value (excluded from the means)",
         "parameters": params, **provenance(), "runs": entries,
     }  # fmt: skip
     write_json(out / "summary.json", summary)
-    print(f"\n{env}, controller {controller}, {seeds} seeds x {steps} steps per pair "
+    print(f"\n{env}, controller {controller}, {seeds} seeds ({first_seed}-{first_seed + seeds - 1}) "
+          f"x {steps} "
+          "steps per pair "
           f"(second-half averages, mean over seeds):\n")  # fmt: skip
     print(table(entries))
     print("\nHow the seeds split (second-half det; the mean above averages over these groups):")

@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=int, default=None, help="runs per configuration. Default: 25 (thesis)."
     )
+    parser.add_argument("--first-seed", type=int, default=None, metavar="K",
+                        help="chapter 6: the seeds K .. K+N-1 (the chapter's runs and the basin map; a "
+                        "held-out run is one flag). Default: 0.")  # fmt: skip
     parser.add_argument("--backend", default=None,
                         help="process (default), ray (a local Ray's services listen on all network "
                         "interfaces) or inline")  # fmt: skip
@@ -77,8 +80,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
-           "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False), "basins": (bool, False)}  # fmt: skip
+           "first_seed": (int, 0), "backend": (str, "process"), "workers": (int, None),
+           "finished_only": (bool, False), "sb3": (bool, False), "basins": (bool, False)}  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
@@ -95,6 +98,13 @@ def main(args: argparse.Namespace) -> int:
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.first_seed < 0:
+        print(f"turni figures: error: --first-seed must be >= 0, got {args.first_seed}", file=sys.stderr)
+        return 2
+    if args.first_seed and args.chapter != 6:
+        print(f"turni figures: error: --first-seed is for chapter 6, got --chapter {args.chapter}",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.backend not in ("process", "ray", "inline"):
         print(
@@ -155,7 +165,7 @@ def main(args: argparse.Namespace) -> int:
     else:
         kwargs.update(sb3=args.sb3)
         if args.chapter == 6:
-            kwargs.update(basins=args.basins)
+            kwargs.update(basins=args.basins, first_seed=args.first_seed)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:

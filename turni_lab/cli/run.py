@@ -59,7 +59,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--strategy", default=None, help="passive, middle, far, farlimit or faradapt. "
                         "Default: farlimit.")  # fmt: skip
     parser.add_argument("--learner", default=None, help="backprop, backmodelgiant, backmodel, "
-                        "backmodel-nobp, backmodel-fullbp or backmodelsim. Default: backmodel.")  # fmt: skip
+                        "backmodel-nobp, backmodel-fullbp, backmodelsim or backmodel-query (BACKPROP's step, "
+                        "BACKMODEL's shift only as the query). Default: backmodel.")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None, help="seed of the run. Default: 0.")
     rerun = parser.add_argument_group("Rerun").add_mutually_exclusive_group()
     rerun.add_argument("--rerun", choices=["spawn"], default=None,

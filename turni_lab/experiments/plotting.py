@@ -24,6 +24,7 @@ RULE_STYLES: dict[str, dict[str, Any]] = {
     "backmodel-nobp": {"color": "purple", "linestyle": ":"},
     "backmodel-fullbp": {"color": "green", "linestyle": (0, (3, 1, 1, 1, 1, 1))},
     "backmodelsim": {"color": "orange", "linestyle": ":"},
+    "backmodel-query": {"color": "teal", "linestyle": "--"},
 }
 
 

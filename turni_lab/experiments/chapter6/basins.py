@@ -55,10 +55,12 @@ def cell_name(cell: dict[str, Any]) -> str:
     return ", ".join(diff) if diff else "default"
 
 
-def tasks(seeds: int, steps: int, env: str = "TurniLinear-v0") -> list[dict[str, Any]]:
-    """One runner task per cell (Turni-v0: the default cell only, the pymunk loop is ~50x slower)."""
+def tasks(seeds: int, steps: int, env: str = "TurniLinear-v0", first_seed: int = 0) -> list[dict[str, Any]]:
+    """One runner task per cell (Turni-v0: the default cell only, the pymunk loop is ~50x slower), on the
+    seeds first_seed .. first_seed + seeds - 1 (the key "first_seed" only when it is not 0)."""
     chosen = cells() if env == "TurniLinear-v0" else [dict(DEFAULT)]
-    return [{"env": env, "seeds": int(seeds), "steps": int(steps), **c} for c in chosen]
+    extra = {"first_seed": int(first_seed)} if first_seed else {}
+    return [{"env": env, "seeds": int(seeds), "steps": int(steps), **extra, **c} for c in chosen]
 
 
 def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
@@ -75,7 +77,8 @@ def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
         labels += [label] * n
         names += [strategy] * n
         params += [StrategyParams(**kw)] * n
-    seeds = list(range(n)) * len(STRATEGIES)
+    first = int(task.get("first_seed", 0))
+    seeds = list(range(first, first + n)) * len(STRATEGIES)
     loop = build_loop(
         task["env"], make_controller(task["controller"]), names, ["backmodel"] * len(names), seeds, params,
         ModelParams(init=task["init"], damping=float(task["damping"])),
@@ -117,12 +120,14 @@ def table(rows: list[dict[str, Any]], env: str = "TurniLinear-v0") -> dict[str, 
 
 
 def run(out_dir: Path, seeds: int = 100, steps: int = 20000, backend: str = "process",
-        workers: int | None = None, env: str = "TurniLinear-v0") -> list[dict[str, Any]]:  # fmt: skip
+        workers: int | None = None, env: str = "TurniLinear-v0",
+        first_seed: int = 0) -> list[dict[str, Any]]:  # fmt: skip
     """Run (or resume) the map into ``out_dir`` (results.jsonl); returns every row."""
     from turni_lab.experiments.runner import run_tasks
 
-    return run_tasks(run_cell, tasks(seeds, steps, env), Path(out_dir), backend=backend, workers=workers,
-                     desc=f"basin map ({seeds} seeds x {steps} steps per strategy and cell)")  # fmt: skip
+    desc = f"basin map ({seeds} seeds x {steps} steps per strategy and cell)"
+    return run_tasks(run_cell, tasks(seeds, steps, env, first_seed), Path(out_dir), backend=backend,
+                     workers=workers, desc=desc)  # fmt: skip
 
 
 # The escape test (docs/interpretation/loop.md, "Basin (b)"): from a constructed wrong-signed W, which

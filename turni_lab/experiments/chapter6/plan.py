@@ -3,6 +3,7 @@ thesis-given constants (high damping, Fig. 6.5's thresholds, the investigation's
 
 from __future__ import annotations
 
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -12,8 +13,8 @@ SIGMAS = (0.1, 0.2)  # noise levels of the investigation (the default is 0.05; t
 BLOCK = 20  # chapter-6 traces are stored as 20-step block means
 
 
-def _task(strategy: str, learner: str, runs: Path, seeds: int, steps: int, controller: str = "turni",
-          **overrides: Any) -> dict[str, Any]:  # fmt: skip
+def _one(strategy: str, learner: str, runs: Path, seeds: int, steps: int, controller: str = "turni",
+          first_seed: int = 0, **overrides: Any) -> dict[str, Any]:  # fmt: skip
     """The task of one configuration; overrides name fields of the parameter dataclasses."""
     from agents.compare import make_task
     from agents.controllers import ControllerParams
@@ -35,14 +36,25 @@ def _task(strategy: str, learner: str, runs: Path, seeds: int, steps: int, contr
     label = f"{strategy}/{learner}" + ("" if controller == "turni" else f" {controller}")
     label += "".join(f" {k}={v}" for k, v in sorted(overrides.items()))
     task = make_task(
-        "TurniLinear-v0", controller, strategy, learner, seeds, steps, *parts, runs / "traces", label
+        "TurniLinear-v0",
+        controller,
+        strategy,
+        learner,
+        seeds,
+        steps,
+        *parts,
+        runs / "traces",
+        label,
+        first_seed=first_seed,
     )
     task["trace_block"] = BLOCK
     return task
 
 
-def plan(runs: Path, seeds: int, steps: int) -> dict[str, dict[str, Any]]:
-    """name -> task of every configuration of the chapter (shared ones appear once)."""
+def plan(runs: Path, seeds: int, steps: int, first_seed: int = 0) -> dict[str, dict[str, Any]]:
+    """name -> task of every configuration of the chapter (shared ones appear once), on the seeds
+    first_seed .. first_seed + seeds - 1."""
+    _task = partial(_one, first_seed=first_seed)
     t = {
         "bp": _task("passive", "backprop", runs, seeds, steps),
         "bm": _task("passive", "backmodel", runs, seeds, steps),

@@ -31,14 +31,14 @@ def sb3_section(out: Path) -> list[str]:
 
 def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, Any]],
                  figures: dict[str, Path], seeds: int, steps: int, quick: bool,
-                 wall: float, basin_lines: list[str] | None = None) -> Path:  # fmt: skip
+                 wall: float, basin_lines: list[str] | None = None, first_seed: int = 0) -> Path:  # fmt: skip
     found = claims(t, rows)
     n_ok = sum(v == "reproduces" for c in found.values() for _, _, v in c)
     n_all = sum(len(c) for c in found.values())
     lines = [
         "# Chapter 6 reproduced: active learning in the sensorimotor loop (TurniLinear-v0)",
         "",
-        f"{seeds} seeds x {steps} steps per configuration"
+        f"{seeds} seeds ({first_seed}-{first_seed + seeds - 1}) x {steps} steps per configuration"
         f"{' (quick run: numbers are rough)' if quick else ''}; "
         f"{len({_key(v) for v in t.values()})} configurations ({wall:.0f} s in this invocation; finished "
         "configurations in runs/ are reused). Measures are second-half "
@@ -78,14 +78,16 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
 
 
 def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "process",
-         workers: int | None = None, sb3: bool = False, basins: bool = False) -> Path:  # fmt: skip
+         workers: int | None = None, sb3: bool = False, basins: bool = False,
+         first_seed: int = 0) -> Path:  # fmt: skip
     """Run every chapter-6 configuration, draw Figs 6.3-6.7 and write ``out_dir/report.md`` (returned).
 
     sb3: also run the comparison with PPO curiosity and random actions (experiments.rl_compare, the rl
     extra) into ``out_dir/sb3``; its report becomes the last section (a finished one is reused).
     basins: also run (or resume) the basin map (chapter6.basins, 100 seeds per strategy and cell, ~5 min
     on 2 cores) into ``out_dir/basins``. Without it the report includes the cells already finished there
-    and says which were run; with none, how to run it.
+    and says which were run; with none, how to run it. first_seed K: every run (and the basin map) on the
+    seeds K .. K+N-1, so a held-out report is one flag; the report names the seeds.
     """
     import time
 
@@ -97,7 +99,7 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
     steps = 4000 if quick else 20000
     seeds = min(seeds, 5) if quick else seeds
     runs = out / "runs"
-    t = plan(runs, seeds, steps)
+    t = plan(runs, seeds, steps, first_seed)
     unique = list({_key(task): task for task in t.values()}.values())
     start = time.perf_counter()
     rows = run_tasks(
@@ -113,10 +115,12 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
 
         rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
     return write_report(out, t, rows, figures, seeds, steps, quick, wall,
-                        basin_map(out, quick, backend, workers, run=basins))  # fmt: skip
+                        basin_map(out, quick, backend, workers, run=basins, first_seed=first_seed),
+                        first_seed)  # fmt: skip
 
 
-def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bool = True) -> list[str]:
+def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bool = True,
+              first_seed: int = 0) -> list[str]:  # fmt: skip
     """The basin map (chapter6.basins) in ``out/basins``: its figure and the report's section.
 
     run: run (or resume) it first; otherwise only the cells already finished in ``out/basins`` are shown
@@ -128,8 +132,10 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
     seeds, steps = (5, 2000) if quick else (100, 20000)
     v0_seeds, v0_steps = (2, 300) if quick else (20, 10000)  # pymunk: ~50x the linear world's cost
     if run:
-        basins.run(out / "basins", seeds, steps, backend, workers)
-        basins.run(out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0")
+        basins.run(out / "basins", seeds, steps, backend, workers, first_seed=first_seed)
+        basins.run(
+            out / "basins", v0_seeds, v0_steps, backend, workers, env="Turni-v0", first_seed=first_seed
+        )
         basins.run_escape(out / "basins" / "escape", *((5, 1000) if quick else (20, 5000)))
     rows = [r for rs in read_results(out / "basins", repair=False).values() for r in rs]
     linear = [r for r in rows if r.get("env") == "TurniLinear-v0"]
@@ -139,6 +145,7 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
                 f"Not run for this report: {how} runs it (100 seeds x 20,000 steps per strategy and cell, "
                 "~5 min on 2 cores, resumable) and adds it here.", ""]  # fmt: skip
     seed_text, step_text = _sizes(linear)  # as run: "100", or "5-100" when runs differ
+    seed_text += f" (seeds {min(r['seed'] for r in linear)}-{max(r['seed'] for r in linear)})"
     tab = basins.table(linear)
     image = basins.figure(tab, out / "figures" / "basin_map.png")
     v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
