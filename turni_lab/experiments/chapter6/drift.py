@@ -95,7 +95,7 @@ def figure(path, gamma: float = 0.5, eta: float = 0.1, Y: float = 0.49, sigma: f
         old[lam_line < 0],
         ":",
         color="grey",
-        label="round-1 formula (shift step only)",
+        label="round-2 doc formula (shift step only)",
     )
     ls = lambda_star(gamma)
     ax.axvline(ls, color="red", linewidth=0.8, linestyle="--", label=f"lambda* = {ls:.3f}")
@@ -106,3 +106,26 @@ def figure(path, gamma: float = 0.5, eta: float = 0.1, Y: float = 0.49, sigma: f
     ax.legend(fontsize=6, loc="lower right")
     return save(fig, path, title=f"Basin (b): drift of the 1x1 learner (gamma {gamma}, eta {eta}, E y^2 {Y}, "
                 f"sigma {sigma})")  # fmt: skip
+
+
+def report_lines(out, figures_dir) -> list[str]:  # noqa: ANN001
+    """The chapter-6 report's section: the figure and the numbers at a few gains."""
+    image = figure(figures_dir / "basin_drift.png")
+    gains = np.array([-0.3, -0.15, -0.1])
+    meas = measured(gains, 40000)
+    lines = [
+        "### Basin (b): the drift of the learner as implemented", "",
+        "The mean one-step change of a 1x1 linear model under the real learner (worldmodels' kernel, the "
+        "loop's shift settings; 20,000 draws per gain, y ~ N(0, 0.49), x = y + n, sigma 0.05, eta 0.1, "
+        "gamma 0.5) against the drift with both BACKMODEL steps, E dl = eta [(1 + sqrt g)(1 - l) Y + "
+        "c ((1 - l)^2 Y + sigma^2) / l], c = sqrt g (1 - sqrt g), and against the round-2 formula (the "
+        f"shift step only). The command-driven drift has a stable point of the wrong sign at lambda* = "
+        f"{lambda_star():.3f}; backmodel-query's drift is LMS's (docs/interpretation/loop.md, 'Basin (b)').",
+        "", f"![basin drift]({image.relative_to(out)})", "",
+        "| gain | measured (40,000 draws) | predicted, both steps | round-2 formula |", "|---|---|---|---|",
+    ]  # fmt: skip
+    for g, m in zip(gains, meas, strict=True):
+        lines.append(
+            f"| {g} | {m:+.4f} | {float(predicted(g)):+.4f} | {float(predicted(g, rule='round1')):+.4f} |"
+        )
+    return lines + [""]

@@ -114,9 +114,12 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 25, backend: str = "pr
         from turni_lab.experiments import rl_compare
 
         rl_compare.main(out / "sb3", quick=quick, seeds=min(seeds, 5))
-    return write_report(out, t, rows, figures, seeds, steps, quick, wall,
-                        basin_map(out, quick, backend, workers, run=basins, first_seed=first_seed),
-                        first_seed)  # fmt: skip
+    from turni_lab.experiments.chapter6 import drift
+
+    basin_lines = drift.report_lines(out, figs) + basin_map(
+        out, quick, backend, workers, run=basins, first_seed=first_seed
+    )
+    return write_report(out, t, rows, figures, seeds, steps, quick, wall, basin_lines, first_seed)
 
 
 def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bool = True,
