@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed
 # torch is pinned: an unpinned torch pulls a multi-GB CUDA build (docs/dependencies.md).
 TORCH  := torch==2.13.0
-DEMO_RUNS := passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel,middle+gate/backmodel,far+gate/backmodel,farlimit+gate/backmodel,faradapt+gate/backmodel
+DEMO_RUNS := passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel,middle/backmodel-query,far/backmodel-query,farlimit/backmodel-query,faradapt/backmodel-query
 
 .PHONY: setup demo test bench lint clean
 

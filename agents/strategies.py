@@ -88,8 +88,11 @@ class StrategyParams:
         metadata={
             "help": "remedy for the wrong-signed basin (not in the thesis): FARADAPT's adaptive threshold "
             "rho_t (eq. 6.13, rate beta, start rho0) gates MIDDLE, FAR, FARLIMIT: active only while "
-            "|v| > rho_t (FARADAPT: no change). Off: the thesis's strategies bit for bit. "
-            "docs/interpretation/loop.md, 'The gate'.",
+            "|v| > rho_t (FARADAPT: no change). Off: the thesis's strategies bit for bit. Not recommended "
+            "since issue 20's grid: on MIDDLE it erases the strategy (active on 0.24-0.54 of the steps) "
+            "and in some cells (sigma ~0.2) leaves up to 0.47 of the seeds wrong-signed; the recommended "
+            "remedy is the learner backmodel-query. docs/interpretation/loop.md, 'The gate', "
+            "'The pre-registered grid'.",
             "range": "true / false",
         },
     )

@@ -288,6 +288,7 @@ def report_lines(rows: list[dict[str, Any]]) -> list[str]:
     tab = table(rows)
     dec = decide(tab)
     v = dec["verdicts"]
+    tab = {c: e for c, e in tab.items() if e}  # cells whose tabula-rasa task has finished
     n_lin = sum(1 for c in tab if not c.startswith("v0-"))
     lines = [
         "## The pre-registered grid (issue 20)", "",
