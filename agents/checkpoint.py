@@ -25,6 +25,9 @@ from typing import Any
 import numpy as np
 
 FORMAT = "turni-loop-checkpoint/1"
+# no value of a loop's state comes near this (weights, noise, commands in [-1, 1]); a larger one is a
+# crafted or corrupt file, and would overflow the run within steps
+MAX_ABS = 1e12
 
 
 def _flatten(tree: dict[str, Any], prefix: str, arrays: dict[str, np.ndarray], meta: dict[str, Any]) -> None:
@@ -114,7 +117,7 @@ def load(path: str | Path, loop: Any = None, controller: Any = None) -> Any:
             loop = rebuild(config, controller)
         check_state(state, loop.state_dict())
         loop.load_state_dict(state)
-    except (ValueError, TypeError, KeyError, IndexError) as err:
+    except (ValueError, TypeError, KeyError, IndexError, AttributeError, NotImplementedError) as err:
         message = str(err) if isinstance(err, ValueError) else f"{type(err).__name__}: {err}"
         raise ValueError(f"{str(path)!r} is not a valid checkpoint of this loop: {message}") from None
     return loop
@@ -138,13 +141,15 @@ def check_state(state: Any, reference: Any, name: str = "") -> None:
             raise ValueError(f"{where}: expected an array, got {type(state).__name__}")
         if state.shape != reference.shape:
             raise ValueError(f"{where}: expected shape {reference.shape}, got {state.shape}")
-        kinds = "fi" if reference.dtype.kind == "f" else reference.dtype.kind  # ints load into floats
-        if state.dtype.kind not in kinds:
-            raise ValueError(f"{where}: expected dtype {reference.dtype}, got {state.dtype}")
+        if state.dtype.kind != reference.dtype.kind:  # an int array in a float's place loses nothing
+            raise ValueError(f"{where}: expected dtype {reference.dtype}, got {state.dtype}")  # ...or all
         if reference.dtype.kind == "f":
             bad = ~np.isfinite(state.astype(np.float64)) & np.isfinite(reference)
             if bad.any():
                 raise ValueError(f"{where}: {int(bad.sum())} non-finite values (NaN or inf)")
+            huge = np.isfinite(state) & (np.abs(state.astype(np.float64)) > MAX_ABS)
+            if huge.any():
+                raise ValueError(f"{where}: values beyond +-{MAX_ABS:g}, e.g. {state[huge].flat[0]!r}")
         if reference.dtype.kind == "i" and (state < 0).any():
             raise ValueError(f"{where}: negative values {state[state < 0][:3].tolist()}")
     elif isinstance(reference, (bool, str)):
@@ -156,12 +161,35 @@ def check_state(state: Any, reference: Any, name: str = "") -> None:
     elif isinstance(reference, float):
         if isinstance(state, bool) or not isinstance(state, (int, float)) or not math.isfinite(state):
             raise ValueError(f"{where}: expected a finite number, got {state!r}")
+        if abs(state) > MAX_ABS:
+            raise ValueError(f"{where}: expected a number within +-{MAX_ABS:g}, got {state!r}")
     elif isinstance(reference, list):
         if not isinstance(state, list) or len(state) != len(reference):
             raise ValueError(f"{where}: expected a list of {len(reference)}, got {str(state)[:60]}")
         for i, (s, r) in enumerate(zip(state, reference, strict=True)):
             if isinstance(r, (dict, list, int, float, str)):
                 check_state(s, r, f"{where}[{i}]")
+
+
+def _sine(c: dict[str, Any]) -> tuple[list[float], list[float], list[float]]:
+    """The recorded sine controller's (amplitude, omega, phase), each two finite numbers; amplitudes
+    in [-1, 1], frequencies > 0. ValueError naming the field otherwise."""
+    out = []
+    for name in ("amplitude", "omega", "phase"):
+        v = c.get(name)
+        ok = (
+            isinstance(v, list)
+            and len(v) == 2
+            and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
+        )
+        if ok and name == "amplitude":
+            ok = all(-1.0 <= x <= 1.0 for x in v)
+        if ok and name == "omega":
+            ok = all(0.0 < x <= MAX_ABS for x in v)
+        if not ok:
+            raise ValueError(f"controller/{name}: expected two finite numbers in range, got {str(v)[:60]}")
+        out.append([float(x) for x in v])
+    return out[0], out[1], out[2]
 
 
 def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
@@ -173,8 +201,12 @@ def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
 
     if not config:
         raise ValueError("the checkpoint records no configuration: pass the loop to restore into")
-    if config.get("env_id") == "Turni-v0":
-        raise ValueError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+    env_id = config.get("env_id")
+    if env_id != "TurniLinear-v0":
+        raise ValueError(
+            f"checkpoints of {env_id} runs are not supported (only TurniLinear-v0 runs resume: the "
+            "physics robots' pymunk space state is not saved)"
+        )
     if controller is None:
         c = config.get("controller")
         if not c:
@@ -184,7 +216,7 @@ def rebuild(config: dict[str, Any], controller: Any = None) -> Any:
 
             controller = LearningController(c["name"], LearningParams(**c["learning"]))
         else:
-            controller = SineController(c["amplitude"], c["omega"], c["phase"], name=c["name"])
+            controller = SineController(*_sine(c), name=c["name"])
     return build_loop(
         config["env_id"],
         controller,

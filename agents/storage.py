@@ -166,3 +166,131 @@ def decode_row(row: dict[str, Any]) -> dict[str, Any]:
         else:
             node[leaf] = float(text)
     return row
+
+
+# --- one folder, one command: the owner marker and the writer's lock --------------------------------
+
+OWNER_FILE = ".turni-owner.json"  # {"command": "compare"}: the command whose results the folder holds
+LOCK_FILE = ".turni.lock"  # flock-ed by the one process writing the folder (released when it ends)
+# files by which a folder written before the marker existed shows its command
+_LEGACY = {"trace.npz": "run", "traces": "compare", "report.md": "figures"}
+
+
+def folder_owner(folder: str | Path) -> str | None:
+    """The command that owns ``folder``: its marker, else its ``config.toml``'s first line
+    (``# turni compare: ...``), else a telltale file; None for a folder no command has written."""
+    folder = Path(folder)
+    try:
+        owner = json.loads((folder / OWNER_FILE).read_text(encoding="utf-8")).get("command")
+        if isinstance(owner, str):
+            return owner
+    except (OSError, ValueError, AttributeError):
+        pass
+    try:
+        with (folder / "config.toml").open(encoding="utf-8", errors="replace") as fh:
+            first = fh.readline()
+        if first.startswith("# turni ") and ":" in first:
+            return first[len("# turni ") :].split(":")[0].strip()
+    except OSError:
+        pass
+    for name, command in _LEGACY.items():
+        if (folder / name).exists():
+            return command
+    return None
+
+
+class FolderClaim:
+    """The right to write one output folder: an exclusive ``flock`` on ``folder/.turni.lock`` for this
+    process's lifetime (a second writer is refused at once; the kernel releases the lock when the process
+    ends, even by kill -9) and the marker naming the command. ValueError, before any work, when another
+    process holds the lock or ``folder`` belongs to another command (unless ``force``)."""
+
+    def __init__(self, folder: str | Path, command: str, force: bool = False) -> None:
+        import fcntl
+
+        self.folder = Path(folder)
+        owner = folder_owner(self.folder)
+        if owner is not None and owner != command and not force:
+            raise ValueError(
+                f"--out {str(self.folder)!r} holds the results of `turni {owner}`, not of `turni {command}`: "
+                "choose another folder (or --force to write into it anyway)"
+            )
+        self.folder.mkdir(parents=True, exist_ok=True)
+        self._fh = (self.folder / LOCK_FILE).open("a+")
+        try:
+            fcntl.flock(self._fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            self._fh.seek(0)
+            holder = self._fh.read().strip() or "another process"
+            self._fh.close()
+            raise ValueError(
+                f"--out {str(self.folder)!r} is being written by {holder}: wait until it ends "
+                "(two writers would do the same work twice and mix their rows)"
+            ) from None
+        self._fh.seek(0)
+        self._fh.truncate()
+        self._fh.write(f"turni {command} (pid {os.getpid()})\n")
+        self._fh.flush()
+        if owner != command:
+            write_json(self.folder / OWNER_FILE, {"command": command})
+        remove_stale_temporaries(self.folder)
+
+    def release(self) -> None:
+        if not self._fh.closed:
+            self._fh.close()
+
+
+def remove_stale_temporaries(folder: str | Path) -> list[Path]:
+    """Remove the ``.NAME.*.tmp`` files :func:`atomic_write` leaves when a process is killed mid-write
+    (only call it while holding the folder's :class:`FolderClaim`: then no writer is using them)."""
+    removed = []
+    for root in (Path(folder), *(p for p in Path(folder).iterdir() if p.is_dir())):
+        for tmp in root.glob(".*.tmp"):
+            with contextlib.suppress(OSError):
+                tmp.unlink()
+                removed.append(tmp)
+    return removed
+
+
+def check_space(folder: str | Path, need: int, what: str) -> None:
+    """ValueError before any work when ``folder``'s file system has less than ``need`` bytes free."""
+    probe = Path(folder).absolute()
+    while not probe.exists():
+        probe = probe.parent
+    free = os.statvfs(probe).f_bavail * os.statvfs(probe).f_frsize
+    if need > free:
+        raise ValueError(
+            f"{what} needs about {_size(need)} of disk space, but {str(probe)!r} has {_size(free)} free"
+        )
+
+
+def check_memory(need: int, what: str) -> None:
+    """ValueError before any work when ``need`` bytes exceed the memory this machine has available."""
+    available = _available_memory()
+    if available is not None and need > available:
+        raise ValueError(
+            f"{what} needs about {_size(need)} of memory, but {_size(available)} is available "
+            "(fewer --steps, or a run in parts with --checkpoint/--resume)"
+        )
+
+
+def _available_memory() -> int | None:
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KB", "MB", "GB", "TB"):
+        if n < 1024 or unit == "TB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024
+    return f"{n:.1f} PB"

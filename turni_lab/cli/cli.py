@@ -100,8 +100,29 @@ def _outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[
         kind = "dir" if action.dest in OUTPUT_DIRS else "file"
         path = check_output(value, action.option_strings[0] if action.option_strings else action.dest, kind)
         assert path is not None, "check_output returns the path it was given"
+        _check_name(path, action.option_strings[0] if action.option_strings else action.dest)
         paths.append(path if kind == "dir" else path.parent)
     return paths
+
+
+def _check_name(path: Path, flag: str) -> None:
+    """UsageError unless every part of ``path`` is a name the file system and UTF-8 can hold."""
+    try:
+        encoded = [part.encode("utf-8") for part in path.parts]
+    except UnicodeEncodeError:
+        raise UsageError(f"{flag}: expected a path of valid UTF-8 text, got {str(path)!r}") from None
+    parent = path.absolute().parent
+    while not parent.exists():
+        parent = parent.parent
+    try:
+        longest = os.pathconf(parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        longest = 255
+    for part in encoded:
+        if len(part) > longest:
+            raise UsageError(
+                f"{flag}: expected names of at most {longest} bytes, got one of {len(part)} in {str(path)!r}"
+            )
 
 
 def _missing_top(path: Path) -> Path | None:
@@ -180,6 +201,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BrokenPipeError:  # `turni run | head`: the reader left; no traceback
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         code = 141
+    except OSError as err:  # the disk (full, gone read-only) or the OS: one line, what failed
+        where = f"{err.filename}: " if err.filename else ""
+        print(f"turni {name}: error: {where}{err.strerror or err} (finished work written before it is "
+              "kept; the file being written was left as it was)", file=sys.stderr)  # fmt: skip
+        code = 1
+    except RecursionError:
+        print(f"turni {name}: error: an input is nested too deeply to be read", file=sys.stderr)
+        code = 2
+    except Exception as err:  # noqa: BLE001 - only the failures that say what was kept, e.g. a worker died
+        if not getattr(err, "one_line", False):
+            raise
+        print(f"turni {name}: error: {err}", file=sys.stderr)
+        code = 1
     finally:
         if code != 0:
             for top in tops:

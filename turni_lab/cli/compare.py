@@ -23,6 +23,8 @@ from turni_lab.cli.params import check_output, provenance, write_config
 from turni_lab.cli.run import (
     TOP_LEVEL,
     add_common_arguments,
+    add_force_argument,
+    check_controller_env,
     learning_parameters,
     option,
     parameters,
@@ -56,11 +58,34 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "~20-40 s per PPO run). Writes DIR/sb3/rl_compare.md and .json.")  # fmt: skip
     parser.add_argument("--sb3-seeds", type=int, default=None,
                         help="seeds of the --sb3 comparison. Default: 5.")  # fmt: skip
+    add_force_argument(parser)
+
+
+def check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params) -> None:  # noqa: ANN001
+    """Before any work: the pairs running at once fit in memory, their traces on the disk of ``out``,
+    config.toml can hold every parameter (ValueError naming what does not)."""
+    import os
+
+    from agents.storage import check_memory, check_space
+    from agents.types import Trace
+    from turni_lab.cli.params import config_toml
+
+    physical = env != "TurniLinear-v0"
+    one = Trace.empty(1, 1, pose=physical, contact=physical)
+    per_step = sum(a.nbytes for a in one.arrays().values())  # bytes per step and seed
+    at_once = 1 if backend == "inline" else min(workers or os.cpu_count() or 1, len(pairs))
+    what = f"{len(pairs)} pairs x {seeds} seeds x {steps} steps ({per_step} bytes per step and seed)"
+    check_memory(at_once * seeds * steps * per_step, f"{what}, {at_once} at once,")
+    check_space(out, len(pairs) * seeds * steps * per_step + (1 << 20), f"--out {out} ({what})")
+    config_toml(params, "compare")  # UsageError for a value TOML cannot hold
 
 
 def main(args: argparse.Namespace) -> int:
+    from dataclasses import asdict
+
     from agents.compare import make_task, parse_pairs
     from agents.learning import make_any_controller
+    from agents.storage import FolderClaim
     from agents.world import check_env_id
 
     try:
@@ -70,7 +95,7 @@ def main(args: argparse.Namespace) -> int:
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         lp = learning_parameters(args, config)
-        make_any_controller(controller, cp, lp)  # validates the name
+        check_controller_env(getattr(make_any_controller(controller, cp, lp), "name", ""), env)
         runs = option(args, config, "runs", DEFAULT_RUNS)
         if not isinstance(runs, str):
             raise ValueError(
@@ -93,11 +118,15 @@ def main(args: argparse.Namespace) -> int:
 
             if missing := missing_extra():
                 raise ValueError(f"--sb3: {missing}")
+        params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
+                  "seeds": seeds, "steps": steps, "backend": backend, "workers": workers,
+                  "sb3_seeds": sb3_seeds, **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp),
+                  **asdict(lp)}  # fmt: skip
+        check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params)
+        claim = FolderClaim(out, "compare", force=args.force)
     except ValueError as err:
         print(f"turni compare: error: {err}", file=sys.stderr)
         return 2
-
-    from dataclasses import asdict
 
     from agents.compare import run_pair, summarize_pairs, table, traces_current
     from agents.storage import task_key, write_json
@@ -108,9 +137,6 @@ def main(args: argparse.Namespace) -> int:
         make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp)
         for s, lr in pairs
     ]
-    params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
-              "seeds": seeds, "steps": steps, "backend": backend, "workers": workers, "sb3_seeds": sb3_seeds,
-              **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp)}  # fmt: skip
     write_config(out, params, "compare")
     finished = set(read_results(out, repair=False)) if (out / RESULTS).exists() else set()
     reused = [t["label"] for t in tasks if task_key(t) in finished and traces_current(t)]
@@ -147,6 +173,7 @@ def main(args: argparse.Namespace) -> int:
     note = f" (reused {len(reused)} finished pairs: {', '.join(reused)})" if reused else ""
     print(f"\nwall time {wall:.1f} s for {ran} pairs{note}; wrote {out / 'summary.json'}, "
           f"traces in {out / 'traces'}")  # fmt: skip
+    claim.release()  # the rows and traces are written; figures and --sb3 write their own files
     if not args.no_figures:
         from turni_lab.experiments.chapter6 import plot_pairs
 

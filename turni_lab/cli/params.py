@@ -136,6 +136,8 @@ def load_config(path: str | Path | None) -> dict[str, Any]:
         raise UsageError(f"config file {str(path)!r} cannot be read: {err.strerror or err}") from err
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
         raise UsageError(f"config file {str(path)!r} is not valid TOML: {err}") from err
+    except RecursionError:
+        raise UsageError(f"config file {str(path)!r} is nested too deeply to be a parameter file") from None
 
 
 _KINDS = {int: "an integer", float: "a finite number", str: "a string", bool: "true or false"}
@@ -232,46 +234,54 @@ def provenance() -> dict[str, str]:
     return {"version": version, "commit": commit}
 
 
-def _toml_value(value: Any) -> str:
-    import json
+def _toml_ready(value: Any, name: str) -> Any:
+    """``value`` as TOML can hold it: numpy values as Python ones, tuples as lists, None (the default)
+    left out of tables; a UsageError naming ``name`` for what TOML cannot hold (None in a list, text
+    that is not UTF-8, other types)."""
+    from agents.storage import _plain
 
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        return repr(value) if math.isfinite(value) else ("nan" if math.isnan(value) else repr(value))
-    if isinstance(value, str):
-        return json.dumps(value, ensure_ascii=False)
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    value = _plain(value)
     if isinstance(value, dict):
-        return "{" + ", ".join(f"{_toml_key(k)} = {_toml_value(v)}" for k, v in value.items()) + "}"
-    raise TypeError(f"cannot write a value of type {type(value).__name__} to TOML: {value!r}")
+        return {str(k): _toml_ready(v, f"{name}.{k}") for k, v in value.items() if v is not None}
+    if isinstance(value, (list, tuple)):
+        if any(v is None for v in value):
+            raise UsageError(f"{name}: TOML cannot hold a list with none in it, got {value!r}")
+        return [_toml_ready(v, f"{name}[{i}]") for i, v in enumerate(value)]
+    if isinstance(value, str):
+        try:
+            value.encode("utf-8")
+        except UnicodeEncodeError:
+            raise UsageError(f"{name}: expected text that is valid UTF-8, got {value!r}") from None
+        return value
+    if isinstance(value, (bool, int, float)):
+        return value
+    raise UsageError(f"{name}: TOML cannot hold a value of type {type(value).__name__}, got {value!r}")
 
 
-def _toml_key(key: str) -> str:
-    import json
-    import re
-
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
+def _comment(text: str) -> str:
+    """``text`` safe inside a TOML comment: control characters (a newline would end the comment and
+    start keys) escaped as ``\\n``, ``\\x7f`` ..."""
+    return "".join(c if c == "\t" or (c >= " " and c != "\x7f") else repr(c)[1:-1] for c in text)
 
 
 def config_toml(values: dict[str, Any], command: str) -> str:
-    """A flat TOML document of ``values`` (None values are left out: they mean "the default"), headed
-    by comments with the command, the package version and the git commit."""
+    """A flat TOML document of ``values`` written by tomli-w (None values are left out: they mean "the
+    default"), headed by comments with the command, the package version and the git commit.
+    UsageError naming the key of a value TOML cannot hold."""
+    import shlex
+
+    import tomli_w
+
     info = provenance()
+    argv = [a.encode("utf-8", "backslashreplace").decode("utf-8") for a in sys.argv]
     lines = [
         f"# turni {command}: every parameter of this run; `turni {command} --config THIS_FILE` repeats it",
         f"# turni-loop {info['version']}, git commit {info['commit']}",
-        f"# command line: {' '.join(sys.argv)}" if sys.argv and sys.argv[0] else "# (called from Python)",
+        "# command line: " + _comment(shlex.join(argv)) if argv and argv[0] else "# (called from Python)",
     ]
-    for key, value in values.items():
-        if value is None:
-            lines.append(f"# {key}: none (the default)")
-        else:
-            lines.append(f"{_toml_key(key)} = {_toml_value(value)}")
-    return "\n".join(lines) + "\n"
+    lines += [_comment(f"# {key}: none (the default)") for key, value in values.items() if value is None]
+    table = {str(k): _toml_ready(v, str(k)) for k, v in values.items() if v is not None}
+    return "\n".join(lines) + "\n" + tomli_w.dumps(table)
 
 
 def write_config(folder: str | Path, values: dict[str, Any], command: str) -> Path:

@@ -12,7 +12,9 @@ TOML ``--config`` file, command line first). Invalid input exits with status 2 b
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import difflib
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -73,11 +75,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--checkpoint", metavar="FILE.npz", default=None, help="save the agent at the end")
     parser.add_argument("--resume", metavar="FILE.npz", default=None,
                         help="continue a saved agent (its configuration; --steps more steps)")  # fmt: skip
+    add_force_argument(parser)
+
+
+def add_force_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--force", action="store_true",
+                        help="write into an --out folder that holds another command's results")  # fmt: skip
 
 
 def read_config(args: argparse.Namespace, allowed: dict[str, Any]) -> dict[str, Any]:
     """The TOML config, checked: every key is a parameter or one of ``allowed``'s names."""
-    import dataclasses
 
     config = load_config(args.config)
     from agents.learning import LearningParams
@@ -101,8 +108,11 @@ def option(args: argparse.Namespace, config: dict[str, Any], name: str, default:
 
 
 def parameters(args: argparse.Namespace, config: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
-    """(StrategyParams, ModelParams, WorldParams, ControllerParams); ValueError on invalid values."""
-    return tuple(dataclass_from_args(cls, args, config) for cls in _param_classes())  # type: ignore[return-value]
+    """(StrategyParams, ModelParams, WorldParams, ControllerParams); ValueError on invalid values.
+    The sine controller's comma lists in one spelling (:func:`canonical_numbers`)."""
+    sp, mp, wp, cp = (dataclass_from_args(cls, args, config) for cls in _param_classes())
+    lists = {k: canonical_numbers(getattr(cp, k)) for k in ("amplitude", "period", "phase")}
+    return sp, mp, wp, dataclasses.replace(cp, **lists)
 
 
 def learning_parameters(args: argparse.Namespace, config: dict[str, Any]) -> Any:
@@ -126,15 +136,19 @@ def progress_bar(total: int, disable: bool, desc: str) -> Any:
 
 
 def main(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from agents.learning import make_any_controller
     from agents.model import check_rule
     from agents.strategies import check_strategy_name
     from agents.world import check_env_id
 
     try:
-        config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0})
+        config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0, "resume": 0})
+        if args.resume is None and config.get("resume") is not None:  # a resumed run's config.toml
+            if not isinstance(config["resume"], str):
+                raise ValueError(
+                    f"config key 'resume': expected a checkpoint file name, got {config['resume']!r}"
+                )
+            args.resume = config["resume"]
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         strategy = check_strategy_name(option(args, config, "strategy", "farlimit"))
@@ -145,30 +159,78 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         lp = learning_parameters(args, config)
         controller = make_any_controller(option(args, config, "controller", TOP_LEVEL["controller"]), cp, lp)
-        rerun = rerun_target(args)
         if args.resume is not None:
-            loop, (env, strategy, learner, seed) = resumed_loop(args, config, controller, cp)
+            loop, (env, strategy, learner, seed) = resumed_loop(args, config, controller, cp, lp)
         else:
             from agents.loop import build_loop
 
+            check_controller_env(getattr(controller, "name", ""), env)
             loop = build_loop(env, controller, [strategy], [learner], [seed], sp, mp, wp)
         if args.checkpoint is not None:
             try:
                 loop.world.state_dict()
-            except NotImplementedError as err:
-                raise ValueError(f"--checkpoint: {err}") from None
+            except NotImplementedError:
+                raise ValueError(
+                    f"--checkpoint: checkpoints of {env} runs are not supported (the physics robot's "
+                    "pymunk space state is not saved; TurniLinear-v0 runs are)"
+                ) from None
+        name = (loop.config.get("controller") or {}).get("name") or getattr(loop.controller, "name", "policy")
+        values = {"env": env, "controller": name,
+                  "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
+        values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
+        values["learning_params"] = None if args.resume else dataclasses.asdict(lp)
+        values["parameters"] = run_parameters(loop, values, args.resume)
+        check_needs(args, loop, steps, values["parameters"])
+        claim = None
+        if args.out is not None:
+            from agents.storage import FolderClaim
+
+            claim = FolderClaim(args.out, "run", force=args.force)
+        rerun = rerun_target(args)
     except ValueError as err:
         print(f"turni run: error: {err}", file=sys.stderr)
         return 2
-    name = (loop.config.get("controller") or {}).get("name") or getattr(loop.controller, "name", "policy")
-    values = {"env": env, "controller": name,
-              "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
-    values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
-    return _run(args, loop, values, rerun)
+    try:
+        return _run(args, loop, values, rerun)
+    finally:
+        if claim is not None:
+            claim.release()
+
+
+def check_controller_env(name: str, env: str) -> None:
+    """ValueError before any work when a controller cannot drive ``env`` (braitenberg reads IR values)."""
+    if name == "braitenberg" and env != "TurniIR-v0":
+        raise ValueError(
+            f"--controller braitenberg needs the IR sensors of TurniIR-v0 (--env TurniIR-v0), got --env {env}"
+        )
+
+
+def check_needs(args: argparse.Namespace, loop: Any, steps: int, params: dict[str, Any]) -> None:
+    """Before any work: the trace fits in memory, the files fit on their disks, config.toml can hold
+    every parameter (ValueError naming what does not)."""
+    from agents.storage import check_memory, check_space
+    from turni_lab.cli.params import config_toml
+
+    per_step = sum(a.nbytes for a in loop.empty_trace(1).arrays().values())
+    check_memory(steps * per_step, f"--steps {steps} (a trace of {per_step} bytes per step)")
+    if args.out is not None:
+        config_toml(params, "run")  # UsageError for a value TOML cannot hold
+        check_space(args.out, steps * per_step + (1 << 20), f"--out {args.out} (trace.npz of {steps} steps)")
+    if args.checkpoint is not None:
+        state = sum(getattr(a, "nbytes", 64) for a in _leaves(loop.state_dict()))
+        check_space(Path(args.checkpoint).parent, state + (1 << 20), f"--checkpoint {args.checkpoint}")
+
+
+def _leaves(tree: Any) -> list[Any]:
+    return [x for v in tree.values() for x in _leaves(v)] if isinstance(tree, dict) else [tree]
 
 
 def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
-    """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH)."""
+    """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH).
+
+    ``--rerun spawn`` checks the display first, then starts a viewer on 127.0.0.1 (on a free port when
+    something else holds the viewer's port: a stranger's listener never gets the run); without a
+    viewer the recording goes to ``--out`` (else the current folder), checked writable now."""
     if args.rerun_connect is not None:
         from agents.rerun_log import check_reachable, check_url
 
@@ -176,8 +238,40 @@ def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     if args.rerun_save is not None:
         return "save", args.rerun_save
     if args.rerun:
-        return "spawn", None
+        from agents.rerun_log import FALLBACK_FILE, VIEWER_PORT, display_problem, spawn_viewer
+        from turni_lab.cli.params import check_output
+
+        fallback = Path(args.out or ".") / FALLBACK_FILE
+        check_output(fallback, "--rerun spawn (no viewer: the recording's file)", "file")
+        problem = display_problem()
+        if problem is None:
+            try:
+                return "connect", spawn_viewer(VIEWER_PORT if _port_free(VIEWER_PORT) else _free_port())
+            except RuntimeError as why:
+                problem = str(why)
+        print(f"rerun: no viewer ({problem}); saving the recording to {fallback} instead "
+              f"(open it with: rerun {fallback})", file=sys.stderr)  # fmt: skip
+        return "save", fallback
     return None
+
+
+def _port_free(port: int) -> bool:
+    import socket
+
+    with socket.socket() as sock:
+        try:
+            sock.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return int(sock.getsockname()[1])
 
 
 # flags that name the configuration a checkpoint records (compared on --resume)
@@ -185,12 +279,10 @@ _RESUME_TOP = {"env": "env_id", "strategy": "strategies", "learner": "learners",
 
 
 def resumed_loop(
-    args: argparse.Namespace, config: dict[str, Any], controller: Any, cp: Any
+    args: argparse.Namespace, config: dict[str, Any], controller: Any, cp: Any, lp: Any = None
 ) -> tuple[Any, tuple]:
     """The loop of ``--resume FILE``, checked; a flag that contradicts the checkpoint is an error
     (a resumed run continues the saved configuration: only ``--steps`` and the outputs are free)."""
-    import dataclasses
-
     from agents import checkpoint
 
     path = Path(args.resume)
@@ -198,46 +290,111 @@ def resumed_loop(
         raise ValueError(f"--resume: no such checkpoint file {args.resume!r}")
     saved_state, saved = checkpoint.read(path)
     del saved_state
+    sine = saved.get("controller")
+    loop = checkpoint.load(path, controller=None if sine else controller)  # every field checked first
+    try:
+        conflicts = _resume_conflicts(args, config, controller, cp, lp, saved)
+    except (TypeError, KeyError, IndexError, AttributeError) as err:
+        raise ValueError(
+            f"--resume {args.resume}: not a valid checkpoint ({type(err).__name__}: {err})"
+        ) from None
+    if conflicts:
+        raise ValueError(
+            f"--resume {args.resume}: {', '.join(conflicts)} contradict the checkpoint; a resumed run "
+            "continues the saved configuration (drop these flags, or start a new run)"
+        )
+    print(f"resumed {args.resume} at step {loop.t}", file=sys.stderr)
+    return loop, (saved["env_id"], saved["strategies"][0], saved["learners"][0], saved["seeds"][0])
+
+
+def _resume_conflicts(
+    args: argparse.Namespace, config: dict[str, Any], controller: Any, cp: Any, lp: Any, saved: dict[str, Any]
+) -> list[str]:
+    """The flags (or config keys) given that say otherwise than the checkpoint, as ``--flag value
+    (checkpoint: value)``; equal values spelled otherwise are not conflicts."""
     given = {n.replace("-", "_") for n in config} | {k for k, v in vars(args).items() if v is not None}
     conflicts = []
     for name, key in _RESUME_TOP.items():
         if name in given:
             mine = option(args, config, name, None)
             theirs = (saved.get(key) or [None])[0] if key != "env_id" else saved.get(key)
-            if mine != theirs:
+            if not same_value(mine, theirs):
                 conflicts.append(f"--{name} {mine} (checkpoint: {theirs})")
     sp_c, mp_c, wp_c, _ = parameters(args, config)
     recorded = [(sp_c, (saved.get("strategy_params") or [{}])[0]), (mp_c, saved.get("model_params") or {}),
                 (wp_c, saved.get("world_params") or {})]  # fmt: skip
     for params, theirs in recorded:
         for f in dataclasses.fields(params):
-            if f.name in given and f.name in theirs and getattr(params, f.name) != theirs[f.name]:
+            if (
+                f.name in given
+                and f.name in theirs
+                and not same_value(getattr(params, f.name), theirs[f.name])
+            ):
                 conflicts.append(
                     f"{flag_of(f.name)} {getattr(params, f.name)} (checkpoint: {theirs[f.name]})"
                 )
     sine = saved.get("controller")
     ctrl_flags = {"controller"} | {f.name for f in dataclasses.fields(cp)}
-    if sine and ctrl_flags & given:
+    if sine and "learning" in sine:  # a learnt controller: its rule and LearningParams (--ctrl-*)
+        ctrl_flags = {"controller"}
+        if getattr(controller, "name", None) != sine["name"] and "controller" in given:
+            conflicts.append(f"--controller {getattr(controller, 'name', '?')} (checkpoint: {sine['name']})")
+        for f in dataclasses.fields(lp) if lp is not None else ():
+            theirs = sine["learning"].get(f.name)
+            if f.name in given and not same_value(getattr(lp, f.name), theirs):
+                conflicts.append(f"{flag_of(f.name)} {getattr(lp, f.name)} (checkpoint: {theirs})")
+    elif sine is None and ctrl_flags & given:
+        conflicts.append("the controller flags (the checkpoint's loop ran a policy)")
+    if sine and "learning" not in sine and ctrl_flags & given:
         same = sine["name"] == getattr(controller, "name", None) and all(
-            list(map(float, sine[k])) == list(map(float, getattr(controller, k)))
+            all(math.isclose(a, b, rel_tol=1e-9, abs_tol=1e-12)
+                for a, b in zip(map(float, sine[k]), map(float, getattr(controller, k)), strict=True))
             for k in ("amplitude", "omega", "phase")
-        )
+        )  # fmt: skip
         if not same:
             conflicts.append(
                 f"the controller flags ({getattr(controller, 'name', '?')}; checkpoint: {sine['name']})"
             )
-    if conflicts:
-        raise ValueError(
-            f"--resume {args.resume}: {', '.join(conflicts)} contradict the checkpoint; a resumed run "
-            "continues the saved configuration (drop these flags, or start a new run)"
-        )
-    loop = checkpoint.load(path, controller=None if sine else controller)
-    print(f"resumed {args.resume} at step {loop.t}", file=sys.stderr)
-    return loop, (saved["env_id"], saved["strategies"][0], saved["learners"][0], saved["seeds"][0])
+    return conflicts
 
 
 def flag_of(name: str) -> str:
     return "--" + name.replace("_", "-")
+
+
+def same_value(mine: Any, theirs: Any) -> bool:
+    """Equal as values, not as spellings: numbers (and comma lists of numbers) compared as floats."""
+    if mine == theirs:
+        return True
+    try:
+        a, b = (_numbers(v) for v in (mine, theirs))
+    except (TypeError, ValueError):
+        return False
+    return len(a) == len(b) and all(x == y for x, y in zip(a, b, strict=True))
+
+
+def _numbers(value: Any) -> list[float]:
+    if isinstance(value, bool) or value is None:
+        raise TypeError("not a number")
+    if isinstance(value, str):
+        return [float(p) for p in value.replace(";", ",").split(",") if p.strip()]
+    if isinstance(value, (list, tuple)):
+        return [float(v) for v in value]
+    return [float(value)]
+
+
+def canonical_numbers(text: str) -> str:
+    """A comma list of numbers in one spelling (``"1.0,1.0"``, ``"1,1"`` -> ``"1,1"``; ``62.830`` ->
+    ``62.83``), so equal values give equal resume keys; text that is not numbers is returned as it is."""
+    try:
+        values = _numbers(text)
+    except ValueError:
+        return text
+    out = []
+    for v in values:
+        r = repr(v + 0.0)  # -0.0 -> 0.0
+        out.append(r[:-2] if r.endswith(".0") else r)
+    return ",".join(out)
 
 
 RUN_CHUNK = 20_000  # steps per loop.run call: a Ctrl-C/SIGTERM stops at the end of the current chunk
@@ -274,6 +431,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
 
     previous = {sig: signal.signal(sig, deferred) for sig in (signal.SIGINT, signal.SIGTERM)}
     done = 0
+    broken = False  # a second signal stopped the loop mid-chunk: its state is not kept, the chunks are
     try:
         from turni_lab.cli.notice import first_compile
 
@@ -289,29 +447,42 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                     since = log_controller(log, record(), since=since)
             done += n
     except KeyboardInterrupt:  # a second signal within a chunk: the loop's state is mid-step, not kept
-        print("\nturni run: interrupted twice; nothing of the current chunk is kept", file=sys.stderr)
-        return 130
+        broken = True
     finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        for sig in previous:  # the files below are written whatever signal comes now
+            signal.signal(sig, lambda signum, frame: stop.append(signum))
         bar.close()
         if log is not None:
             log.close()
             if log.path is not None:
                 print(f"rerun recording: {log.path}")
-    if done < steps:
-        trace = trace.head(done)
-        print(f"\nturni run: interrupted at step {loop.t} ({done} of {steps} steps); keeping what ran",
-              file=sys.stderr)  # fmt: skip
-    if done == 0:
-        print("turni run: nothing ran, nothing written", file=sys.stderr)
-        return 130
-    code = _report(args, loop, trace, values, start)
+    try:
+        if done < steps:
+            trace = trace.head(done)
+            how = "interrupted twice: the current chunk is dropped" if broken else "interrupted"
+            print(f"\nturni run: {how} at step {start + done} ({done} of {steps} steps); keeping what ran",
+                  file=sys.stderr)  # fmt: skip
+        if done == 0:
+            print("turni run: nothing ran, nothing written", file=sys.stderr)
+            return 130
+        code = _report(args, loop, trace, values, start, start + done, checkpoint_ok=not broken)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 130 if done < steps else code
 
 
-def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, Any], start: int) -> int:
-    """Print the second-half averages; write trace, summary, config and checkpoint (each atomically)."""
+def _report(
+    args: argparse.Namespace,
+    loop: Any,
+    trace: Any,
+    values: dict[str, Any],
+    start: int,
+    end: int,
+    checkpoint_ok: bool = True,
+) -> int:
+    """Print the second-half averages; write trace, summary, config and checkpoint (each atomically).
+    ``end``: the step after the last one kept; ``checkpoint_ok`` False after a loop stopped mid-step."""
     import numpy as np
 
     from agents import checkpoint
@@ -321,7 +492,7 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
     from turni_lab.cli.params import provenance, write_config
 
     summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds))
-    print(f"{values['env']}, controller {values['controller']}, steps {start}..{loop.t - 1} "
+    print(f"{values['env']}, controller {values['controller']}, steps {start}..{end - 1} "
           f"(second-half averages)")  # fmt: skip
     for key, name in COLUMNS:
         print(f"  {name:9s} {summary[key]:.4g}")
@@ -341,21 +512,25 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        params = run_parameters(loop, values)
+        params = values["parameters"]
         savez(out / "trace.npz", compress=False, **trace.arrays())  # float32; see agents.compare.save_traces
         label = f"{values['strategy']}/{values['learner']} seed {values['seed']}"
-        doc = {"label": label, **summary, "first_step": start, "last_step": loop.t - 1,
+        doc = {"label": label, **summary, "first_step": start, "last_step": end - 1,
                "resumed_from": args.resume, "parameters": params, **provenance()}  # fmt: skip
         write_json(out / "summary.json", doc)
         write_config(out, params, "run")
         print(f"wrote {out / 'trace.npz'}, {out / 'summary.json'} and {out / 'config.toml'}")
-    if args.checkpoint:
+    if args.checkpoint and not checkpoint_ok:
+        print(f"turni run: no checkpoint written ({args.checkpoint}): the loop stopped mid-step",
+              file=sys.stderr)  # fmt: skip
+    elif args.checkpoint:
         print(f"checkpoint: {checkpoint.save(loop, args.checkpoint)}")
     return 0
 
 
-def run_parameters(loop: Any, values: dict[str, Any]) -> dict[str, Any]:
-    """Every parameter of the run as the flat keys of ``--config`` (from the loop's recorded config)."""
+def run_parameters(loop: Any, values: dict[str, Any], resume: str | None = None) -> dict[str, Any]:
+    """Every parameter of the run as the flat keys of ``--config`` (from the loop's recorded config),
+    the learnt controller's LearningParams and the checkpoint it resumes (``resume``) included."""
     c = loop.config
     params = {k: values[k] for k in ("env", "controller", "strategy", "learner", "seed", "steps")}
     for part in ("model_params", "world_params"):
@@ -364,12 +539,15 @@ def run_parameters(loop: Any, values: dict[str, Any]) -> dict[str, Any]:
     sine = c.get("controller")
     if values.get("controller_params") is not None:  # a fresh run: the flags as given
         params.update(values["controller_params"])
+        params.update(values.get("learning_params") or {})
+    elif sine and "learning" in sine:  # a resumed learnt controller: its rule's parameters
+        params.update(sine["learning"])
     elif sine:  # a resumed run: the checkpoint's controller (periods from its frequencies)
-        import math
-
         params["omega"] = float(sine["omega"][0])
         if sine["name"] == "sine":
             params.update(amplitude=",".join(repr(float(a)) for a in sine["amplitude"]),
                           period=",".join(repr(2 * math.pi / float(w)) for w in sine["omega"]),
                           phase=",".join(repr(float(p)) for p in sine["phase"]))  # fmt: skip
+    if resume is not None:
+        params["resume"] = str(resume)
     return params

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import math
 import sys
 
 HELP = "sweep a parameter grid of the chapter-4/5 tasks (process pool or Ray)"
@@ -60,6 +61,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--workers", type=int, default=None, help="parallel workers (default: os.cpu_count())"
     )
     parser.add_argument("--dry-run", action="store_true", help="print the grid size and exit")
+    parser.add_argument("--force", action="store_true",
+                        help="write into an --out folder that holds another command's results")  # fmt: skip
     from turni_lab.experiments.sweeps import COMMON_DEFAULTS, TASK_DEFAULTS
 
     def show(values: dict) -> str:
@@ -76,7 +79,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 TOP = {"task": (str, ...), "out": (str, ...), "seeds": (int, None), "backend": (str, "process"),
        "address": (str, None), "workers": (int, None), "no_progress": (bool, False),
-       "dry_run": (bool, False)}  # fmt: skip
+       "dry_run": (bool, False), "force": (bool, False)}  # fmt: skip
 
 
 def _lists(args: argparse.Namespace, config: dict | None = None) -> dict[str, list]:
@@ -127,13 +130,52 @@ def _config(args: argparse.Namespace) -> dict:
     return {k: v for k, v in config.items() if k in params}
 
 
+MAX_GRID = 1_000_000  # configurations a sweep resolves (each a task of all its seeds)
+
+
+def _unique(values: list) -> list:
+    import json
+
+    return list({json.dumps(v, sort_keys=True, default=str): v for v in values}.values())
+
+
+def _resolved(tasks: list[dict], lists: dict[str, list]) -> dict:
+    """Every parameter of the sweep for its config.toml: the swept lists as resolved, and each other
+    parameter's resolved value (the defaults, so the file repeats this sweep even if they change)."""
+    out: dict = {}
+    for key in tasks[0] if tasks else {}:
+        if key in ("task", "seeds"):
+            continue
+        values = _unique([t.get(key) for t in tasks])
+        if key in lists:
+            out[key] = values if len(values) > 1 else values[0]
+        elif len(values) == 1 and all(key in t for t in tasks):
+            out[key] = values[0]
+    return out
+
+
+def _canonical_task(task: dict, defaults: dict) -> dict:
+    """A resolved configuration with numbers in one type: a float field given as 1 and its default 1.0
+    are one task (the resume key hashes the JSON text)."""
+    out = {}
+    for key, value in task.items():
+        if isinstance(value, int) and not isinstance(value, bool) and isinstance(defaults.get(key), float):
+            value = float(value)
+        out[key] = value
+    return out
+
+
 def main(args: argparse.Namespace) -> int:
-    from turni_lab.cli.params import check_output
+    from turni_lab.cli.params import UsageError, check_output
+
+    task_params, groups = _groups()
+    defaults = {
+        f.name: f.default for cls in (*task_params.values(), *groups) for f in dataclasses.fields(cls)
+    }
     from turni_lab.experiments.runner import BACKENDS
 
     params_config = _config(args)  # UsageError: one line, exit 2 (turni_lab.cli.cli)
     args.out = check_output(args.out, "--out", "dir")
-    task_params, _ = _groups()
     lists = _lists(args, params_config)
     own = {f.name for f in dataclasses.fields(task_params[args.task])}
     foreign = sorted(
@@ -157,22 +199,45 @@ def main(args: argparse.Namespace) -> int:
     if args.workers is not None and args.workers < 1:
         print(f"turni sweep: error: --workers must be >= 1, got {args.workers}", file=sys.stderr)
         return 2
+    if args.address is not None and args.backend != "ray":
+        raise UsageError(f"--address is for --backend ray, got --backend {args.backend}")
     from turni_lab.experiments.sweeps import grid
 
+    lists = {k: _unique(values) for k, values in lists.items()}
+    size = math.prod(len(v) for v in lists.values())
+    if args.dry_run:  # the size only: resolving millions of configurations takes minutes
+        try:
+            grid(args.task, {k: v[:1] for k, v in lists.items()})  # the first one checks the names
+        except (ValueError, TypeError) as err:
+            raise UsageError(str(err)) from None
+        seeds = lists.get("seeds", [25])[0]
+        print(f"{args.task}: {size} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
+        return 0
+    if size > MAX_GRID:
+        raise UsageError(f"the grid has {size} configurations, more than {MAX_GRID}: sweep fewer values")
     try:
-        tasks = grid(args.task, lists)
+        tasks = [_canonical_task(t, defaults) for t in grid(args.task, lists)]
     except (ValueError, TypeError) as err:
         print(f"turni sweep: error: {err}", file=sys.stderr)
         return 2
     seeds = tasks[0]["seeds"] if tasks else 0
     print(f"{args.task}: {len(tasks)} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
-    if args.dry_run:
-        return 0
-    from turni_lab.cli.params import write_config
+    from agents.storage import FolderClaim
+    from turni_lab.cli.params import config_toml, write_config
+    from turni_lab.experiments.runner import check_address, check_results
 
     top = {"task": args.task, "seeds": seeds, "backend": args.backend, "workers": args.workers,
            "address": args.address}  # fmt: skip
-    write_config(args.out, {**top, **{k: v for k, v in lists.items() if k != "seeds"}}, "sweep")
+    config = {**top, **_resolved(tasks, lists)}
+    try:
+        config_toml(config, "sweep")
+        if args.address is not None:
+            check_address(args.address)
+        check_results(args.out)
+        claim = FolderClaim(args.out, "sweep", force=args.force)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
+    write_config(args.out, config, "sweep")
     from turni_lab.experiments.runner import run_tasks
     from turni_lab.experiments.summary import write_summary
     from turni_lab.experiments.sweeps import run_config
@@ -193,6 +258,7 @@ def main(args: argparse.Namespace) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    claim.release()
     path = write_summary(args.out, tasks, rows)
     from turni_lab.experiments.sweeps import code_warning
 

@@ -31,6 +31,7 @@ to the same ``out_dir`` at the same time are not supported.
 from __future__ import annotations
 
 import concurrent.futures as cf
+import contextlib
 import json
 import multiprocessing
 import os
@@ -42,11 +43,53 @@ from typing import Any
 
 from agents.storage import decode_row, encode_row, task_key
 
-__all__ = ["BACKENDS", "RESULTS", "example_task", "read_results", "run_tasks", "task_key"]
+__all__ = [
+    "BACKENDS",
+    "RESULTS",
+    "WorkFailedError",
+    "check_results",
+    "example_task",
+    "read_results",
+    "run_tasks",
+    "task_key",
+]
 
 RESULTS = "results.jsonl"
 BACKENDS = ("process", "ray", "inline")
 _EMPTY = "_empty_task"  # marker row of a task that returned no rows, so it is not redone
+
+
+class WorkFailedError(RuntimeError):
+    """Tasks failed or the workers died (a pool worker killed, a Ray node lost); the message is one
+    line that says what was kept. ``turni`` prints it without a traceback (exit status 1)."""
+
+    one_line = True
+
+
+def check_results(out_dir: str | Path) -> None:
+    """ValueError before any work unless ``out_dir/results.jsonl`` is absent or a readable file."""
+    path = Path(out_dir) / RESULTS
+    if path.exists() and not path.is_file():
+        raise ValueError(f"{path} is not a file (a folder is in the place of the results file)")
+    if path.exists() and not os.access(path, os.R_OK | os.W_OK):
+        raise ValueError(f"{path} cannot be read and written")
+
+
+def _row(raw: bytes) -> dict[str, Any]:
+    """One line of the file as a row; ValueError unless it is one (a dict with its task fields)."""
+    row = json.loads(raw)
+    if not isinstance(row, dict):
+        raise ValueError(f"not a row: {raw[:40]!r}")
+    try:
+        row = decode_row(row)
+    except (KeyError, IndexError, TypeError, AttributeError) as err:
+        raise ValueError(f"a bad _nonfinite path: {err}") from None
+    key, index, n_rows = row.get("task_key"), row.get("row_index"), row.get("task_rows")
+    if not isinstance(key, str) or not all(
+        isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (index, n_rows)
+    ):
+        raise ValueError(f"not a row: {raw[:40]!r}")
+    return row
 
 
 def read_results(out_dir: str | Path, repair: bool = True) -> dict[str, list[dict[str, Any]]]:
@@ -58,6 +101,7 @@ def read_results(out_dir: str | Path, repair: bool = True) -> dict[str, list[dic
     path = Path(out_dir) / RESULTS
     if not path.exists():
         return {}
+    check_results(out_dir)
     data = path.read_bytes()
     complete: dict[str, list[dict[str, Any]]] = {}
     pending: list[dict[str, Any]] = []  # rows of the task being read, not yet complete
@@ -68,9 +112,9 @@ def read_results(out_dir: str | Path, repair: bool = True) -> dict[str, list[dic
         if not raw.endswith(b"\n"):
             break  # half-written last line
         try:
-            row = decode_row(json.loads(raw))
+            row = _row(raw)
             key, index, n_rows = row["task_key"], row["row_index"], row["task_rows"]
-        except (ValueError, KeyError, TypeError):
+        except (ValueError, RecursionError):
             pending = []  # a corrupt line (a cut write): skipped; truncated away if at the tail
             continue
         if pending and (pending[0]["task_key"] != key or index != len(pending)):
@@ -191,6 +235,10 @@ def run_tasks(
                 _run_pool(fn, todo, workers, finish, failures)
             else:
                 _run_ray(fn, todo, workers, address, finish, failures)
+    except WorkFailedError as err:
+        bar.close()
+        kept = _kept(done, keys, path)
+        raise WorkFailedError(f"{err} {kept}; run the same command again to resume.") from err
     except KeyboardInterrupt:
         bar.close()
         finished = sum(key in done for key in set(keys))
@@ -203,8 +251,8 @@ def run_tasks(
     bar.close()
     if failures:
         key, first = failures[0]
-        raise RuntimeError(
-            f"{len(failures)} of {len(todo)} tasks failed (finished ones are kept in {path}); "
+        raise WorkFailedError(
+            f"{len(failures)} of {len(todo)} tasks failed ({_kept(done, keys, path)}); "
             f"first failure, task {todo[key]}: {type(first).__name__}: {first}"
         ) from first
     return [row for key in dict.fromkeys(keys) for row in done[key]]
@@ -224,18 +272,28 @@ def _run_pool(fn, todo, workers, finish, failures) -> None:  # noqa: ANN001 - pr
             if err is None:
                 finish(key, future.result())
             elif isinstance(err, cf.process.BrokenProcessPool):
-                raise RuntimeError(
-                    "the process pool broke (a worker died or could not start). A script that calls "
-                    "run_tasks with the process backend must guard its top level with "
-                    "`if __name__ == '__main__':` (workers are spawned and re-import the main module); "
-                    "a worker killed for lack of memory gives the same error"
-                ) from err
+                raise WorkFailedError(_broken_pool()) from err
             else:
                 failures.append((key, err))
     except BaseException:
         _stop_pool(pool)
         raise
     pool.shutdown(wait=True)
+
+
+def _broken_pool() -> str:
+    """Why a pool broke: a worker killed (most often for lack of memory), or a script without a main guard."""
+    main = sys.modules.get("__main__")
+    guarded = getattr(main, "__spec__", None) is not None  # `python -m ...` and console scripts
+    hint = "" if guarded else (" If this is a script: guard its top level with `if __name__ == '__main__':` "
+                               "(spawned workers re-import the main module).")  # fmt: skip
+    return ("a worker process of the pool died (killed by a signal: most often for lack of memory, see "
+            "`dmesg`) and the pool stopped." + hint)  # fmt: skip
+
+
+def _kept(done: dict[str, Any], keys: list[str], path: Path) -> str:
+    n = sum(key in done for key in set(keys))
+    return f"{n} finished tasks are kept in {path}" if n else "no task finished, nothing was kept"
 
 
 def die_with_parent(parent_pid: int) -> None:
@@ -264,20 +322,96 @@ def _stop_pool(pool: cf.ProcessPoolExecutor) -> None:
         process.join(timeout=5)
 
 
+def check_address(address: str, timeout: float = 3.0) -> str:
+    """ValueError before any work unless the Ray cluster's ``host:port`` answers a TCP connect within
+    ``timeout`` s (``ray.init(address=...)`` itself retries for minutes). ``auto`` is passed through."""
+    import socket
+
+    if address == "auto":
+        return address
+    hostport = address.split("://", 1)[-1].rstrip("/")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise ValueError(
+            f"--address: expected HOST:PORT of a running Ray cluster (e.g. 10.0.0.5:6379), got {address!r}"
+        )
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout):
+            pass
+    except OSError as err:
+        raise ValueError(
+            f"--address {address}: no Ray cluster answers there within {timeout:.0f} s "
+            f"({err.strerror or err})"
+        ) from None
+    return address
+
+
+# The reaper: a small process in its own session that waits for the sweep to end (its stdin closes
+# however the sweep ends, kill -9 included), gives ``ray.shutdown`` a moment, then kills every process
+# still running whose command line names the local Ray's session (raylet, GCS, the dashboard and
+# runtime-env agents, workers): none is left behind, whatever ended the sweep.
+_REAPER = """
+import os, signal, sys, time
+session = sys.argv[1]
+sys.stdin.buffer.read()
+for attempt in range(30):
+    found = []
+    for pid in os.listdir("/proc"):
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            with open(f"/proc/{pid}/cmdline", "rb") as fh:
+                if session.encode() in fh.read():
+                    found.append(int(pid))
+        except OSError:
+            pass
+    if not found:
+        break
+    for pid in found:
+        try:
+            os.kill(pid, signal.SIGTERM if attempt < 5 else signal.SIGKILL)
+        except OSError:
+            pass
+    time.sleep(0.2 if attempt else 1.0)
+"""
+
+
+def _start_reaper(session: str) -> Any:
+    import subprocess
+
+    return subprocess.Popen([sys.executable, "-c", _REAPER, session], stdin=subprocess.PIPE,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)  # fmt: skip
+
+
 def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN001 - private helper
-    """Ray tasks; uses a running ``ray.init`` if there is one, else starts (and later stops) its own."""
+    """Ray tasks; uses a running ``ray.init`` if there is one, else starts (and later stops) its own.
+
+    ``ray.init`` replaces the SIGTERM handler with ``sys.exit``; ours (SIGTERM as Ctrl-C: finished
+    tasks kept, the line that says so) is put back. A local instance started here is reaped (see
+    ``_REAPER``) when the sweep ends in any way."""
     try:
         import ray
     except ImportError as err:
         raise ImportError("the ray backend needs Ray: pip install 'turni-loop[ray]'") from err
     started = False
+    reaper = None
     if not ray.is_initialized():
-        if address:
-            ray.init(address=address)
-        else:
-            # a local instance without the dashboard (its services still listen on all interfaces)
-            ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+        previous = signal.getsignal(signal.SIGTERM)
+        try:
+            if address:
+                ray.init(address=check_address(address))
+            else:
+                # a local instance without the dashboard (its services still listen on all interfaces)
+                ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+        finally:
+            if previous is not None:
+                signal.signal(signal.SIGTERM, previous)
         started = True
+        node = getattr(ray._private.worker, "_global_node", None)  # no public API names the session
+        if not address and node is not None and sys.platform.startswith("linux"):
+            reaper = _start_reaper(node.session_name)
+    waiting: list[Any] = []
     try:
         remote = ray.remote(_call)
         fn_ref = ray.put(fn)
@@ -293,12 +427,16 @@ def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN
                     continue
                 finish(refs[ref], rows)
     except BaseException:
-        for ref in waiting if "waiting" in locals() else []:
-            ray.cancel(ref, force=True)
+        for ref in waiting:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
         raise
     finally:
         if started:
-            ray.shutdown()
+            with contextlib.suppress(Exception):
+                ray.shutdown()
+        if reaper is not None:
+            reaper.stdin.close()  # the reaper ends what shutdown left
 
 
 def example_task(task: dict[str, Any]) -> list[dict[str, Any]]:
