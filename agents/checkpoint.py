@@ -149,7 +149,7 @@ def check_state(state: Any, reference: Any, name: str = "") -> None:
                 raise ValueError(f"{where}: {int(bad.sum())} non-finite values (NaN or inf)")
             huge = np.isfinite(state) & (np.abs(state.astype(np.float64)) > MAX_ABS)
             if huge.any():
-                raise ValueError(f"{where}: values beyond +-{MAX_ABS:g}, e.g. {state[huge].flat[0]!r}")
+                raise ValueError(f"{where}: values beyond +-{MAX_ABS:g}, e.g. {float(state[huge].flat[0])!r}")
         if reference.dtype.kind == "i" and (state < 0).any():
             raise ValueError(f"{where}: negative values {state[state < 0][:3].tolist()}")
     elif isinstance(reference, (bool, str)):

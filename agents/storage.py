@@ -264,13 +264,14 @@ def check_space(folder: str | Path, need: int, what: str) -> None:
         )
 
 
-def check_memory(need: int, what: str) -> None:
+def check_memory(
+    need: int, what: str, hint: str = "fewer --steps, or a run in parts with --checkpoint/--resume"
+) -> None:
     """ValueError before any work when ``need`` bytes exceed the memory this machine has available."""
     available = _available_memory()
     if available is not None and need > available:
         raise ValueError(
-            f"{what} needs about {_size(need)} of memory, but {_size(available)} is available "
-            "(fewer --steps, or a run in parts with --checkpoint/--resume)"
+            f"{what} needs about {_size(need)} of memory, but {_size(available)} is available ({hint})"
         )
 
 

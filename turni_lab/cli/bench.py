@@ -42,16 +42,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     from agents.storage import write_json
+    from turni_lab.cli.params import UsageError
 
-    wanted = [s for s in args.only.split(",") if s]
+    wanted = list(dict.fromkeys(s.strip() for s in args.only.split(",") if s.strip()))  # each once
+    if not wanted:
+        raise UsageError(f"--only: expected sections of {', '.join(SECTIONS)}, got {args.only!r}")
     unknown = [s for s in wanted if s not in SECTIONS]
     if unknown:
         import difflib
 
         hints = [m for s in unknown for m in difflib.get_close_matches(s, list(SECTIONS), n=1)]
         hint = f" (did you mean {', '.join(hints)}?)" if hints else ""
-        from turni_lab.cli.params import UsageError
-
         raise UsageError(f"--only: unknown sections {', '.join(unknown)}; known: {', '.join(SECTIONS)}{hint}")
     figures: dict[str, object] = {
         "meta/python": platform.python_version(),

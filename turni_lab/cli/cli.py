@@ -98,9 +98,11 @@ def _outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[
         if value is None or action.dest not in OUTPUT_DIRS + OUTPUT_FILES:
             continue
         kind = "dir" if action.dest in OUTPUT_DIRS else "file"
-        path = check_output(value, action.option_strings[0] if action.option_strings else action.dest, kind)
+        flag = action.option_strings[0] if action.option_strings else action.dest
+        if isinstance(value, (str, os.PathLike)) and str(value):
+            _check_name(Path(value), flag)
+        path = check_output(value, flag, kind)
         assert path is not None, "check_output returns the path it was given"
-        _check_name(path, action.option_strings[0] if action.option_strings else action.dest)
         paths.append(path if kind == "dir" else path.parent)
     return paths
 

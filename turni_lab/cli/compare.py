@@ -61,6 +61,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_force_argument(parser)
 
 
+def check_runs(runs: str) -> str:
+    """ValueError for a pair whose +gate is doubled or has nothing to gate (passive never queries)."""
+    for part in (p.strip() for p in runs.split(",")):
+        strategy = part.split("/")[0].strip().lower()
+        if strategy.count("+gate") > 1:
+            raise ValueError(f"--runs: {part!r} names +gate more than once (e.g. middle+gate/backmodel)")
+        if strategy.startswith("passive+gate"):
+            raise ValueError(f"--runs: {part!r}: +gate gates the active queries, and passive makes none")
+    return runs
+
+
 def check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params) -> None:  # noqa: ANN001
     """Before any work: the pairs running at once fit in memory, their traces on the disk of ``out``,
     config.toml can hold every parameter (ValueError naming what does not)."""
@@ -101,7 +112,7 @@ def main(args: argparse.Namespace) -> int:
             raise ValueError(
                 f"runs must be a string like 'passive/backprop,farlimit/backmodel', got {runs!r}"
             )
-        pairs = parse_pairs(runs)
+        pairs = parse_pairs(check_runs(runs))
         seeds = positive_int("seeds", option(args, config, "seeds", 25))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         out = check_output(option(args, config, "out", "runs/compare"), "--out", "dir")
@@ -123,6 +134,9 @@ def main(args: argparse.Namespace) -> int:
                   "sb3_seeds": sb3_seeds, **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp),
                   **asdict(lp)}  # fmt: skip
         check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params)
+        from turni_lab.experiments.runner import check_results
+
+        check_results(out)
         claim = FolderClaim(out, "compare", force=args.force)
     except ValueError as err:
         print(f"turni compare: error: {err}", file=sys.stderr)

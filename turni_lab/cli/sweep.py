@@ -124,13 +124,16 @@ def _config(args: argparse.Namespace) -> dict:
             close = difflib.get_close_matches(key, sorted(params | set(TOP)), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise UsageError(f"config file {args.config!r}: unknown key {key!r}{hint}")
+    if args.task is None and "task" not in config:
+        raise UsageError(f"the task is required: turni sweep TASK with TASK one of {', '.join(_TASKS)} "
+                         "(or task = ... in --config)")  # fmt: skip
     apply_config(args, TOP, {k: v for k, v in config.items() if k in TOP})
     if args.task not in _TASKS:
         raise UsageError(f"task must be one of {', '.join(_TASKS)}, got {args.task!r}")
     return {k: v for k, v in config.items() if k in params}
 
 
-MAX_GRID = 1_000_000  # configurations a sweep resolves (each a task of all its seeds)
+TASK_BYTES = 16_384  # memory of one resolved configuration and its rows, generously (measured ~5 KB)
 
 
 def _unique(values: list) -> list:
@@ -155,13 +158,20 @@ def _resolved(tasks: list[dict], lists: dict[str, list]) -> dict:
 
 
 def _canonical_task(task: dict, defaults: dict) -> dict:
-    """A resolved configuration with numbers in one type: a float field given as 1 and its default 1.0
-    are one task (the resume key hashes the JSON text)."""
+    """A resolved configuration in one spelling (the resume key hashes its JSON text): a float field
+    given as 1 and its default 1.0 are one task, and so are the shift scheme "auto" and the scheme it
+    resolves to for the learner (``LearnParams.for_rule``)."""
     out = {}
     for key, value in task.items():
         if isinstance(value, int) and not isinstance(value, bool) and isinstance(defaults.get(key), float):
             value = float(value)
         out[key] = value
+    if "shift_method" in out and isinstance(out.get("learner"), str):  # "auto" and None as they resolve
+        from worldmodels.params import LearnParams
+
+        scheme = LearnParams(shift_method=out["shift_method"], shift_early_stop=out.get("shift_early_stop"),
+                             penalty_lambda=out.get("penalty_lambda")).for_rule(out["learner"])  # fmt: skip
+        out.update(shift_method=scheme.shift_method, shift_early_stop=scheme.shift_early_stop)
     return out
 
 
@@ -213,8 +223,12 @@ def main(args: argparse.Namespace) -> int:
         seeds = lists.get("seeds", [25])[0]
         print(f"{args.task}: {size} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
         return 0
-    if size > MAX_GRID:
-        raise UsageError(f"the grid has {size} configurations, more than {MAX_GRID}: sweep fewer values")
+    from agents.storage import check_memory
+
+    try:
+        check_memory(size * TASK_BYTES, f"the grid of {size} configurations", "sweep fewer values")
+    except ValueError as err:
+        raise UsageError(str(err)) from None
     try:
         tasks = [_canonical_task(t, defaults) for t in grid(args.task, lists)]
     except (ValueError, TypeError) as err:
