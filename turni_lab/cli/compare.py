@@ -141,9 +141,9 @@ def main(args: argparse.Namespace) -> int:
             if missing := missing_extra():
                 raise ValueError(f"--sb3: {missing}")
         params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),
-                  "seeds": seeds, "first_seed": first_seed, "steps": steps, "backend": backend, "workers": workers,
-                  "sb3_seeds": sb3_seeds, **asdict(sp), **asdict(mp), **asdict(wp), **asdict(cp),
-                  **asdict(lp)}  # fmt: skip
+                  "seeds": seeds, "first_seed": first_seed, "steps": steps, "backend": backend,
+                  "workers": workers, "sb3_seeds": sb3_seeds, **asdict(sp), **asdict(mp), **asdict(wp),
+                  **asdict(cp), **asdict(lp)}  # fmt: skip
         check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params)
         from turni_lab.experiments.runner import check_results
 
