@@ -152,7 +152,7 @@ class SensorimotorLoop:
             else:
                 v, e = model.learn(model_input(y_prev, x_prev), x)  # the pattern (u_{t-1}, x_t), step 2
                 if controller_learn is not None:
-                    controller_learn(model, x)  # its step on its last command, with the model after its step
+                    controller_learn(model, x, y_prev)  # its step on its last command (y_prev: sent)
                 y_K = self._command(k, t, x, yk_seq)  # step 3
                 norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # |v_y|: the controller part
                 y, active = strategy.mix(y_K, y_prev + v[:, :2], norm)  # step 4

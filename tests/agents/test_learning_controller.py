@@ -4,6 +4,7 @@ checkpoints, the behaviour measures and a regime test of homeokinesis on TurniLi
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ import pytest
 from agents.learning import (
     LearningController,
     LearningParams,
+    OwnModel,
     homeokinesis_gradient,
     model_terms,
     prediction_gradient,
@@ -116,6 +118,13 @@ def test_time_loop_error_is_the_reconstruction_error() -> None:
 
 
 def test_params_errors_name_the_parameter() -> None:
+    with pytest.raises(
+        ValueError, match=re.escape("ctrl_init must be uniform:s or identity:c with a number")
+    ):
+        LearningParams(ctrl_init="eye:1")
+    with pytest.raises(ValueError, match="did you mean 'own-a'"):
+        LearningParams(ctrl_model="own_a")
+    assert LearningParams(ctrl_init=0.3).ctrl_init == "uniform:0.3"  # a float of an old checkpoint
     with pytest.raises(ValueError, match=re.escape("ctrl_reg must be a finite number > 0, got 0")):
         LearningParams(ctrl_reg=0)
     with pytest.raises(ValueError, match=re.escape("ctrl_delay must be 0 or 1, got 2")):
@@ -297,12 +306,15 @@ def test_cli_run_with_a_learnt_controller_and_resume(tmp_path) -> None:  # noqa:
     assert bad.returncode == 2 and "ctrl_delay must be 0 or 1, got 3" in bad.stderr, bad.stderr
 
 
-def test_a_model_of_actions_and_sensors_is_refused_clearly() -> None:
-    """The gradients are derived for psi(y); a (y, x) -> x model (model_inputs = action+obs) would add
-    d psi / d x to L: refused when the loop is built, naming the parameter."""
-    with pytest.raises(ValueError, match=re.escape("(model_inputs = 'action'), got 4 inputs ('action+obs')")):
-        build_loop("TurniLinear-v0", LearningController("homeokinesis"), ["passive"], ["backprop"], [0],
-                   model_params=ModelParams(model_inputs="action+obs"))  # fmt: skip
+def test_a_model_of_actions_and_sensors_runs_with_the_world_signal() -> None:
+    """With ``ctrl_model = world`` and model_inputs = action+obs (psi(y, x), the MLP analogue of
+    A y + S x + b) the controller learns through d psi / d x as well: finite, C moves."""
+    c = LearningController("homeokinesis", LearningParams(ctrl_model="world"))
+    loop = build_loop("TurniLinear-v0", c, ["passive"] * 2, ["backprop"] * 2, [0, 1],
+                      model_params=ModelParams(model_inputs="action+obs", hidden=3))  # fmt: skip
+    tr = loop.run(200, fast=False)
+    assert np.isfinite(tr.y).all() and np.isfinite(c.C).all()
+    assert not np.allclose(c.C, 0.1 * np.eye(2)), "C must learn"
 
 
 def test_infra_red_robot_ten_sensors() -> None:
@@ -313,3 +325,108 @@ def test_infra_red_robot_ten_sensors() -> None:
     rec = c.record()
     assert rec.C.shape == (3, 2, 2, 10) and rec.W.shape == (3, 2, 10, 2), (rec.C.shape, rec.W.shape)
     assert np.isfinite(tr.y).all() and np.isfinite(c.C).all() and np.isfinite(rec.loop_gain[1:]).all()
+
+
+# -- issue 21: Sox's model (A y + S x + b), any number of motors, the compiled kernel --------------------
+def _own(m: int, n: int, extended: bool = True, seed: int = 5) -> OwnModel:
+    rng = np.random.default_rng(seed)
+    own = OwnModel(R, m, n, extended)
+    own.A = own.A + rng.normal(0, 0.5, own.A.shape)
+    if extended:
+        own.S = own.S + rng.normal(0, 0.3, own.S.shape)
+        own.b = rng.normal(0, 0.3, own.b.shape)
+    return own
+
+
+def _problem_m(m: int, n: int, seed: int = 1) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    return (rng.normal(0, 0.7, (R, m, n)), rng.normal(0, 0.3, (R, m)), rng.normal(0, 0.8, (R, n)),
+            rng.normal(0, 0.8, (R, n)), rng.normal(0, 0.8, (R, n)))  # fmt: skip
+
+
+def _world_xy(hidden: int, m: int, n: int) -> WorldModel:
+    """A world model of (y, x) -> x (model_inputs action+obs) with weights far from tabula rasa."""
+    return WorldModel(["backprop"] * R, ModelParams(hidden=hidden, init="0.8", model_inputs="action+obs"),
+                      replica_rngs(range(R)), n_obs=n)  # fmt: skip
+
+
+@pytest.mark.parametrize(("m", "n"), [(2, 2), (3, 5), (2, 10)])
+@pytest.mark.parametrize("which", ["own", "own-a", "world-linear-xy", "world-mlp-xy"])
+@pytest.mark.parametrize("delay", [0, 1])
+def test_gradients_with_the_sensor_term_match_finite_differences(
+    m: int, n: int, which: str, delay: int
+) -> None:
+    """L = M G' C + S (Sox's timing) or M G' C (delay 1, psi's x is not the controller's input):
+    the exact and Der's gradients against central differences, for m != 2 motors too."""
+    if which.startswith("world") and m != 2:
+        pytest.skip("the loop's world model takes 2 motor values here")
+    model: Any = (_own(m, n, which == "own") if which.startswith("own")
+                  else _world_xy(0 if "linear" in which else 4, m, n))  # fmt: skip
+    C, h, u, x, xm = _problem_m(m, n)
+    xm_arg = None if delay == 0 else xm
+    E, gC, gh, L = homeokinesis_gradient(C, h, u, x, model, 0.05, xm=xm_arg)
+    f_C = lambda P: homeokinesis_gradient(P, h, u, x, model, 0.05, xm=xm_arg)[0]  # noqa: E731
+    f_h = lambda P: homeokinesis_gradient(C, P, u, x, model, 0.05, xm=xm_arg)[0]  # noqa: E731
+    np.testing.assert_allclose(gC, _fd(f_C, C), rtol=2e-5, atol=1e-6 * np.abs(gC).max())
+    np.testing.assert_allclose(gh, _fd(f_h, h), rtol=2e-5, atol=1e-6 * np.abs(gh).max())
+    _, gCp, ghp = prediction_gradient(C, h, u, x, model, xm if delay else u)
+    fp = lambda P: prediction_gradient(P, h, u, x, model, xm if delay else u)[0]  # noqa: E731
+    np.testing.assert_allclose(gCp, _fd(fp, C), rtol=2e-5, atol=1e-6 * np.abs(gCp).max())
+    if delay == 0 and which != "own-a":  # the loop Jacobian is d x_t / d x_{t-1} through y and directly
+        y = np.tanh(np.einsum("rij,rj->ri", C, u) + h)
+        J = np.empty((R, n, n))
+        for k in range(n):
+            up, um = u.copy(), u.copy()
+            up[:, k] += 1e-6
+            um[:, k] -= 1e-6
+            yp = np.tanh(np.einsum("rij,rj->ri", C, up) + h)
+            ym = np.tanh(np.einsum("rij,rj->ri", C, um) + h)
+            J[:, :, k] = (model_terms(model, yp, up).psi - model_terms(model, ym, um).psi) / 2e-6
+        np.testing.assert_allclose(L, J, rtol=1e-5, atol=1e-7)
+        assert y.shape == (R, m)
+
+
+@pytest.mark.parametrize(("m", "n"), [(2, 2), (3, 5), (2, 10)])
+@pytest.mark.parametrize("ctrl_model", ["own", "own-a", "world"])
+@pytest.mark.parametrize("rule", ["prediction", "homeokinesis"])
+@pytest.mark.parametrize(("gradient", "delay"), [("der", 0), ("exact", 0), ("der", 1)])
+def test_compiled_step_equals_the_numpy_step_any_size(m: int, n: int, ctrl_model: str, rule: str,
+                                                      gradient: str, delay: int) -> None:  # fmt: skip
+    """agents/learning_kernel.py (any m, n; the own model's step too) agrees with the numpy functions."""
+    if ctrl_model == "world" and m != 2:
+        pytest.skip("the loop's world model takes 2 motor values here")
+    world = _model(0, n)
+    C, h, u, x, xm = _problem_m(m, n)
+    y_sent = np.random.default_rng(9).uniform(-1, 1, (R, m))
+    p = LearningParams(ctrl_gradient=gradient, ctrl_eps=0.5, ctrl_eps_h=0.3, ctrl_clip=1.0, ctrl_delay=delay,
+                       ctrl_model=ctrl_model, ctrl_eps_a=0.3)  # fmt: skip
+    a, b = LearningController(rule, p), LearningController(rule, p)
+    for c in (a, b):
+        c.reset(range(R), x, n_motors=m)
+        c.C, c.h, c.u, c.xm = C.copy(), h.copy(), u.copy(), (u if delay == 0 else xm).copy()
+        if c.own is not None:
+            c.own.load_state_dict(_own(m, n, ctrl_model == "own").state_dict())
+    a.learn(world, x, y_sent)
+    b.learn_numpy(world, x, y_sent)
+    assert not np.allclose(a.C, C), "the step must change C"
+    np.testing.assert_allclose(a.C, b.C, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(a.h, b.h, rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(a.last_error, b.last_error, rtol=1e-9)
+    if a.own is not None:
+        assert b.own is not None
+        for k in ("A", "S", "b"):
+            np.testing.assert_allclose(getattr(a.own, k), getattr(b.own, k), rtol=1e-12, atol=1e-14)
+
+
+def test_identity_init_and_sox_timing() -> None:
+    """identity:c gives C_0 = c I on the wheel columns; with delay 0 the command of step t reads x_t."""
+    c = LearningController("homeokinesis", LearningParams(ctrl_init="identity:0.4", ctrl_delay=0))
+    obs = np.arange(2 * 10, dtype=float).reshape(2, 10) / 40
+    c.reset([0, 1], obs, n_motors=2)
+    np.testing.assert_array_equal(c.C[1], 0.4 * np.eye(2, 10))
+    x1 = obs[::-1].copy()
+    np.testing.assert_allclose(c(1, x1), np.tanh(0.4 * x1[:, :2]))
+    d = LearningController("homeokinesis", LearningParams(ctrl_init="identity:0.4", ctrl_delay=1))
+    d.reset([0, 1], obs, n_motors=2)
+    d(0, obs)
+    np.testing.assert_allclose(d(1, x1), np.tanh(0.4 * obs[:, :2]))  # delay 1: x_{t-1}
