@@ -76,6 +76,15 @@ def coverage(pose: np.ndarray, arena_size: float, grid: int = GRID) -> np.ndarra
     return np.array([np.unique(idx[:, r]).size / grid**2 for r in range(pose.shape[1])])
 
 
+def contact_onsets(contact: np.ndarray) -> np.ndarray:
+    """(R,) contacts begun in a trace's ``contact`` (S, R) (a step touching after one that did not;
+    the first step counts if it touches), as :class:`agents.world.PhysicalWorld` counts them."""
+    c = np.asarray(contact, dtype=bool)
+    if c.shape[0] == 0:
+        return np.zeros(c.shape[1], np.int64)
+    return (c[0].astype(np.int64) + (c[1:] & ~c[:-1]).sum(axis=0)).astype(np.int64)
+
+
 def autocorr(y: np.ndarray) -> np.ndarray:
     """(R,) lag-1 autocorrelation of y (S, R, 2) over time, mean of the wheels (0 for a constant y)."""
     d = y - y.mean(axis=0)

@@ -21,7 +21,7 @@ from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
 from agents.storage import savez, task_key
 from agents.strategies import StrategyParams, check_strategy_name
-from agents.summary import aggregate, rows, summarize
+from agents.summary import aggregate, pose_measures, rows, summarize
 
 TRACE_KEYS = ("det", "forward", "turn", "shift_norm", "active", "threshold", "error")
 
@@ -129,7 +129,7 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
         save_traces(
             path, trace, seeds, int(task.get("trace_block", 1)), key=task_key(task), extra={"det0": det0}
         )
-    out = rows(summary, seeds)
+    out = rows(summary, seeds, pose_measures(trace, getattr(loop.world, "arena_size", None)))
     for row, d in zip(out, det0, strict=True):
         row["det0"] = float(d)
     if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed

@@ -60,14 +60,37 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     )
 
 
-def rows(summary: RunSummary, seeds: list[int]) -> list[dict[str, float | int | bool]]:
-    """One JSON-able dict per replica (seed) of a summary."""
+POSE_MEASURES = ("coverage", "contacts", "contacts_per_1000")
+
+
+def pose_measures(trace: Trace, arena_size: float | None) -> dict[str, np.ndarray]:
+    """For a robot with a pose (Turni-v0, TurniIR-v0), over the whole trace, each (R,): ``coverage``,
+    the fraction of the 10 x 10 cells of the arena visited (:func:`agents.behaviour.coverage`),
+    ``contacts``, the wall/obstacle contacts begun, and ``contacts_per_1000`` steps; {} without a pose."""
+    from agents.behaviour import contact_onsets, coverage
+
+    if trace.pose is None or not arena_size or trace.steps == 0:
+        return {}
+    out = {"coverage": coverage(trace.pose, float(arena_size))}
+    if trace.contact is not None:
+        n = contact_onsets(trace.contact).astype(np.float64)
+        out.update(contacts=n, contacts_per_1000=n * 1000.0 / trace.steps)
+    return out
+
+
+def rows(
+    summary: RunSummary, seeds: list[int], extra: Mapping[str, np.ndarray] | None = None
+) -> list[dict[str, float | int | bool]]:
+    """One JSON-able dict per replica (seed) of a summary; ``extra``: more (R,) measures
+    (:func:`pose_measures`)."""
     out = []
     for r, seed in enumerate(seeds):
         row: dict[str, float | int | bool] = {"seed": int(seed)}
         for name, values in summary._asdict().items():
             v = values[r]
             row[name] = bool(v) if name == "diverged" else float(v)
+        for name, values in (extra or {}).items():
+            row[name] = float(values[r])
         out.append(row)
     return out
 
@@ -99,6 +122,11 @@ def aggregate(per_seed: list[dict[str, float | int | bool]]) -> dict[str, float 
         out[name] = float(vals[ok].mean()) if ok.any() else float("nan")
         out[f"{name}_std"] = float(vals[ok].std()) if ok.any() else float("nan")
     out["det_std"] = out["det_mean_std"]
+    for name in POSE_MEASURES:  # robots with a pose: mean, std and median over seeds
+        if per_seed and all(name in r for r in per_seed):
+            vals = np.array([float(r[name]) for r in per_seed], dtype=np.float64)
+            out[name], out[f"{name}_std"] = float(vals.mean()), float(vals.std())
+            out[f"{name}_median"] = float(np.median(vals))
     out.update(basins(per_seed))
     return out
 

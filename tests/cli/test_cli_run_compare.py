@@ -172,3 +172,14 @@ def test_run_and_compare_on_turni_ir_with_state_inputs_and_braitenberg(tmp_path)
     assert cmp.returncode == 0, cmp.stderr
     summary = json.loads((tmp_path / "cmp" / "summary.json").read_text())
     assert summary["env"] == "TurniIR-v0" and summary["controller"] == "braitenberg"
+    for entry in summary["runs"]:  # coverage and contacts of robots with a pose (issue 21)
+        assert 0 < entry["coverage"] <= 1 and entry["contacts"] >= 0, entry
+        assert {"coverage_median", "contacts_per_1000"} <= set(entry), sorted(entry)
+    one = json.loads((tmp_path / "out" / "summary.json").read_text())
+    from turni_env.turni import TurniParams
+
+    L = TurniParams().arena_size
+    cells = {tuple(np.clip(((p / L + 0.5) * 10).astype(int), 0, 9)) for p in trace["pose"][:, 0, :2]}
+    onsets = np.sum(np.diff(trace["contact"][:, 0].astype(int), prepend=0) == 1)
+    assert one["coverage"] == pytest.approx(len(cells) / 100) and one["contacts"] == float(onsets), one
+    assert "coverage" in res.stdout

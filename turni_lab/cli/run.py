@@ -317,14 +317,18 @@ def _report(args: argparse.Namespace, loop: Any, trace: Any, values: dict[str, A
     from agents import checkpoint
     from agents.compare import COLUMNS
     from agents.storage import savez, write_json
-    from agents.summary import aggregate, rows, summarize
+    from agents.summary import aggregate, pose_measures, rows, summarize
     from turni_lab.cli.params import provenance, write_config
 
-    summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds))
+    pose = pose_measures(trace, getattr(loop.world, "arena_size", None))  # coverage, contacts
+    summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds, pose))
     print(f"{values['env']}, controller {values['controller']}, steps {start}..{loop.t - 1} "
           f"(second-half averages)")  # fmt: skip
     for key, name in COLUMNS:
         print(f"  {name:9s} {summary[key]:.4g}")
+    if pose:
+        print(f"  coverage {summary['coverage']:.3g} of the 10 x 10 cells, {summary.get('contacts', 0):.0f} "
+              f"contacts ({summary.get('contacts_per_1000', 0):.3g} per 1000 steps), whole run")  # fmt: skip
     if loop.model.linear and loop.model.n_in == loop.model.n_obs == 2:  # W of eq. 6.3
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
     record = getattr(loop.controller, "record", None)  # a learnt controller's C, W and gains
