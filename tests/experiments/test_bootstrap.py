@@ -52,3 +52,43 @@ def test_figures_cli_knows_the_chapter() -> None:
     cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", "bootstrapp", "--out", "x"]
     bad = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "4, 5, 6, robot, bootstrap, got bootstrapp" in bad.stderr, bad.stderr
+
+
+def test_plan_has_both_timings_inits_and_models_on_every_robot(tmp_path) -> None:  # noqa: ANN001
+    """Issue 21: both timings, both C_0 and the model with/without b and S on all three robots,
+    each configuration titled in words (not its key)."""
+    t = bootstrap.plan(tmp_path, 25, 20000, 20000)
+    for env in (bootstrap.LIN, bootstrap.PHY, bootstrap.IR):
+        lp = [
+            k["learning_params"] for k in t.values() if k["env"] == env and k["controller"] == "homeokinesis"
+        ]
+        assert {p["ctrl_delay"] for p in lp} == {0, 1}, env
+        assert {p["ctrl_init"].split(":")[0] for p in lp} == {"uniform", "identity"}, env
+        assert {"own", "own-a"} <= {p["ctrl_model"] for p in lp}, env
+    assert all(k["title"] != k["name"] and "_" not in k["title"] for k in t.values())
+    assert bootstrap.default_names()[bootstrap.LIN] in t and all(
+        n in t for n in bootstrap.issue11_names().values()
+    )
+
+
+def test_figures_and_report_from_a_small_run(tmp_path) -> None:  # noqa: ANN001
+    from turni_lab.experiments.runner import run_tasks, task_key
+
+    runs = tmp_path / "runs"
+    full = bootstrap.plan(runs, 2, 200, 200)
+    dn, old = bootstrap.default_names(), bootstrap.issue11_names()
+    keep = [*dn.values(), old[bootstrap.PHY], old[bootstrap.LIN], "ir_braitenberg_passive_backprop"]
+    t = {n: full[n] for n in keep}
+    flat = run_tasks(bootstrap.run_config, list(t.values()), runs, backend="inline", progress=False)
+    rows = {n: [r for r in flat if r["task_key"] == task_key(k)] for n, k in t.items()}
+    figs = tmp_path / "figures"
+    pngs = [
+        bootstrap.fig_behaviour(t, figs, [dn[bootstrap.PHY], dn[bootstrap.IR], old[bootstrap.PHY]]),
+        bootstrap.fig_commands(t, figs, [dn[bootstrap.LIN], old[bootstrap.LIN]]),
+        bootstrap.fig_distributions(t, rows, figs),
+        bootstrap.fig_arena(t, figs, [dn[bootstrap.PHY], "ir_braitenberg_passive_backprop"]),
+    ]
+    assert all(p.stat().st_size > 10_000 for p in pngs)
+    report = bootstrap.write_report(tmp_path, t, rows, {"f": pngs[0]}, 2, 100, True, 1.0).read_text()
+    assert "reporting seeds 100..101" in report and "chosen on seeds 0..9" in report
+    assert "Braitenberg median" in report and report.count("| met |") + report.count("| missed |") == 4
