@@ -226,3 +226,33 @@ def make_controller(name: Any, params: ControllerParams | None = None) -> Any:
     close = difflib.get_close_matches(key, CONTROLLERS, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     raise ValueError(f"unknown controller {name!r}, expected one of {', '.join(CONTROLLERS)}{hint}")
+
+
+class TurniAvoidController:
+    """Turni on TurniIR-v0, with obstacle avoidance (issue 19): rotate in place with periodic turning
+    speed, ``y = amplitude * sin(omega t) * (1, -1)``, plus a forward term that backs away from what the
+    IR sensors see, ``f = -avoid * BRAITENBERG_BRAKE . s`` (front readings back off, rear ones push
+    forward), ``y = clip(y + f (1, 1))``.
+
+    In the open (nothing in sight) its commands are turning-only: the forward direction y1 = y2 is never
+    excited, the situation of §6.2 that the thesis's strategies were made for; the avoidance term only
+    acts when a strategy has driven the robot towards something.
+    """
+
+    name = "turni-avoid"
+
+    def __init__(self, omega: float = DEFAULT_OMEGA, amplitude: float = 1.0, avoid: float = 1.5) -> None:
+        if not (math.isfinite(omega) and omega > 0):
+            raise ValueError(f"omega must be a finite number > 0, got {omega}")
+        self.omega, self.amplitude, self.avoid = float(omega), float(amplitude), float(avoid)
+        self._brake = self.avoid * np.asarray(BRAITENBERG_BRAKE)
+
+    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
+        if obs.ndim != 2 or obs.shape[1] < 10:
+            raise ValueError(
+                f"the turni-avoid controller needs TurniIR-v0's 10 sensor values (2 wheels, 8 IR), "
+                f"got observations of shape {obs.shape}"
+            )
+        turn = self.amplitude * math.sin(self.omega * t)
+        f = -(np.asarray(obs[:, 2:10], dtype=np.float64) @ self._brake)
+        return np.clip(np.stack((f + turn, f - turn), axis=1), -1.0, 1.0)

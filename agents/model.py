@@ -20,6 +20,11 @@ x_t)``, input ``u_t = (y_t, x_t)`` (controller values first). Backward modelling
 ``x + v_x``; the strategies act on the controller part. The det metric becomes the determinant of the
 model's motor Jacobian ``d x_hat_wheels / d y`` (the 2x2 block of d psi / d u of the two wheel-speed
 outputs by the two controller inputs), which is det W of eq. 6.3 for the 2x2 model.
+
+``ModelParams.residual`` (``action+obs`` only): the net learns the change, ``x_hat_{t+1} = x_t +
+psi(y_t, x_t)``, the sensor inputs reaching the outputs through an identity skip path (sensors that
+persist: wheel speeds with a motor lag, IR readings). The net's target is ``x_{t+1} - x_t`` and its
+shift is the shift of its input; the skip path does not depend on y, so the det metric is unchanged.
 """
 
 from __future__ import annotations
@@ -95,6 +100,7 @@ class WorldModel:
         self.n_in = 2 + (n_obs if self.inputs == "action+obs" else 0)
         self.spec = network_spec(params, self.n_in, n_obs)
         self.linear = params.hidden == 0
+        self.residual = bool(params.residual)
         learn = learn_params(params)
         self.groups: list[tuple[str, np.ndarray, Network, Learner]] = []  # (rule, replicas, net, learner)
         for rule in dict.fromkeys(self.rules):
@@ -126,6 +132,8 @@ class WorldModel:
             sub = u[sel]  # (R_g, N, n_in)
             for n in range(N):
                 out[sel, n] = net.forward(np.ascontiguousarray(sub[:, n]))
+        if self.residual:  # the skip path: x_hat = x_t + psi(u)
+            out += u[:, :, 2 : 2 + self.n_obs]
         return out
 
     def learn(self, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -134,6 +142,8 @@ class WorldModel:
         y: (R, n_in) the model input u_{t-1} (the command y_{t-1} for ``action`` inputs), x: (R, n_obs).
         Returns the shift ``v (R, n_in)`` found before learning and the error ``E (R,)``.
         """
+        if self.residual:  # the net's target is the change x_t - x_{t-1}
+            x = x - y[:, 2 : 2 + self.n_obs]
         if len(self.groups) == 1:
             info = self.groups[0][3].learn(y, x)
             return info.v, info.error

@@ -58,8 +58,21 @@ class ModelParams:
         },
     )
 
+    residual: bool = field(
+        default=False,
+        metadata={
+            "help": "action+obs only: predict the change, x_hat_{t+1} = x_t + psi(y_t, x_t), a linear "
+            "(identity) skip path from the sensor inputs for sensors that persist (issue 19).",
+            "range": "true or false",
+        },
+    )
+
     def __post_init__(self) -> None:
         init_scale(self.init)  # validates
+        if not isinstance(self.residual, bool):
+            raise ValueError(f"residual must be true or false, got {self.residual!r}")
+        if self.residual and self.model_inputs != "action+obs":
+            raise ValueError(f"residual needs model_inputs 'action+obs', got {self.model_inputs!r}")
         if self.model_inputs not in MODEL_INPUTS:
             import difflib
 
