@@ -1,420 +1,328 @@
-"""Fig. 6.1's robot: world-model quality against behaviour kept on TurniIR-v0 (``--chapter robot``).
+"""The robot chapter (``turni figures --chapter robot``): does active learning buy a better world model for
+the behaviour given up? Built on the instrument of :mod:`turni_lab.experiments.wmbench` (issue 19).
 
-The loop of §6.1 on the robot with motor dynamics and eight IR sensors: a Braitenberg wanderer
-(agents.controllers.BraitenbergController) drives; the world model ``x_{t+1} = psi(y_t, x_t)`` (an MLP
-12-``HIDDEN``-10, ``model_inputs = action+obs``, learning rule BACKMODEL for every method, so only the
-data differ) learns online; a strategy may replace the controller's command by the virtual controller
-value. Methods, the same steps and seeds for each:
+Phases, each a set of resumable tasks on the process pool (``OUT/runs/results.jsonl``):
 
-* the thesis's strategies: passive, middle, far, farlimit, faradapt (StrategyParams defaults);
-* ``random-uniform``: commands uniform in [-1, 1]^2; ``random-gauss``: ``clip(N(0, 1))`` (PPO's
-  initial policy); both replace the controller on every step.
+1. **tuning** (passive runs only, seeds :data:`wmbench.TUNE_SEEDS`): the world model's learning rate,
+   damping and class (``residual``: predict the change with an identity skip path) from a small grid,
+   chosen by the passive online model's on-policy MSE, then frozen for every method and reporting seed;
+2. **methods** on the reporting seeds ``first_seed ..``: passive, every strategy's parameter swept, the
+   eps-random sweep and random, on each setting (:data:`wmbench.SETTINGS`); also passive with the
+   thesis's model (eta 0.1, damping 0.001, no skip path: issue 10's run) for the learner's diagnosis;
+3. **matched**: eps-random with eps set to each strategy's measured active fraction.
 
-* with ``sb3=True`` (``turni figures --chapter robot --sb3``): ``ppo-shift`` and ``ppo-error``, PPO
-  (SB3, MlpPolicy, 1 torch thread) on the backward-modelling curiosity reward alone, ``|v|`` or the
-  error E of the same world model (agents.rl.wrappers, ``inputs = action+obs``); the policy replaces
-  the controller on every step; the env is reset every 1000 steps (its episode limit).
-
-Measures per seed, at the end of the run:
-
-* held-out MSE: the model's mean squared error over the 10 sensor values on the seed's probe set
-  (:func:`probe_set`), overall and on its near-obstacle and open halves;
-* behaviour kept: the fraction of steps whose executed command is the controller's own (not active;
-  0 for the random methods), the distance travelled without contact (m per 1000 steps: the
-  Braitenberg task measure) and wall contacts (contact onsets) per 1000 steps;
-* coverage: the fraction of the ``GRID x GRID`` cells of the command square [-1, 1]^2 that the
-  executed commands visited at least once (where the model saw data; the probes are uniform over it).
-
-Results go to ``OUT/runs/results.jsonl`` per method as they finish (resumable); ``OUT/report.md`` holds
-the table and the Pareto figure ``OUT/figures/pareto.png``.
+Writes ``OUT/benchmark.json`` (``{setting: {method: {on_policy_mse, off_policy_mse, jacobian_error,
+own_steps, contacts_per_1000, offline_fit_mse, ...}}}``), ``OUT/figures/pareto-<setting>.png`` and
+``OUT/report.md`` (tables with the baselines, the figures, the targets and a reading).
 """
 
 from __future__ import annotations
 
-import math
+import json
 import os
+import time
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 from agents.storage import write_text
+from turni_lab.experiments import wmbench as wm
 
-METHODS = ("passive", "middle", "far", "farlimit", "faradapt", "random-uniform", "random-gauss")
-RANDOM = ("random-uniform", "random-gauss")
-PPO = ("ppo-shift", "ppo-error")  # with ``sb3``: PPO on the intrinsic reward alone (the rl extra)
-PPO_N_STEPS = 512  # rollout length (as experiments.rl_compare)
-PPO_MAX_SEEDS = 3  # PPO runs the first seeds only (each seed ~1-3 min on a shared 2-core machine)
-HIDDEN = 8  # hidden units of the world model (fixed before any run, not tuned)
-LEARNER = "backmodel"
-ENV = "TurniIR-v0"
-N_PROBE = 1000  # probes per seed (half near an obstacle, half in the open)
-NEAR_MIN = 0.002  # m: closest start gap between the rim and a wall/obstacle for "near" probes
-GRID = 10  # coverage: the command square [-1, 1]^2 in GRID x GRID cells
+FULL = {"steps": 5000, "n_probe": 1000, "max_seeds": 5}
+QUICK = {"steps": 300, "n_probe": 60, "max_seeds": 2}
 
 
-class ProbeSet(NamedTuple):
-    """Held-out transitions: model inputs ``u = (y_t, x_t)`` (N, 12), true ``x_{t+1}`` (N, 10) and
-    whether the start pose is near a wall or obstacle (N,) bool."""
+def check_options(methods: list[str] | None = None, test_sets: list[str] | None = None,
+                  probes: int | None = None, eps: list[float] | None = None, first_seed: int = 0,
+                  seeds: int = 5) -> None:  # fmt: skip
+    """Bad input as a UsageError (one line, exit 2) before any work."""
+    import difflib
 
-    u: np.ndarray
-    x_next: np.ndarray
-    near: np.ndarray
+    from turni_lab.cli.params import UsageError
 
-
-def probe_set(seed: int, n: int = N_PROBE, **env_kwargs: Any) -> ProbeSet:
-    """The probe set of ``seed``: ``n`` transitions of TurniIR-v0 without sensor noise (the true values).
-
-    Each probe: a start pose drawn uniformly in the arena's free space, in two strata of ``n / 2``:
-    *near* (the rim between ``NEAR_MIN`` and ``ir_range`` from the nearest wall or obstacle, so some IR
-    sensor may see it) and *open* (farther); a uniform heading; from rest, one warm-up step with a
-    uniform command ``y_{t-1}`` (the wheels are moving, as in a run) gives ``x_t``; then a uniform
-    command ``y_t`` gives ``x_{t+1}``. Generator ``SeedSequence((seed, 3))``: independent of the run's
-    env noise (``seed``) and model init (``(seed, 1)``).
-    """
-    from turni_env import TurniIREnv
-    from turni_env.arenas import clearance
-    from turni_env.turni import BODY_RADIUS
-
-    if not isinstance(n, int) or n < 2:
-        raise ValueError(f"n must be an integer >= 2, got {n!r}")
-    env = TurniIREnv(**{**env_kwargs, "sigma": 0.0, "ir_sigma": 0.0})
-    p, geometry = env.params, env._geometry
-    rng = np.random.default_rng([int(seed), 3])
-    half = p.arena_size / 2 - BODY_RADIUS - NEAR_MIN
-    U = np.empty((n, 12))
-    X = np.empty((n, 10))
-    near = np.zeros(n, bool)
-    for i in range(n):
-        want_near = i < n // 2
-        for _ in range(100000):
-            x, y = rng.uniform(-half, half, 2)
-            gap = clearance(geometry, p.arena_size, x, y) - BODY_RADIUS
-            if gap >= NEAR_MIN and (gap < p.ir_range) == want_near:
-                break
-        else:  # pragma: no cover - only for arenas without free space of one kind
-            raise ValueError(f"no {'near' if want_near else 'open'} start pose found in arena {p.arena!r}")
-        env.reset(seed=0, options={"pose": (x, y, rng.uniform(-math.pi, math.pi))})
-        x_t, *_ = env.step(rng.uniform(-1, 1, 2).astype(np.float32))
-        y_t = rng.uniform(-1, 1, 2)
-        x_next, *_ = env.step(y_t.astype(np.float32))
-        U[i, :2], U[i, 2:] = y_t, x_t
-        X[i] = x_next
-        near[i] = want_near
-    return ProbeSet(U, X, near)
+    for m in methods or []:
+        try:
+            wm.parse_method(m)
+        except ValueError as err:
+            raise UsageError(f"--methods: {err}") from None
+    for t in test_sets or []:
+        if t not in wm.TEST_SETS:
+            close = difflib.get_close_matches(t, wm.TEST_SETS, n=1)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise UsageError(f"--test-sets: unknown test set {t!r}{hint}; known: {', '.join(wm.TEST_SETS)}")
+    if probes is not None and (isinstance(probes, bool) or not isinstance(probes, int) or probes < 1):
+        raise UsageError(f"--probes must be an integer >= 1, got {probes!r}")
+    for e in eps or []:
+        if not (isinstance(e, (int, float)) and 0.0 <= e <= 1.0):
+            raise UsageError(f"--eps must be in [0, 1], got {e!r}")
+    if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
+        raise UsageError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
+    overlap = sorted(set(range(first_seed, first_seed + seeds)) & set(wm.TUNE_SEEDS))
+    if overlap:
+        raise UsageError(f"--first-seed {first_seed}: reporting seeds {overlap} are tuning seeds "
+                         f"{list(wm.TUNE_SEEDS)}; choose seeds disjoint from them")  # fmt: skip
 
 
-class RandomController:
-    """Random commands, one Generator per replica (``SeedSequence((seed, 2))``): ``uniform`` in
-    [-1, 1]^2, or ``gauss``: clip(N(0, 1)) per wheel."""
-
-    def __init__(self, seeds: list[int], gauss: bool) -> None:
-        self.rngs = [np.random.default_rng([int(s), 2]) for s in seeds]
-        self.gauss = gauss
-        self.name = "random-gauss" if gauss else "random-uniform"
-
-    def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
-        if self.gauss:
-            return np.clip(np.array([rng.standard_normal(2) for rng in self.rngs]), -1.0, 1.0)
-        return np.array([rng.uniform(-1.0, 1.0, 2) for rng in self.rngs])
-
-
-def coverage(y: np.ndarray) -> float:
-    """The fraction of the GRID x GRID cells of [-1, 1]^2 holding at least one command of y (S, 2)."""
-    cells = np.clip(((np.asarray(y, dtype=np.float64) + 1.0) * (GRID / 2)).astype(int), 0, GRID - 1)
-    return len(np.unique(cells[:, 0] * GRID + cells[:, 1])) / GRID**2
-
-
-def behaviour(trace: Any, random: bool) -> dict[str, np.ndarray]:
-    """Per replica: kept fraction, distance without contact and contact onsets (both per 1000 steps),
-    command coverage."""
-    S = trace.steps
-    contact = np.asarray(trace.contact, bool)
-    xy = np.asarray(trace.pose[:, :, :2], dtype=np.float64)
-    step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))  # (S - 1, R)
-    free = ~contact[1:] & ~contact[:-1]
-    onsets = (contact[1:] & ~contact[:-1]).sum(axis=0) + contact[0]
-    kept = np.zeros(trace.replicas) if random else 1.0 - np.asarray(trace.active, bool).mean(axis=0)
-    return {
-        "kept": kept,
-        "distance_free_per_1000": (step * free).sum(axis=0) * 1000.0 / S,
-        "contacts_per_1000": onsets * 1000.0 / S,
-        "coverage": np.array([coverage(trace.y[:, r]) for r in range(trace.replicas)]),
-    }
-
-
-def held_out(model: Any, probes: list[ProbeSet]) -> dict[str, np.ndarray]:
-    """Per replica r: the model's MSE on ``probes[r]``, overall, near and open."""
-    U = np.stack([p.u for p in probes])  # (R, N, 12)
-    err = (model.predict(U) - np.stack([p.x_next for p in probes])) ** 2  # (R, N, 10)
-    per = err.mean(axis=2)  # (R, N)
-    near = np.stack([p.near for p in probes])
-    return {
-        "mse": per.mean(axis=1),
-        "mse_near": np.array([per[r, near[r]].mean() for r in range(len(probes))]),
-        "mse_open": np.array([per[r, ~near[r]].mean() for r in range(len(probes))]),
-    }
-
-
-def run_method(task: dict[str, Any]) -> list[dict[str, Any]]:
-    """One method over ``task['seeds']`` in one batched loop; one result row per seed."""
-    from agents.controllers import make_controller
-    from agents.loop import build_loop
-    from agents.params import ModelParams
-
-    method, seeds, steps = task["method"], list(task["seeds"]), int(task["steps"])
-    random = method in RANDOM
-    controller = (
-        RandomController(seeds, method == "random-gauss") if random else make_controller("braitenberg")
-    )
-    strategy = "passive" if random else method
-    mp = ModelParams(hidden=int(task["hidden"]), model_inputs="action+obs")
-    loop = build_loop(
-        ENV, controller, [strategy] * len(seeds), [LEARNER] * len(seeds), seeds, model_params=mp
-    )
-    trace = loop.run(steps)
-    probes = [probe_set(s, int(task["n_probe"])) for s in seeds]
-    quality = held_out(loop.model, probes)
-    kept = behaviour(trace, random)
-    half = steps // 2
-    rows = []
-    for r, seed in enumerate(seeds):
-        row = {"seed": seed, "det_end": float(np.mean(trace.det[half:, r])),
-               "online_error": float(np.nanmean(trace.error[half:, r])),
-               "finite": bool(loop.model.finite()[r])}  # fmt: skip
-        row.update({k: float(v[r]) for k, v in {**quality, **kept}.items()})
-        rows.append(row)
-    return rows
-
-
-def run_ppo(task: dict[str, Any]) -> list[dict[str, Any]]:
-    """PPO on the curiosity reward (``ppo-shift``: |v|, ``ppo-error``: E), one seed after the other."""
-    from stable_baselines3 import PPO as SB3PPO
-    from stable_baselines3.common.callbacks import BaseCallback
-
-    from agents.params import WorldParams
-    from agents.rl.training import TrainParams, make_vec, set_threads
-    from agents.rl.world_model import WorldModelParams
-
-    class Track(BaseCallback):
-        """Pose and contact of env 0 for the first ``steps`` steps."""
-
-        def __init__(self, track: dict[str, list], steps: int) -> None:
-            super().__init__()
-            self.track, self.limit = track, steps
-
-        def _on_step(self) -> bool:
-            if self.num_timesteps <= self.limit:
-                info = self.locals["infos"][0]
-                self.track["xy"].append((info["x"], info["y"]))
-                self.track["contact"].append(bool(info["wall_contact"]))
-                self.track["y"].append(np.clip(self.locals["actions"][0], -1.0, 1.0))
-            return True
-
-    set_threads(1)
-    steps, rows = int(task["steps"]), []
-    for seed in task["seeds"]:
-        params = TrainParams(env=ENV, steps=steps, seed=int(seed), intrinsic=task["method"].split("-")[1],
-                             task_reward=False, progress=False)  # fmt: skip
-        mp = WorldModelParams(rule=LEARNER, inputs="action+obs", hidden=int(task["hidden"]))
-        vec = make_vec(params, WorldParams().env_kwargs(), mp)
-        track: dict[str, list] = {"xy": [], "contact": [], "y": []}
-        agent = SB3PPO("MlpPolicy", vec, n_steps=PPO_N_STEPS, batch_size=64, seed=int(seed), device="cpu",
-                       verbose=0)  # fmt: skip
-        agent.learn(total_timesteps=steps, callback=Track(track, steps))
-        net = vec.envs[0].get_wrapper_attr("world_model").net
-        vec.close()
-        probe = probe_set(int(seed), int(task["n_probe"]))
-        pred = np.array([net.forward(u[None])[0] for u in probe.u])
-        per = ((pred - probe.x_next) ** 2).mean(axis=1)
-        xy, contact = np.array(track["xy"]), np.array(track["contact"])
-        step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))
-        step[step > 0.05] = 0.0  # an episode reset jumps to a new start pose: not travelled
-        free = ~contact[1:] & ~contact[:-1]
-        onsets = int((contact[1:] & ~contact[:-1]).sum() + contact[0])
-        rows.append({
-            "seed": int(seed), "mse": float(per.mean()), "mse_near": float(per[probe.near].mean()),
-            "mse_open": float(per[~probe.near].mean()), "kept": 0.0,
-            "distance_free_per_1000": float((step * free).sum() * 1000.0 / len(contact)),
-            "contacts_per_1000": onsets * 1000.0 / len(contact), "det_end": float("nan"),
-            "online_error": float("nan"), "finite": bool(np.isfinite(net.W).all()),
-            "coverage": coverage(np.array(track["y"])),
-        })  # fmt: skip
-    return rows
-
-
-def run_any(task: dict[str, Any]) -> list[dict[str, Any]]:
-    """The runner's task function: PPO methods or the loop's."""
-    return run_ppo(task) if task["method"] in PPO else run_method(task)
-
-
-def plan(seeds: int, steps: int, n_probe: int, sb3: bool = False) -> list[dict[str, Any]]:
-    return [
-        {"experiment": "robot", "version": 2, "method": m,
-         "seeds": list(range(min(seeds, PPO_MAX_SEEDS) if m in PPO else seeds)),
-         "steps": steps, "hidden": HIDDEN, "n_probe": n_probe}
-        for m in METHODS + (PPO if sb3 else ())
-    ]  # fmt: skip
-
-
-def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, tuple[float, float]]]:
-    """method -> measure -> (mean, std over seeds)."""
-    out: dict[str, dict[str, tuple[float, float]]] = {}
-    keys = ("mse", "mse_near", "mse_open", "kept", "distance_free_per_1000", "contacts_per_1000", "det_end",
-            "coverage")  # fmt: skip
-    for m in METHODS + PPO:
-        sel = [r for r in rows if r["method"] == m]
-        if sel:
-            out[m] = {
-                "seeds": (float(len(sel)), 0.0),
-                "mse_median": (float(np.median([r["mse"] for r in sel])), 0.0),
-            } | {k: (float(np.mean([r[k] for r in sel])), float(np.std([r[k] for r in sel]))) for k in keys}
+def split(rows: list[dict[str, Any]], phase: str) -> dict[str, list[dict[str, Any]]]:
+    """setting -> rows of ``phase``."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        if r["phase"] == phase:
+            out.setdefault(r["setting"], []).append(r)
     return out
 
 
-def pareto_figure(stats: dict[str, dict[str, tuple[float, float]]], path: Path) -> Path:
-    from turni_lab.experiments.plotting import new_figure, save
+def main(out_dir: Path, quick: bool = False, seeds: int = 5, backend: str = "process",
+         workers: int | None = None, first_seed: int = 0, methods: list[str] | None = None,
+         test_sets: list[str] | None = None, probes: int | None = None, eps: list[float] | None = None,
+         settings: list[str] | None = None, **_: Any) -> Path:  # fmt: skip
+    """Run the three phases (resumably), write benchmark.json, the figures and ``OUT/report.md``."""
+    from turni_lab.experiments.runner import run_tasks
 
-    fig, axes = new_figure(1, 1, width=5.0, height=3.6)
-    ax = axes[0, 0]
-    for m, s in stats.items():
-        colour = "tab:grey" if m in RANDOM + PPO else ("tab:blue" if m == "passive" else "tab:red")
-        ax.errorbar(s["kept"][0], s["mse"][0], xerr=s["kept"][1], yerr=s["mse"][1], fmt="o", color=colour,
-                    capsize=2)  # fmt: skip
-        ax.annotate(m, (s["kept"][0], s["mse"][0]), fontsize=7, xytext=(4, 3), textcoords="offset points")
-    if "passive" in stats:
-        ax.axhline(0.5 * stats["passive"]["mse"][0], color="tab:blue", ls=":", lw=0.8, label="0.5 x passive")
-        ax.axvline(0.8, color="black", ls=":", lw=0.8, label="80 % kept")
-    ax.set_xlabel("behaviour kept: fraction of steps with the controller's own command", fontsize=7)
-    ax.set_ylabel("held-out MSE (probe set)", fontsize=7)
-    ax.set_ylim(bottom=0.0)
-    ax.legend(fontsize=6)
-    ax.set_title(f"{ENV}: world-model quality against behaviour kept", fontsize=8)
-    return save(fig, path)
+    size = QUICK if quick else FULL
+    seeds = min(int(seeds), size["max_seeds"])
+    check_options(methods, test_sets, probes, eps, first_seed, seeds)
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    out = Path(out_dir)
+    steps, n_probe = size["steps"], int(probes or size["n_probe"])
+    settings = list(settings or wm.SETTINGS)
+    report_seeds = list(range(first_seed, first_seed + seeds))
+    tune_seeds = list(wm.TUNE_SEEDS[:1] if quick else wm.TUNE_SEEDS)
+    method_list = wm.methods_of(methods)
+    if eps:
+        method_list += [wm.method_name("eps_random", e) for e in eps]
+    method_list = list(dict.fromkeys(method_list))
+    start = time.perf_counter()
 
+    def run(tasks: list[dict[str, Any]], desc: str) -> list[dict[str, Any]]:
+        return run_tasks(wm.run_config, tasks, out / "runs", backend=backend, workers=workers, desc=desc)
 
-TARGET = "an active strategy with held-out MSE <= 0.5 x passive, >= 80 % own steps, contacts <= 1.2 x passive"
-
-
-def target_check(stats: dict[str, dict[str, tuple[float, float]]]) -> list[str]:
-    """One line per active strategy: does it meet the issue's target (not tuned to it)?"""
-    p = stats.get("passive")
-    if p is None:
-        return []
-    lines = []
-    for m in ("middle", "far", "farlimit", "faradapt"):
-        if m not in stats:
-            continue
-        s = stats[m]
-        ratio = s["mse"][0] / p["mse"][0]
-        contacts_ok = s["contacts_per_1000"][0] <= 1.2 * p["contacts_per_1000"][0] + 1e-12
-        ok = ratio <= 0.5 and s["kept"][0] >= 0.8 and contacts_ok
-        lines.append(
-            f"- {m}: MSE {ratio:.2f} x passive, {100 * s['kept'][0]:.0f} % own steps, contacts "
-            f"{s['contacts_per_1000'][0]:.2f} vs passive {p['contacts_per_1000'][0]:.2f} per 1000 steps: "
-            f"**{'meets' if ok else 'misses'}** the target"
-        )
-    return lines
-
-
-def beaten(stats: dict[str, dict[str, tuple[float, float]]], steps: int) -> list[str]:
-    """The comparison of the best strategy with the best random/PPO method, from the measured stats."""
-    strategies = [m for m in ("passive", "middle", "far", "farlimit", "faradapt") if m in stats]
-    others = [m for m in RANDOM + PPO if m in stats]
-    if not strategies or not others:
-        return []
-    s_best = min(strategies, key=lambda m: stats[m]["mse"][0])
-    o_best = min(others, key=lambda m: stats[m]["mse"][0])
-    s, o, p = stats[s_best], stats[o_best], stats.get("passive", stats[s_best])
-    lines = [
-        f"- Best strategy: **{s_best}**, held-out MSE {s['mse'][0]:.4g}, {100 * s['kept'][0]:.0f} % own "
-        "steps, "
-        f"{s['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps. Best random/PPO method: "
-        f"**{o_best}**, {o['mse'][0]:.4g} ({o['mse'][0] / s['mse'][0]:.2f} x the best strategy's), 0 % own "
-        f"steps, {o['distance_free_per_1000'][0]:.2f} m contact-free per 1000 steps and "
-        f"{o['contacts_per_1000'][0]:.1f} contacts per 1000 steps (passive {p['contacts_per_1000'][0]:.1f}).",
-    ]
-    for m in others:
-        if stats[m]["mse"][0] < s["mse"][0]:
-            lines.append(f"- {m} beats every strategy on held-out MSE ({stats[m]['mse'][0]:.4g}).")
-    lines += [
-        f"- Coverage: the probe commands are uniform over [-1, 1]^2. The executed commands of {o_best} "
-        f"visited {100 * o['coverage'][0]:.0f} % of the {GRID}x{GRID} cells of that square, those of "
-        f"{s_best} {100 * s['coverage'][0]:.0f} % and passive's {100 * p['coverage'][0]:.0f} %. Reaching a "
-        f"cell is not enough: {s_best}'s off-controller commands are {100 * (1 - s['kept'][0]):.0f} % of "
-        "its steps, so its model is trained mostly on the controller's band (cruise ± avoidance turns); "
-        "random actions and PPO spread all their steps "
-        "over the square the probes sample. (That the online model, with weight damping, forgets what "
-        "rare visits taught it is a hypothesis this run does not test.)",
-    ]
-    if "random-gauss" in stats:
-        for m in (m for m in PPO if m in stats):
-            ratio = stats[m]["mse"][0] / stats["random-gauss"]["mse"][0]
-            lines.append(
-                f"- {m}: {ratio:.2f} x random-gauss's MSE; PPO's policy starts as clip(N(0, 1)) actions "
-                f"(random-gauss) and gets {steps // PPO_N_STEPS} updates in {steps} steps."
-            )
-    if p["contacts_per_1000"][0] == 0.0:
-        lines.append(
-            "- The Braitenberg wanderer alone never touched anything (0 contacts), so the contact target "
-            "(<= 1.2 x passive) asks an active strategy for zero contacts: a single bump misses it."
-        )
-    return lines
+    tuned = sorted(set(wm.TUNE_SETTING[s] for s in settings))
+    tune_rows = run([wm.task(s, "passive", tune_seeds, steps, n_probe, m, "tuning")
+                     for s in tuned for m in wm.tuning_grid(s)], "robot: tuning (passive)")  # fmt: skip
+    chosen = {s: wm.choose_model(split(tune_rows, "tuning")[s]) for s in tuned}
+    model = {s: chosen[wm.TUNE_SETTING[s]][0] for s in settings}
+    tasks = [wm.task(s, m, report_seeds, steps, n_probe, model[s], "methods") for s in settings
+             for m in method_list]  # fmt: skip
+    tasks += [wm.task(s, "passive", report_seeds, steps, n_probe, wm.THESIS_MODEL, "thesis") for s in settings]
+    rows = run(tasks, "robot: methods")
+    stats = {s: wm.summarise(r) for s, r in split(rows, "methods").items()}
+    matched = []
+    for s in settings:
+        done = {wm.parse_method(m)[1] for m in stats[s] if m.startswith("eps_random")}
+        matched += [wm.task(s, wm.method_name("eps_random", e), report_seeds, steps, n_probe, model[s], "methods")
+                    for e in wm.matched_eps(stats[s], done)]  # fmt: skip
+    if matched:
+        rows += run(matched, "robot: eps-random at matched behaviour")
+        stats = {s: wm.summarise(r) for s, r in split(rows, "methods").items()}
+    thesis = {s: wm.summarise(r)["passive"] for s, r in split(rows, "thesis").items()}
+    wall = time.perf_counter() - start
+    bench = wm.benchmark(stats)
+    write_text(out / "benchmark.json", json.dumps(bench, indent=1, allow_nan=False) + "\n")
+    figures = {s: pareto_figure(s, stats[s], out / "figures" / f"pareto-{s.replace('/', '-')}.png")
+               for s in settings}  # fmt: skip
+    info = {"seeds": report_seeds, "tune_seeds": tune_seeds, "steps": steps, "n_probe": n_probe,
+            "quick": quick, "wall": wall}  # fmt: skip
+    return write_report(out, stats, thesis, chosen, figures, info)
 
 
-def write_report(out: Path, stats: dict[str, dict[str, tuple[float, float]]], seeds: int, steps: int,
-                 n_probe: int, figure: Path, wall: float, quick: bool) -> Path:  # fmt: skip
-    def cell(m: str, k: str, d: int = 4) -> str:
-        mean, std = stats[m][k]
-        return f"{mean:.{d}g} ± {std:.2g}"
+# -- figure ---------------------------------------------------------------------------------------------
+ERRORS = (("on_policy", "on-policy MSE"), ("off_policy", "off-policy MSE"),
+          ("jacobian", "motor Jacobian error (relative)"))  # fmt: skip
+COLOURS = {"middle": "tab:purple", "far": "tab:red", "farlimit": "tab:orange", "faradapt": "tab:green",
+           "eps_random": "tab:grey"}  # fmt: skip
 
-    lines = [
-        f"# Fig. 6.1's robot: world-model quality against behaviour kept ({ENV})",
-        "",
-        f"{seeds} seeds x {steps} steps per method{' (quick smoke run)' if quick else ''}; Braitenberg "
-        f"controller; world model (y_t, x_t) -> x_(t+1), MLP 12-{HIDDEN}-10, {LEARNER} for every method; "
-        f"held-out MSE on {n_probe} noise-free probes per seed (half near a wall or pillar, half open), "
-        f"mean over the 10 sensor values. Mean ± std over seeds. Wall time of this invocation {wall:.0f} s "
-        "(finished methods are reused from OUT/runs).",
-        "",
-        "| method | seeds | held-out MSE | median | near | open | kept | free distance m/1000 steps "
-        "| contacts/1000 steps | command coverage | motor det |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
+
+def curves(stats: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
+    """kind -> its methods, ordered by own steps; eps-random's curve runs from passive (eps 0) to random."""
+    out: dict[str, list[str]] = {}
     for m in stats:
-        lines.append(
-            f"| {m} | {int(stats[m]['seeds'][0])} | {cell(m, 'mse')} | {stats[m]['mse_median'][0]:.4g} "
-            f"| {cell(m, 'mse_near')} "
-            f"| {cell(m, 'mse_open')} "
-            f"| {cell(m, 'kept', 3)} "
-            f"| {cell(m, 'distance_free_per_1000', 3)} | {cell(m, 'contacts_per_1000', 3)} "
-            f"| {cell(m, 'coverage', 3)} | {cell(m, 'det_end', 3)} |"
-        )
-    lines += ["", f"![Pareto: held-out MSE against behaviour kept]({figure.relative_to(out)})", "",
-              f"Target ({TARGET}), measured:", ""] + target_check(stats)  # fmt: skip
-    lines += ["", "## Where random actions or PPO beat the thesis's strategies, and why", ""]
-    lines += beaten(stats, steps)
-    path = out / "report.md"
-    write_text(path, "\n".join(lines) + "\n")  # atomically
+        kind = m.split("@")[0]
+        if kind in COLOURS:
+            out.setdefault(kind, []).append(m)
+    if "eps_random" in out:
+        out["eps_random"] += [m for m in ("passive", "random") if m in stats]
+    return {k: sorted(v, key=lambda m: stats[m]["own_steps"]) for k, v in out.items()}
+
+
+def pareto_figure(setting: str, stats: dict[str, dict[str, Any]], path: Path) -> Path:
+    """Error on each test set against own steps kept (and contact-free distance, on the robots)."""
+    from agents.storage import atomic_write
+    from turni_lab.experiments.plotting import new_figure, pyplot
+
+    xs = [("own_steps", "own steps kept (fraction of the controller's commands)")]
+    if stats.get("passive", {}).get("distance_free_per_1000") is not None:
+        xs.append(("distance_free_per_1000", "contact-free distance (m per 1000 steps)"))
+    fig, axes = new_figure(len(ERRORS), len(xs), width=4.0, height=2.8)
+    lines = curves(stats)
+    for i, (test, ylabel) in enumerate(ERRORS):
+        key = f"online_{test}"
+        for j, (xk, xlabel) in enumerate(xs):
+            ax = axes[i, j]
+            for kind, ms in lines.items():
+                pts = [(stats[m][xk], stats[m][key]) for m in ms if stats[m][key] is not None]
+                if pts:
+                    ax.plot(*zip(*pts, strict=True), "o-" if kind != "eps_random" else "s--", ms=3, lw=1,
+                            color=COLOURS[kind], label=kind.replace("_", "-"))  # fmt: skip
+            if "passive" in stats and stats["passive"][key] is not None:
+                p = stats["passive"]
+                ax.plot(p[xk], p[key], "*", ms=10, color="tab:blue", label="passive", zorder=5)
+                ax.axhline(p[key] * 0.5, color="tab:blue", ls=":", lw=0.8, label="0.5 x passive")
+                if p[f"no_change_{test}"] is not None and test != "jacobian":
+                    ax.axhline(p[f"no_change_{test}"], color="black", ls="--", lw=0.8, label="no change")
+                if p[f"offline_{test}"] is not None:
+                    ax.axhline(p[f"offline_{test}"], color="tab:cyan", ls="-.", lw=0.8,
+                               label="offline fit, passive data")  # fmt: skip
+            if xk == "own_steps":
+                ax.axvline(0.8, color="black", ls=":", lw=0.6)
+            ax.set_yscale("log")
+            ax.set_xlabel(xlabel, fontsize=7)
+            ax.set_ylabel(ylabel, fontsize=7)
+            ax.tick_params(labelsize=6)
+            ax.set_title(f"{ylabel} against {xlabel.split(' (')[0]}", fontsize=7)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=6, frameon=False)
+    fig.suptitle(f"{setting}: world-model error against behaviour kept (online model, mean over seeds)",
+                 fontsize=8)  # fmt: skip
+    legend_share = 1.7 / (4.0 * len(xs) + 1.7)  # inches of the legend column over the figure's width
+    fig.set_size_inches(4.0 * len(xs) + 1.7, 2.8 * len(ERRORS))
+    fig.tight_layout(rect=(0.0, 0.0, 1.0 - legend_share, 0.97))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
+        fig.savefig(fh, dpi=150, format="png")
+    pyplot().close(fig)
     return path
 
 
-def main(out_dir: Path, quick: bool = False, seeds: int = 10, backend: str = "process",
-         workers: int | None = None, sb3: bool = False, **_: Any) -> Path:  # fmt: skip
-    """Run every method (resumably), draw the Pareto figure and write ``out_dir/report.md``.
+# -- report ---------------------------------------------------------------------------------------------
+def _f(v: float | None, d: int = 3) -> str:
+    return "–" if v is None else f"{v:.{d}g}"
 
-    sb3: also PPO on the shift and on the error reward (the rl extra)."""
-    import time
 
-    from turni_lab.experiments.runner import run_tasks
+def _ratio(a: float | None, b: float | None) -> float | None:
+    return None if a is None or b is None or b == 0 else a / b
 
-    os.environ.setdefault("MPLBACKEND", "Agg")
-    out = Path(out_dir)
-    steps, seeds, n_probe = (1000, min(seeds, 2), 200) if quick else (5000, min(seeds, 10), N_PROBE)
-    start = time.perf_counter()
-    rows = run_tasks(run_any, plan(seeds, steps, n_probe, sb3), out / "runs", backend=backend,
-                     workers=workers, desc="robot methods")  # fmt: skip
-    wall = time.perf_counter() - start
-    stats = summarise(rows)
-    figure = pareto_figure(stats, out / "figures" / "pareto.png")
-    return write_report(out, stats, seeds, steps, n_probe, figure, wall, quick)
+
+def research_check(stats: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per strategy configuration: the research target's three parts (issue 19): own steps >= 0.8;
+    off-policy or Jacobian error <= 0.5 x passive's; and >= 1.5 x better than eps-random at eps = its
+    measured active fraction on that measure."""
+    p = stats.get("passive")
+    out = []
+    if p is None:
+        return out
+    for m, s in stats.items():
+        if m.split("@")[0] not in wm.STRATEGY_SWEEPS:
+            continue
+        eps = wm.matched(s["own_steps"])
+        e = stats.get(wm.method_name("eps_random", eps))
+        row: dict[str, Any] = {"method": m, "own_steps": s["own_steps"], "eps": eps, "met": False}
+        for test in ("off_policy", "jacobian"):
+            k = f"online_{test}"
+            row[f"{test}_vs_passive"] = _ratio(s[k], p[k])
+            row[f"{test}_eps_over_strategy"] = _ratio(e[k], s[k]) if e is not None else None
+            ok = (s["own_steps"] >= 0.8 and row[f"{test}_vs_passive"] is not None
+                  and row[f"{test}_vs_passive"] <= 0.5 and (row[f"{test}_eps_over_strategy"] or 0) >= 1.5)  # fmt: skip
+            row["met"] = row["met"] or ok
+        out.append(row)
+    return out
+
+
+def write_report(out: Path, stats: dict[str, dict[str, dict[str, Any]]], thesis: dict[str, dict[str, Any]],
+                 chosen: dict[str, tuple[dict[str, Any], list[tuple[dict[str, Any], float]]]],
+                 figures: dict[str, Path], info: dict[str, Any]) -> Path:  # fmt: skip
+    seeds, tune = info["seeds"], info["tune_seeds"]
+    lines = [
+        "# The robot chapter: does active learning buy a better world model for the behaviour given up?",
+        "",
+        f"Generated by `turni figures --chapter robot`{' --quick (a smoke run: the numbers test nothing)' if info['quick'] else ''}. "
+        f"Reporting seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} per method), tuning seeds {', '.join(map(str, tune))} "
+        f"(passive runs only); {info['steps']} steps a run; test sets of {info['n_probe']} noise-free transitions "
+        f"per seed from env seeds the runs did not use. Wall time of this invocation {info['wall']:.0f} s "
+        "(finished tasks are reused from OUT/runs). Numbers: mean over seeds.",
+        "",
+        "Test sets: **on-policy**, the restricted controller's own transitions; **off-policy**, states of the "
+        f"controller's runs with a uniform command applied every {wm.OFF_EVERY}th step; **Jacobian**, the "
+        "relative error |J_hat - J|_F / |J|_F of the motor block d x_hat_wheels / d y at the off-policy "
+        "inputs (contact-free, outside the dead band) against the truth: TurniLinear-v0's A, TurniIR-v0's "
+        "diag(g)(1 - m)/(1 - d) (wheel gains, motor lag, dead band). The thesis's det is the determinant "
+        "of that motor Jacobian at the loop's own input: it belongs to the Jacobian test taken on-policy. "
+        "Predictors: **online** (the loop's model after the run), **offline** (the same architecture fitted "
+        f"offline on the run's own data, full-batch L-BFGS, <= {wm.OFFLINE_ITER} iterations), **ridge** (linear "
+        "least squares with a bias on the run's data), **zero**, **no change** (x_hat_{t+1} = x_t).",
+        "",
+        "## The learner, tuned on passive runs only",
+        "",
+    ]
+    for s, (best, table) in chosen.items():
+        lines += [f"{s}, passive, seeds {', '.join(map(str, tune))}: online on-policy MSE per model "
+                  "(chosen: the first row; frozen for every method and seed)", "",
+                  "| eta | damping | residual (Δx, skip path) | on-policy MSE |", "|---|---|---|---|"]  # fmt: skip
+        lines += [f"| {m['eta']:g} | {m['damping']:g} | {m['residual']} | {v:.3g} |" for m, v in table]
+        lines.append("")
+    lines += ["On the reporting seeds, passive: the thesis's model (eta 0.1, damping 0.001, no skip path) "
+              "against the tuned one, with the baselines (on-policy MSE):", "",
+              "| setting | no change | thesis model, online | tuned model, online | offline fit | ridge "
+              "| no change / tuned online | tuned online / offline |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    for s, st in stats.items():
+        p, t = st.get("passive"), thesis.get(s)
+        if p is None:
+            continue
+        lines.append(
+            f"| {s} | {_f(p['no_change_on_policy'])} | {_f(t['online_on_policy'] if t else None)} "
+            f"| {_f(p['online_on_policy'])} | {_f(p['offline_on_policy'])} | {_f(p['ridge_on_policy'])} "
+            f"| {_f(_ratio(p['no_change_on_policy'], p['online_on_policy']), 2)} "
+            f"| {_f(_ratio(p['online_on_policy'], p['offline_on_policy']), 2)} |"
+        )
+    lines += ["", "## Targets", ""] + target_lines(stats)
+    for s, st in stats.items():
+        lines += ["", f"## {s} (controller: {wm.SETTINGS[s].controller})", "",
+                  "| method | own steps | contacts/1000 | contact-free m/1000 | on-policy: online | offline | ridge "
+                  "| off-policy: online | offline | Jacobian: online | offline |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        p = st.get("passive")
+        if p is not None:
+            for b in ("zero", "no_change"):
+                lines.append(f"| *{b.replace('_', ' ')}* | | | | {_f(p[f'{b}_on_policy'])} | | | "
+                             f"{_f(p[f'{b}_off_policy'])} | | {_f(p[f'{b}_jacobian'])} | |")  # fmt: skip
+        for m, v in st.items():
+            lines.append(
+                f"| {m} | {_f(v['own_steps'])} | {_f(v['contacts_per_1000'])} | {_f(v['distance_free_per_1000'])} "
+                f"| {_f(v['online_on_policy'])} | {_f(v['offline_on_policy'])} | {_f(v['ridge_on_policy'])} "
+                f"| {_f(v['online_off_policy'])} | {_f(v['offline_off_policy'])} "
+                f"| {_f(v['online_jacobian'])} | {_f(v['offline_jacobian'])} |"
+            )
+        lines += ["", f"![{s}: error against behaviour kept]({figures[s].relative_to(out)})", ""]
+        lines += ["Research target per strategy configuration (own steps >= 0.8; error <= 0.5 x passive; "
+                  ">= 1.5 x better than eps-random at eps = its active fraction):", "",
+                  "| method | own steps | eps | off-policy / passive | eps-random / it | Jacobian / passive "
+                  "| eps-random / it | met |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        for r in research_check(st):
+            lines.append(
+                f"| {r['method']} | {_f(r['own_steps'])} | {r['eps']:g} | {_f(r['off_policy_vs_passive'], 2)} "
+                f"| {_f(r['off_policy_eps_over_strategy'], 2)} | {_f(r['jacobian_vs_passive'], 2)} "
+                f"| {_f(r['jacobian_eps_over_strategy'], 2)} | {'**yes**' if r['met'] else 'no'} |"
+            )
+    path = out / "report.md"
+    write_text(path, "\n".join(lines) + "\n")
+    return path
+
+
+def target_lines(stats: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """The issue's targets, measured: the instrument's (TurniIR-v0) and the research target's (each)."""
+    lines = []
+    p = stats.get("TurniIR-v0", {}).get("passive")
+    if p is not None:
+        a = _ratio(p["no_change_on_policy"], p["online_on_policy"])
+        b = _ratio(p["online_on_policy"], p["offline_on_policy"])
+        lines.append(
+            f"- Instrument (TurniIR-v0, passive, on-policy): online beats no change by {_f(a, 2)} x (target "
+            f">= 2: {'met' if a is not None and a >= 2 else 'missed'}); online / offline fit on its own "
+            f"data {_f(b, 2)} (target <= 2: {'met' if b is not None and b <= 2 else 'missed'})."
+        )
+    for s, st in stats.items():
+        met = [r["method"] for r in research_check(st) if r["met"]]
+        lines.append(f"- Research target on {s}: " + (f"met by {', '.join(met)}." if met else
+                     "no strategy configuration meets it (table below)."))  # fmt: skip
+    return lines

@@ -40,8 +40,7 @@ TEST_SEED = 10_000  # env seeds of the test sets: TEST_SEED + seed (on-policy), 
 WARMUP = 50  # steps before the first test transition
 OFF_EVERY = 5  # off-policy: a uniform command every OFF_EVERY-th step
 RIDGE = 1e-6  # ridge penalty per pattern
-OFFLINE_EPOCHS = 1500  # full-batch Adam epochs of the offline fit
-OFFLINE_LR = 0.01
+OFFLINE_ITER = 300  # full-batch L-BFGS iterations (at most) of the offline fit
 OFFLINE_INIT = 0.1  # uniform init scale, as the online model's (ModelParams.init)
 FD_STEP = 1e-4  # central differences of the Jacobian
 
@@ -163,10 +162,11 @@ def ridge_fit(U: np.ndarray, T: np.ndarray) -> Any:
     return lambda V: np.concatenate((V, np.ones((len(V), 1))), axis=1) @ W
 
 
-def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed: int) -> Any:
+def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed: int,
+                iters: int = OFFLINE_ITER) -> Any:  # fmt: skip
     """The online model's architecture fitted offline: a tanh MLP n_in-hidden-n_out with biases (or the
     linear model without bias for hidden 0), plus the identity skip path with ``residual``; full-batch
-    Adam, OFFLINE_EPOCHS epochs, on U (N, n_in) -> T (N, n_out). Returns f(U)."""
+    L-BFGS (torch.optim.LBFGS, strong Wolfe line search) for at most ``iters`` iterations, on U (N, n_in) -> T (N, n_out). Returns f(U)."""
     try:
         import torch
     except ImportError as err:  # pragma: no cover - torch comes with make setup
@@ -185,12 +185,16 @@ def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed:
             w.uniform_(-OFFLINE_INIT, OFFLINE_INIT)
     u, t = torch.from_numpy(np.ascontiguousarray(U)), torch.from_numpy(np.ascontiguousarray(T))
     skip = u[:, 2 : 2 + n_out] if residual else 0.0
-    opt = torch.optim.Adam(net.parameters(), lr=OFFLINE_LR)
-    for _ in range(OFFLINE_EPOCHS):
+    opt = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=int(iters), tolerance_grad=1e-10,
+                            tolerance_change=1e-14, history_size=20, line_search_fn="strong_wolfe")  # fmt: skip
+
+    def closure() -> Any:
         opt.zero_grad()
         loss = ((net(u) + skip - t) ** 2).mean()
         loss.backward()
-        opt.step()
+        return loss
+
+    opt.step(closure)
 
     def predict(V: np.ndarray) -> np.ndarray:
         with torch.no_grad():
@@ -240,12 +244,13 @@ def no_change_predictor(sets: dict[str, TestSet], model_inputs: str) -> dict[str
 
 # -- methods ----------------------------------------------------------------------------------------------
 STRATEGY_SWEEPS: dict[str, tuple[str, tuple[float, ...]]] = {  # each strategy's parameter, swept
-    "middle": ("alpha", (0.1, 0.5, 0.9)),
+    "middle": ("alpha", (0.1, 0.5)),
     "far": ("rho", (0.05, 0.1, 0.2, 0.4)),
-    "farlimit": ("limit", (1, 3, 10)),
+    "farlimit": ("limit", (2, 10)),
     "faradapt": ("beta", (0.001, 0.01, 0.1)),
 }
-EPS_SWEEP = (0.02, 0.05, 0.1, 0.2, 0.5)
+EPS_SWEEP = (0.05, 0.1, 0.2, 0.5)
+MATCH_STEP = 0.02  # eps at matched behaviour: the active fraction rounded to this grid
 DEFAULTS = {"alpha": 0.1, "rho": 0.1, "limit": 10, "beta": 0.01}  # StrategyParams' (the thesis's)
 
 
@@ -334,7 +339,8 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
         preds = {
             "online": lambda V, r=r: loop.model.predict(np.broadcast_to(V, (len(seeds), *V.shape)))[r],
             "ridge": ridge_fit(U, X_next[:, r]),
-            "offline": offline_fit(U, X_next[:, r], s.hidden, mp.residual, seed),
+            "offline": offline_fit(U, X_next[:, r], s.hidden, mp.residual, seed,
+                                   int(task.get("offline_iter", OFFLINE_ITER))),
             "zero": zero_predictor(s.n_obs),
         }
         row: dict[str, Any] = {"seed": seed, "own_steps": float(own[r]),
@@ -377,9 +383,9 @@ def tuning_grid(setting: str) -> list[dict[str, Any]]:
 
 
 def task(setting: str, method: str, seeds: list[int], steps: int, n_probe: int, model: dict[str, Any],
-         phase: str) -> dict[str, Any]:  # fmt: skip
+         phase: str, offline_iter: int = OFFLINE_ITER) -> dict[str, Any]:  # fmt: skip
     return {"experiment": "wmbench", "version": 1, "setting": setting, "method": method, "seeds": list(seeds),
-            "steps": steps, "n_probe": n_probe, "model": dict(model), "phase": phase,
+            "steps": steps, "n_probe": n_probe, "model": dict(model), "phase": phase, "offline_iter": offline_iter,
             "label": f"{phase}:{setting}:{method}"}  # fmt: skip
 
 
@@ -406,15 +412,21 @@ def choose_model(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], list[tuple
 
 
 def matched_eps(stats: dict[str, dict[str, float]], done: set[float]) -> list[float]:
-    """eps set to each strategy's measured active fraction (1 - own steps, to 0.01), if not run yet."""
+    """eps set to each strategy's measured active fraction (1 - own steps, on the MATCH_STEP grid) where
+    it keeps at least half the controller's steps, if not run yet."""
     out = []
     for m, s in stats.items():
         kind = m.split("@")[0]
         if kind in STRATEGY_SWEEPS and s["own_steps"] >= 0.5:
-            eps = round(1.0 - s["own_steps"], 2)
+            eps = matched(s["own_steps"])
             if eps not in done and eps not in out:
                 out.append(eps)
     return sorted(out)
+
+
+def matched(own_steps: float) -> float:
+    """The eps of eps-random at the behaviour of a method keeping ``own_steps``."""
+    return round(round((1.0 - own_steps) / MATCH_STEP) * MATCH_STEP, 4)
 
 
 MEASURES = ("own_steps", "contacts_per_1000", "distance_free_per_1000") + tuple(
