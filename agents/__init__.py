@@ -11,3 +11,45 @@ in one batch over a vectorised world (:mod:`agents.world`; :mod:`agents.fast` is
 :mod:`agents.compare` is the task of ``turni compare``. ``agents.rl`` wraps it all for stable-baselines3.
 Choices where the thesis is ambiguous: docs/interpretation/loop.md.
 """
+
+from __future__ import annotations
+
+import importlib
+import importlib.metadata
+from typing import Any
+
+try:
+    __version__ = importlib.metadata.version("turni-loop")
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+    __version__ = "0+unknown"
+
+# the names a user builds a loop from; each module is imported on first access (``import agents`` stays
+# light: no numba compile, no rerun)
+_EXPORTS = {
+    "build_loop": "agents.loop",
+    "SensorimotorLoop": "agents.loop",
+    "Trace": "agents.types",
+    "RunSummary": "agents.types",
+    "ModelParams": "agents.params",
+    "WorldParams": "agents.params",
+    "StrategyParams": "agents.strategies",
+    "STRATEGIES": "agents.strategies",
+    "ControllerParams": "agents.controllers",
+    "CONTROLLERS": "agents.controllers",
+    "make_controller": "agents.controllers",
+    "ENVS": "agents.world",
+    "summarize": "agents.summary",
+    "RerunLog": "agents.rerun_log",
+    "read_scalars": "agents.rerun_log",
+}
+__all__ = ["__version__", *_EXPORTS]
+
+
+def __getattr__(name: str) -> Any:
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(__all__)

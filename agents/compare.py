@@ -20,20 +20,16 @@ from agents.learning import LearningParams, make_any_controller
 from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
 from agents.storage import savez, task_key
-from agents.strategies import StrategyParams, check_strategy_name
+from agents.strategies import GATE, StrategyParams, split_gate
 from agents.summary import aggregate, rows, summarize
 
 TRACE_KEYS = ("det", "forward", "turn", "shift_norm", "active", "threshold", "error")
 
 
-GATE = "+gate"  # the remedy's suffix on a strategy name in --runs: "middle+gate/backmodel"
-
-
 def split_strategy(name: str) -> tuple[str, bool]:
-    """``"middle+gate"`` -> ("middle", True); ``"middle"`` -> ("middle", False); the name is checked."""
-    key = str(name).strip().lower()
-    gate = key.endswith(GATE)
-    return check_strategy_name(key[: -len(GATE)] if gate else key), gate
+    """``"middle+gate"`` -> ("middle", True); ``"middle"`` -> ("middle", False); the name is checked
+    (:func:`agents.strategies.split_gate`)."""
+    return split_gate(name)
 
 
 def parse_pairs(text: str) -> list[tuple[str, str]]:

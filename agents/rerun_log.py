@@ -1,40 +1,43 @@
 """All Rerun calls of the project, behind one small layer (rerun-sdk 0.41).
 
-Entity paths (one replica per recording). The loop's seven series are one entity, ``trace``: one
-``Scalars`` batch of seven values per step (Rerun's idiom for several series; they share the row ids
-and the time column, which costs half the CPU and makes the file 2.6x smaller than seven entities),
-named in the legend as listed; each plot shows its series through a ``SeriesLines(visible_series=...)``
-blueprint override (the others stay in its legend, hidden). :func:`read_scalars` returns them by name::
+**The schema** (docs/recordings.md is its table, tested against recordings read back with rerun's own
+reader): one entity per quantity and per robot part, each a ``Scalars`` series (a batch of n values per
+step where the quantity has n components, named in the legend), all on the timeline ``step``
+(sequence: the control step) and, on the robots (Turni-v0, TurniIR-v0), ``time`` (duration: step x dt
+in seconds)::
 
-    trace              the series, in this order:
-      model/det          det W, or det of the model's Jacobian (MLP)
-      speed/forward      (x1 + x2) / 2
-      speed/turn         (x2 - x1) / 2 (positive: turning left, counter-clockwise, as the env's turning_speed)
-      shift/norm         |v|
-      shift/threshold    the strategy's current threshold (far, farlimit, faradapt)
-      strategy/active    1 while the virtual value drives the robot, else 0
-      model/error        the model's prediction error E
-    world/arena        the walls (Turni-v0, static)
-    world/robot        the robot's position and heading (Turni-v0); world/trajectory its path
-    world/ir           TurniIR-v0's eight IR rays, full range, red by reading (if sensors are traced)
+    model/det           det W, or det of the model's Jacobian (MLP)
+    model/shift         |v|, the backward-modelling shift
+    model/error         the model's prediction error E
+    strategy/active     1 while the virtual value drives the robot, else 0
+    strategy/threshold  the threshold |v| is compared with (far, farlimit, faradapt; NaN otherwise)
+    robot/forward       (x1 + x2) / 2
+    robot/turn          (x2 - x1) / 2 (positive: turning left, counter-clockwise)
+    robot/wheels        the measured wheel speeds x_{t+1} (left, right)
+    robot/contact       1 while the robot touches a wall or obstacle (Turni-v0, TurniIR-v0)
+    action/y            the motor commands sent, one series per motor (y1 ... yn)
+    action/policy       turni train/enjoy: the policy's action (before a strategy mixes it)
+    reward              turni train/enjoy: the reward the agent optimised
+    reward/task         turni train/enjoy: the env's task reward (without the intrinsic part)
     sensors/measured/<name>, sensors/predicted/<name>
-                       each sensor value x_{t+1} and the model's prediction of it (if traced)
+                        each sensor value x_{t+1} and the model's prediction of it (TurniIR-v0, if traced)
+    world/arena         the walls and obstacles (static); world/robot the pose (arrow); world/trajectory
+                        its path; world/ir TurniIR-v0's eight IR rays, red by reading
 
-Styles (colours, names) are logged once with ``static=True``; the time line is ``step``
-(``rr.set_time("step", sequence=t)`` for single steps). Runs that are not watched live are logged in
-bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
-computes them (``turni run`` logs each 20,000-step chunk before computing the next). What that costs
-(``turni bench --only loop``, ``loop/rerun/...``; 200,000 steps): the calling thread pays ~0.1-0.3 µs
-per step (the column, Rerun's row ids: ~20-60 ms, ~0.1-0.25 of the compiled one-replica loop); the SDK's
-file-writer thread about as much again (LZ4 compression, which rerun-sdk 0.41 does not let a Python
-caller switch off, and writing) in the background, where it overlaps the loop's next chunk if a
-second core is free, so ``close`` then waits only for the last chunk. Without a free core the user
-pays both: ~0.06-0.09 s CPU per 200,000 steps, ~0.25-0.4 of the loop (seven entities: ~2x that,
-and 2.6x the file). Columns are built from
-one ``ScalarBatch`` with the offsets given (:func:`_scalar_column`: the column ``rr.Scalars.columns``
-builds, at about half its Python cost).
-An explicit :class:`rerun.RecordingStream` is used,
-never the global one, so tests can save and read back a recording.
+A quantity a recording has no value for (det without a world model) is left out, not logged as NaN.
+:func:`read_recording` / :func:`read_scalars` read a recording back by entity path.
+
+Styles (colours, names) are logged once with ``static=True``. Runs that are not watched live are logged
+in bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
+computes them (``turni run`` logs each 20,000-step chunk before computing the next); steps logged one at a
+time (:meth:`RerunLog.log_step`, ``turni train/enjoy --rerun spawn``) are buffered and sent the same way
+every :data:`LIVE_ROWS` steps. What that costs: ``turni bench --only loop`` (``loop/rerun/...``, 200,000
+steps of the compiled one-replica loop, the peer measured in the same run); the SDK's file-writer thread
+(LZ4 compression, which rerun-sdk 0.41 does not let a Python caller switch off, and writing) runs in the
+background, where it overlaps the loop's next chunk if a second core is free. Columns are built from one
+``ScalarBatch`` with the offsets given (:func:`_scalar_column`: the column ``rr.Scalars.columns`` builds,
+at about half its Python cost). An explicit :class:`rerun.RecordingStream` is used, never the global one,
+so tests can save and read back a recording.
 
 Modes: ``spawn`` (open a viewer), ``save`` (write an ``.rrd`` file, no viewer), ``connect`` (stream to
 a running viewer at a gRPC URL, checked by :func:`check_url` before any work).
@@ -59,16 +62,28 @@ import numpy as np
 from agents.types import Trace
 
 MODES = ("spawn", "save", "connect")
-TRACE_ENTITY = "trace"  # the entity holding the SERIES, one value of each per step, in this order
-SERIES: dict[str, tuple[str, tuple[int, int, int]]] = {  # series name -> (trace field, colour)
-    "model/det": ("det", (0, 0, 0)),
-    "speed/forward": ("forward", (220, 40, 40)),
-    "speed/turn": ("turn", (40, 80, 220)),
-    "shift/norm": ("shift_norm", (30, 150, 60)),
-    "shift/threshold": ("threshold", (0, 190, 190)),
-    "strategy/active": ("active", (230, 130, 0)),
-    "model/error": ("error", (150, 60, 170)),
+# entity path -> (colour, component names: () for one value per step)
+SCHEMA: dict[str, tuple[tuple[int, int, int], tuple[str, ...]]] = {
+    "model/det": ((0, 0, 0), ()),
+    "model/shift": ((30, 150, 60), ()),
+    "model/error": ((150, 60, 170), ()),
+    "strategy/active": ((230, 130, 0), ()),
+    "strategy/threshold": ((0, 190, 190), ()),
+    "robot/forward": ((220, 40, 40), ()),
+    "robot/turn": ((40, 80, 220), ()),
+    "robot/wheels": ((120, 120, 120), ("left", "right")),
+    "robot/contact": ((90, 90, 90), ()),
+    "action/y": ((200, 100, 0), ("y1", "y2")),
+    "action/policy": ((120, 60, 0), ("y1", "y2")),
+    "reward": ((0, 120, 0), ()),
+    "reward/task": ((0, 60, 160), ()),
 }
+# the loop's Trace fields with one value per step -> their entity
+TRACE_SERIES: dict[str, str] = {
+    "det": "model/det", "shift_norm": "model/shift", "error": "model/error", "active": "strategy/active",
+    "threshold": "strategy/threshold", "forward": "robot/forward", "turn": "robot/turn",
+}  # fmt: skip
+LIVE_ROWS = 50  # steps of log_step buffered before they are sent (one send_columns per entity)
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
 SPAWN_TIMEOUT = 5.0  # s to wait for a spawned viewer's port
@@ -209,28 +224,41 @@ def spawn_viewer(port: int = VIEWER_PORT, timeout: float = SPAWN_TIMEOUT) -> str
 SENSOR_NAMES = ("wheel_left", "wheel_right") + tuple(f"ir{k}" for k in range(8))
 
 
-def _series_view(names: list[str], title: str) -> Any:
-    """A time-series view of the ``trace`` entity showing the SERIES ``names`` only."""
-    import rerun as rr
+def component_names(path: str, n: int) -> list[str]:
+    """The legend names of an entity's n components (y1 ... yn for n motors)."""
+    names = SCHEMA[path][1] if path in SCHEMA else ()
+    if n == 1 and not names:
+        return [path.rsplit("/", 1)[-1]]
+    if len(names) == n:
+        return list(names)
+    stem = names[0].rstrip("0123456789") if names else "x"
+    return [f"{stem}{k + 1}" for k in range(n)]
+
+
+def _view(paths: list[str], title: str) -> Any:
     import rerun.blueprint as rrb
 
-    visible = [name in names for name in SERIES]
-    path = f"/{TRACE_ENTITY}"
-    return rrb.TimeSeriesView(origin=path, contents=[path], name=title,
-                              overrides={path: rr.SeriesLines(visible_series=visible)})  # fmt: skip
+    return rrb.TimeSeriesView(origin="/", contents=[f"/{p}" for p in paths], name=title)
 
 
-def blueprint(world: bool = False, sensors: bool = False) -> Any:
-    """The default layout: det, the two speeds, shift norm with threshold, the active flag; the arena
-    with the robot's trajectory and heading for Turni-v0."""
+def blueprint(world: bool = False, sensors: bool = False, rl: bool = False) -> Any:
+    """The default layout: det, the speeds, wheel speeds and commands, shift with threshold, the active
+    flag, the error (and the rewards and policy actions for ``rl``); the arena with the robot's trajectory
+    and heading for the robots."""
     import rerun.blueprint as rrb
 
     plots = rrb.Vertical(
-        _series_view(["model/det"], "model: det W"),
-        _series_view(["speed/forward", "speed/turn"], "forward and turning speed"),
-        _series_view(["shift/norm", "shift/threshold"], "shift norm and threshold"),
-        _series_view(["strategy/active"], "active learning"),
-        _series_view(["model/error"], "prediction error E"),
+        _view(["model/det"], "model: det W"),
+        _view(["robot/forward", "robot/turn"], "forward and turning speed"),
+        _view(["robot/wheels", "action/y"], "wheel speeds x and commands y"),
+        _view(["model/shift", "strategy/threshold"], "shift |v| and threshold"),
+        _view(["strategy/active"], "active learning"),
+        _view(["model/error"], "prediction error E"),
+        *(
+            [_view(["reward", "reward/task"], "reward"), _view(["action/policy"], "policy's action")]
+            if rl
+            else []
+        ),
         *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
     )
     if not world:
@@ -245,11 +273,47 @@ def blueprint(world: bool = False, sensors: bool = False) -> Any:
     return rrb.Blueprint(rrb.Horizontal(plots, rrb.Vertical(arena, trajectory)), collapse_panels=True)
 
 
+ROBOTS = ("Turni-v0", "TurniIR-v0")  # the envs with a pose, an arena and a control period dt
+
+
+def robot_setting(env_id: str, env_kwargs: dict[str, Any]) -> tuple[bool, float, float | None]:
+    """(world, arena_size, dt) of a recording of ``env_id`` made with ``env_kwargs``: the robots' arena
+    and control period from their parameter dataclasses (the kwargs over the defaults); (False, 1, None)
+    for other envs."""
+    if env_id not in ROBOTS:
+        return False, 1.0, None
+    from turni_env import TurniIRParams, TurniParams
+
+    cls = TurniIRParams if env_id == "TurniIR-v0" else TurniParams
+    defaults = cls()
+    arena = float(env_kwargs.get("arena_size", defaults.arena_size))
+    return True, arena, float(env_kwargs.get("dt", defaults.dt))
+
+
+def trace_columns(trace: Trace, replica: int, rows: slice) -> dict[str, np.ndarray]:
+    """The schema's series of a loop trace's ``rows`` of ``replica``: entity path -> (n,) or (n, k)."""
+    cols: dict[str, np.ndarray] = {
+        path: getattr(trace, field)[rows, replica] for field, path in TRACE_SERIES.items()
+    }
+    cols["action/y"] = trace.y[rows, replica]
+    if trace.sensors is not None:
+        cols["robot/wheels"] = trace.sensors[rows, replica, :2]
+    elif trace.y.shape[-1] == 2:  # the two wheel speeds from forward = (x1 + x2)/2, turn = (x2 - x1)/2
+        f = cols["robot/forward"].astype(np.float64)
+        t = cols["robot/turn"].astype(np.float64)
+        cols["robot/wheels"] = np.stack([f - t, f + t], axis=1)
+    if trace.contact is not None:
+        cols["robot/contact"] = trace.contact[rows, replica]
+    return cols
+
+
 class RerunLog:
-    """One recording of one replica of a loop run.
+    """One recording of one replica of a loop run (or of one env of an RL run).
 
     mode: ``spawn``, ``save`` (``target`` = .rrd path) or ``connect`` (``target`` = gRPC URL or None for
-    the default). world: log the Turni-v0 arena (``arena_size`` in m) and robot.
+    the default). world: log the arena (``arena_size`` in m, ``geometry`` its obstacles) and the robot.
+    dt: the control period in s of a robot (the ``time`` timeline beside ``step``); None: ``step`` only.
+    rl: the reward and policy views in the blueprint (``turni train/enjoy``).
     background: :meth:`log_trace` hands its rows to one worker thread and returns at once, so building
     the columns overlaps the caller's next chunk where that releases the GIL (the compiled fast path's
     kernel does); the caller must not write those rows again before :meth:`close` (a loop writing
@@ -268,16 +332,21 @@ class RerunLog:
         sensors: bool = False,
         geometry: Any = None,
         background: bool = False,
+        dt: float | None = None,
+        rl: bool = False,
     ) -> None:
         import rerun as rr
 
         if mode not in MODES:
             raise ValueError(f"rerun mode must be one of {', '.join(MODES)}, got {mode!r}")
+        if dt is not None and not (np.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 (seconds per step), got {dt!r}")
         self.rr = rr
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         self.world = world
+        self.dt = dt
         self.path: Path | None = None
-        bp = blueprint(world, sensors)
+        bp = blueprint(world, sensors, rl)
         if mode == "spawn":
             try:
                 self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
@@ -298,31 +367,72 @@ class RerunLog:
         else:
             self.rec.connect_grpc(None if target is None else str(target), default_blueprint=bp)
         self.mode = mode
-        self._styles(arena_size, geometry)
+        self._styled: set[str] = set()
+        self._arena(arena_size, geometry)
         self._worker: Any = None
         self._pending: list[Any] = []
+        self._live: list[tuple[int, dict[str, Any], Any]] = []
         if background:
             from concurrent.futures import ThreadPoolExecutor
 
             self._worker = ThreadPoolExecutor(1, thread_name_prefix="rerun-log")
 
-    def _styles(self, arena_size: float, geometry: Any = None) -> None:
+    def _arena(self, arena_size: float, geometry: Any = None) -> None:
+        if not self.world:
+            return
+        h = arena_size / 2
+        square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
+        strips = [square]
+        if geometry is not None:  # turni_env.arenas.ArenaGeometry: pillars and blocks
+            a = np.linspace(0.0, 2 * np.pi, 33)
+            strips += [np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1).tolist()
+                       for x, y, r in geometry.circles]  # fmt: skip
+            strips += [
+                [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]] for x0, y0, x1, y1 in geometry.boxes
+            ]
+        self.rec.log("world/arena", self.rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
+
+    def _style(self, path: str, k: int) -> None:
+        """The legend (names, colour) of an entity, logged once (static) before its first values."""
+        if path in self._styled:
+            return
+        self._styled.add(path)
+        colour = SCHEMA[path][0] if path in SCHEMA else (100, 100, 100)
+        shades = [tuple(int(c + (255 - c) * 0.45 * j / max(k - 1, 1)) for c in colour) for j in range(k)]
+        style = self.rr.SeriesLines(colors=shades, names=component_names(path, k), widths=[1.5] * k)
+        self.rec.log(path, style, static=True)
+
+    def _times(self, first: int, n: int) -> list[Any]:
+        steps = np.arange(first, first + n)
+        times = [self.rr.TimeColumn("step", sequence=steps)]
+        if self.dt is not None:
+            times.append(self.rr.TimeColumn("time", duration=steps * self.dt))
+        return times
+
+    def log_columns(self, first: int, columns: dict[str, np.ndarray], pose: np.ndarray | None = None) -> None:
+        """Log n consecutive steps from ``first``: ``columns`` maps an entity path to (n,) or (n, k)
+        values (a series with no finite value is left out); ``pose`` (n, 3) x, y, theta of the robot."""
         rr = self.rr
-        styles = rr.SeriesLines(colors=[c for _, c in SERIES.values()], names=list(SERIES),
-                                widths=[1.5] * len(SERIES))  # fmt: skip
-        self.rec.log(TRACE_ENTITY, styles, static=True)
-        if self.world:
-            h = arena_size / 2
-            square = [[-h, -h], [h, -h], [h, h], [-h, h], [-h, -h]]
-            strips = [square]
-            if geometry is not None:  # turni_env.arenas.ArenaGeometry: pillars and blocks
-                a = np.linspace(0.0, 2 * np.pi, 33)
-                strips += [np.stack([x + r * np.cos(a), y + r * np.sin(a)], axis=1).tolist()
-                           for x, y, r in geometry.circles]  # fmt: skip
-                strips += [
-                    [[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]] for x0, y0, x1, y1 in geometry.boxes
-                ]
-            self.rec.log("world/arena", rr.LineStrips2D(strips, colors=[(70, 70, 70)]), static=True)
+        n = next(iter(columns.values())).shape[0] if columns else (0 if pose is None else len(pose))
+        if n == 0:
+            return
+        times = self._times(first, n)
+        for path, values in columns.items():
+            values = np.asarray(values, dtype=np.float64)
+            if values.shape[0] != n:
+                raise ValueError(f"series {path!r} has {values.shape[0]} rows, expected {n}")
+            if not np.isfinite(values).any() and path not in self._styled:
+                continue  # e.g. det of a stack without a world model: not in the recording at all
+            self._style(path, 1 if values.ndim == 1 else values.shape[1])
+            self.rec.send_columns(path, indexes=times, columns=_scalar_column(rr, values))
+        if self.world and pose is not None:
+            pose = np.asarray(pose, dtype=np.float64)
+            xy = pose[:, :2]
+            heading = 0.05 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+            self.rec.send_columns("world/robot", indexes=times,
+                                  columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
+            dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
+            self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``.
@@ -343,29 +453,17 @@ class RerunLog:
             self._pending.pop(0).result()
 
     def _log_rows(self, trace: Trace, replica: int, start: int, steps: slice | None) -> None:
-        rr = self.rr
         rows = steps or slice(0, trace.steps)
         n = len(range(*rows.indices(trace.steps)))
         if n == 0:
             return
         first = start + (rows.start or 0)
-        times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
-        values = np.empty((n, len(SERIES)))  # step-major: row t holds the seven values of step t
-        for k, (field, _) in enumerate(SERIES.values()):
-            values[:, k] = getattr(trace, field)[rows, replica]
-        self.rec.send_columns(TRACE_ENTITY, indexes=times, columns=_scalar_column(rr, values))
-        if self.world and trace.pose is not None:
-            pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
-            xy = pose[:, :2]
-            heading = 0.05 * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
-            self.rec.send_columns("world/robot", indexes=times,
-                                  columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
-            dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
-            self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+        pose = trace.pose[rows, replica] if trace.pose is not None else None
+        self.log_columns(first, trace_columns(trace, replica, rows), pose)
         if trace.sensors is not None:
-            self._log_sensors(trace, replica, rows, times, first)
+            self._log_sensors(trace, replica, rows, self._times(first, n))
 
-    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list, first: int) -> None:
+    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list) -> None:
         """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one column of eight
         strips per step)."""
         rr = self.rr
@@ -394,29 +492,42 @@ class RerunLog:
         self.rec.send_columns("world/ir", indexes=times, columns=strips.partition(np.full(n, k)))
 
     def log_step(
-        self, t: int, values: dict[str, float], pose: tuple[float, float, float] | None = None
+        self, t: int, values: dict[str, Any], pose: tuple[float, float, float] | None = None
     ) -> None:
-        """Log one step with ``rr.log`` (for callers that step by hand; the loop logs in bulk).
+        """One step (for callers that step by hand: ``turni train/enjoy --rerun spawn``), buffered and sent
+        every :data:`LIVE_ROWS` steps and at :meth:`close` through :meth:`log_columns`.
 
-        values: trace field name -> value (e.g. ``{"det": 0.9, "forward": 0.1}``); a series not given
-        is NaN at this step (a gap in its plot).
+        values: entity path -> value (a number, or k numbers: ``{"model/det": 0.9, "action/y": [0.1, 0.2]}``);
+        a series not given at a step it is given at others is NaN there (a gap in its plot).
         """
-        rr = self.rr
-        self.rec.set_time("step", sequence=int(t))
-        row = [float(values[field]) if field in values else np.nan for field, _ in SERIES.values()]
-        self.rec.log(TRACE_ENTITY, rr.Scalars(row))
-        if self.world and pose is not None:
-            x, y, theta = pose
-            self.rec.log(
-                "world/robot",
-                rr.Arrows2D(origins=[[x, y]], vectors=[[0.05 * np.cos(theta), 0.05 * np.sin(theta)]]),
-            )
-            self.rec.log("world/trajectory", rr.Points2D([[x, y]], radii=[0.003]))
+        self._live.append((int(t), values, pose))
+        if len(self._live) >= LIVE_ROWS:
+            self._flush_live()
+
+    def _flush_live(self) -> None:
+        rows, self._live = self._live, []
+        while rows:  # runs of consecutive steps
+            n = next((i for i in range(1, len(rows)) if rows[i][0] != rows[i - 1][0] + 1), len(rows))
+            run, rows = rows[:n], rows[n:]
+            paths = list(dict.fromkeys(p for _, values, _ in run for p in values))
+            columns = {}
+            for path in paths:
+                width = next(np.size(v[path]) for _, v, _ in run if path in v)
+                col = np.full((n, width), np.nan)
+                for i, (_, v, _) in enumerate(run):
+                    if path in v:
+                        col[i] = np.asarray(v[path], dtype=np.float64).reshape(-1)
+                columns[path] = col[:, 0] if width == 1 else col
+            poses = [p for _, _, p in run]
+            pose = np.array(poses, dtype=np.float64) if all(p is not None for p in poses) else None
+            self.log_columns(run[0][0], columns, pose)
 
     def close(self) -> None:
         """Flush and end the recording (the .rrd file is complete afterwards). A viewer that cannot be
         reached (connect mode) gets ``FLUSH_TIMEOUT`` seconds, then the data is dropped with a message.
         With ``background``, first waits for the chunks still being built (their error is raised)."""
+        if self._live:
+            self._flush_live()
         if self._worker is not None:
             self._worker.shutdown(wait=True)
             self._worker = None
@@ -449,34 +560,57 @@ def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:
     return [rr.ComponentColumn(rr.Scalars.descriptor_scalars(), batch, offsets=offsets)]
 
 
-def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Read a saved recording back with the SDK's reader: series -> (steps, values), sorted by step.
-
-    A series is an entity path with one scalar per step, or one of the SERIES of the ``trace`` entity
-    (its k-th value per step; NaN where a step did not log it)."""
+def read_recording(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Read a saved recording back with the SDK's reader (``rerun.chunk.RrdReader``): entity path (no
+    leading ``/``) -> ``{"components": set of column names, "timelines": set, "static": bool}``, and for
+    scalar series also ``"step"`` (S,) sorted, ``"time"`` (S,) seconds or None, ``"values"`` (S,) or (S, k)
+    (NaN where a step holds fewer than k values)."""
     import pyarrow.compute as pc
     from rerun.chunk import RrdReader
 
-    parts: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    out: dict[str, dict[str, Any]] = {}
+    parts: dict[str, list[tuple[np.ndarray, np.ndarray | None, np.ndarray]]] = {}
     for chunk in RrdReader(str(path)).stream().to_chunks():
         batch = chunk.to_record_batch()
-        names = batch.schema.names
+        names = set(batch.schema.names)
+        entity = str(chunk.entity_path).lstrip("/")
+        info = out.setdefault(entity, {"components": set(), "timelines": set(), "static": True})
+        info["components"] |= {n for n in names if ":" in n}
+        info["timelines"] |= names & {"step", "time"}
+        info["static"] = info["static"] and "step" not in names
         if "Scalars:scalars" not in names or "step" not in names:
             continue
         steps = np.asarray(batch.column("step").to_numpy(zero_copy_only=False), dtype=np.int64)
-        column = batch.column("Scalars:scalars")
-        entity = str(chunk.entity_path).lstrip("/")
-        series = list(SERIES) if entity == TRACE_ENTITY else [entity]
-        for k, name in enumerate(series):
-            values = pc.list_element(column, k).to_numpy(zero_copy_only=False)  # null -> NaN
-            parts.setdefault(name, []).append((steps, np.asarray(values, dtype=np.float64)))
-    out = {}
+        time = None
+        if "time" in names:  # a duration column: nanoseconds
+            nanos = pc.cast(batch.column("time"), "int64").to_numpy(zero_copy_only=False)
+            time = np.asarray(nanos, dtype=np.float64) * 1e-9
+        column = batch.column("Scalars:scalars")  # a list array: the k values of each step
+        offsets = np.asarray(column.offsets.to_numpy(zero_copy_only=False), dtype=np.int64)
+        flat = np.asarray(column.values.to_numpy(zero_copy_only=False), dtype=np.float64)
+        lengths = np.diff(offsets)
+        k = max(int(lengths.max()) if lengths.size else 1, 1)
+        values = np.full((len(steps), k), np.nan)
+        for j in range(k):
+            has = lengths > j
+            values[has, j] = flat[offsets[:-1][has] + j]
+        parts.setdefault(entity, []).append((steps, time, values))
     for entity, chunks in parts.items():
+        k = max(c[2].shape[1] for c in chunks)
         steps = np.concatenate([c[0] for c in chunks])
-        values = np.concatenate([c[1] for c in chunks])
+        values = np.concatenate([np.pad(c[2], ((0, 0), (0, k - c[2].shape[1])), constant_values=np.nan)
+                                 for c in chunks])  # fmt: skip
+        times = None if any(c[1] is None for c in chunks) else np.concatenate([c[1] for c in chunks])
         order = np.argsort(steps, kind="stable")
-        out[entity] = (steps[order], values[order])
+        out[entity].update(step=steps[order], time=None if times is None else times[order],
+                           values=values[order, 0] if k == 1 else values[order])  # fmt: skip
     return out
+
+
+def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Read a saved recording back: entity path -> (steps, values), sorted by step; values (S,) for a
+    quantity with one value per step, (S, k) for one of k components (``action/y``: one per motor)."""
+    return {e: (d["step"], d["values"]) for e, d in read_recording(path).items() if "values" in d}
 
 
 # -- the learnt controller (issue 11): C and W as matrix views, the gains as series --------------------------

@@ -131,6 +131,24 @@ def check_strategy_name(name: str) -> str:
     return key
 
 
+GATE = "+gate"  # the remedy's suffix on a strategy name: "middle+gate" = middle with StrategyParams.gate
+
+
+def split_gate(name: str) -> tuple[str, bool]:
+    """``"middle+gate"`` -> ("middle", True), ``"middle"`` -> ("middle", False): the one notation of the
+    remedy wherever a strategy is named (``turni run/train --strategy``, ``turni compare --runs``,
+    TOML). The base name is checked (did-you-mean); the suffix may be given once."""
+    key = str(name).strip().lower()
+    base, _, rest = key.partition(GATE)
+    if rest.startswith(GATE):
+        raise ValueError(f"strategy {name!r}: the suffix {GATE!r} is given twice; write {base + GATE!r}")
+    if rest:
+        raise ValueError(
+            f"strategy {name!r}: {GATE!r} must end the name (e.g. 'middle{GATE}'), got {rest!r} after it"
+        )
+    return check_strategy_name(base), GATE in key
+
+
 class Strategy:
     """A batch of R strategies (one per replica) mixing y_K and the virtual value in one vectorised op.
 

@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import importlib.metadata
+
 import gymnasium as gym
 
 from turni_env.linear import TurniLinearEnv, TurniLinearParams
@@ -23,7 +25,13 @@ from turni_env.turni_ir import TurniIREnv, TurniIRParams
 TURNI_LINEAR_MAX_EPISODE_STEPS = 20000  # the length of the thesis-scale loop runs (chapter 6 figures)
 TURNI_MAX_EPISODE_STEPS = 1000  # 100 s at dt = 0.1 s: a few laps of the default 1 m arena
 
+try:
+    __version__ = importlib.metadata.version("turni-loop")  # the distribution's, declared in pyproject.toml
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+    __version__ = "0+unknown"
+
 __all__ = [
+    "__version__",
     "NoiseParams",
     "TurniEnv",
     "TurniIREnv",

@@ -10,13 +10,21 @@ Public API (docs/design.md, "worldmodels: the public API")::
     learn_kernel(*learner.kernel_args(), X, T, active, V, ITER, ERR, HIT)  # from compiled callers
 """
 
+import importlib.metadata
+
 from worldmodels.kernels import learn_kernel
 from worldmodels.network import ACTIVATIONS, Network, NetworkSpec
 from worldmodels.params import RULES, LearnParams
 from worldmodels.rules import KernelArgs, Learner, LearnInfo, make_learner
 from worldmodels.shift import ShiftResult, shift
 
+try:
+    __version__ = importlib.metadata.version("turni-loop")  # the distribution's, declared in pyproject.toml
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+    __version__ = "0+unknown"
+
 __all__ = [
+    "__version__",
     "ACTIVATIONS",
     "KernelArgs",
     "RULES",

@@ -6,7 +6,8 @@ episodes outlast the run (TurniLinear-v0's are 20,000 steps) — and the returns
 (from SB3's ``Monitor``). It warns once when the reward has been 0 on every step of the first 1,000
 steps (or of the whole run if shorter). :func:`eval_callbacks` are SB3's ``EvalCallback`` (periodic
 deterministic evaluation on a separate env, ``best_model.zip``) and ``CheckpointCallback``, plus the
-best policy weights-only (``eval/policy.pt``).
+best policy weights-only (``eval/policy.pt``). :class:`WorldModelLogger` writes the world model's figures
+(det, shift, error, the strategy's active fraction) into SB3's logger (``logs/progress.csv``, TensorBoard).
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ import gymnasium as gym
 import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
-from agents.rl.wrappers import INFO_TASK
+from agents.rl.wrappers import INFO_ACTIVE, INFO_DET, INFO_ERROR, INFO_SHIFT, INFO_TASK
 
 
 class CurveCallback(BaseCallback):  # type: ignore[misc]
@@ -54,8 +55,10 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
         self._warned = False
         self._task: np.ndarray = np.zeros(1)
         self._bar: Any = None
+        self._start = 0  # the model's step count at the start (> 0 when continuing a trained agent)
 
     def _on_training_start(self) -> None:
+        self._start = int(self.model.num_timesteps)
         self._task = np.zeros(self.training_env.num_envs)
         space = self.training_env.action_space
         assert isinstance(space, gym.spaces.Box), f"turni train needs a Box action space, got {space}"
@@ -88,7 +91,7 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
         if self._count >= self.window:
             self._flush()
         if self._bar is not None:
-            self._bar.update(self.num_timesteps - self._bar.n)
+            self._bar.update(self.num_timesteps - self._start - self._bar.n)
         return True
 
     def _flush(self) -> None:
@@ -124,9 +127,54 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
         }
 
 
+class WorldModelLogger(BaseCallback):  # type: ignore[misc]
+    """The world model's figures in SB3's logger, averaged over each rollout and all envs:
+    ``world_model/det``, ``world_model/shift`` (|v|), ``world_model/error`` (E) and
+    ``strategy/active_fraction`` — each only when the env stack reports it (curiosity or strategy
+    wrappers; a NaN det, e.g. of a model whose target is not the action's size, is left out)."""
+
+    KEYS = {INFO_DET: "world_model/det", INFO_SHIFT: "world_model/shift", INFO_ERROR: "world_model/error",
+            INFO_ACTIVE: "strategy/active_fraction"}  # fmt: skip
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._sums: dict[str, float] = {}
+        self._counts: dict[str, int] = {}
+
+    def _on_step(self) -> bool:
+        for info in self.locals["infos"]:
+            for key, name in self.KEYS.items():
+                if key in info:
+                    value = float(info[key])
+                    if np.isfinite(value):
+                        self._sums[name] = self._sums.get(name, 0.0) + value
+                        self._counts[name] = self._counts.get(name, 0) + 1
+        return True
+
+    def _on_rollout_end(self) -> None:
+        for name, total in self._sums.items():
+            self.logger.record_mean(name, total / self._counts[name])  # a mean of the rollouts
+        self._sums.clear()
+        self._counts.clear()
+
+
+def checkpoint_callbacks(params: Any, out: Path) -> list[Any]:
+    """SB3's CheckpointCallback (``out/checkpoints``) every ``save_freq`` env steps (0: every
+    ``eval_freq``; -1: none). SB3 counts calls: ``freq // n_envs``."""
+    steps = params.eval_freq if params.save_freq == 0 else params.save_freq
+    if steps <= 0:
+        return []
+    freq = max(steps // params.n_envs, 1)
+    buffer = bool(getattr(params, "save_replay_buffer", False))
+    checkpoint = CheckpointCallback(
+        save_freq=freq, save_path=str(out / "checkpoints"), name_prefix="model", save_replay_buffer=buffer
+    )
+    return [checkpoint]
+
+
 def eval_callbacks(params: Any, eval_env: Any, out: Path, save_policy: Any) -> list[Any]:
-    """SB3's EvalCallback (into ``out/eval``) and CheckpointCallback (``out/checkpoints``), every
-    ``params.eval_freq`` env steps (SB3 counts calls: ``eval_freq // n_envs``)."""
+    """SB3's EvalCallback (into ``out/eval``) every ``params.eval_freq`` env steps (SB3 counts calls:
+    ``eval_freq // n_envs``) and the checkpoints of :func:`checkpoint_callbacks`."""
     freq = max(params.eval_freq // params.n_envs, 1)
 
     class SaveBestPolicy(BaseCallback):  # type: ignore[misc]
@@ -141,8 +189,7 @@ def eval_callbacks(params: Any, eval_env: Any, out: Path, save_policy: Any) -> l
         eval_freq=freq, log_path=str(out / "eval"), best_model_save_path=str(out / "eval"),
         deterministic=True, verbose=0,
     )  # fmt: skip
-    checkpoint = CheckpointCallback(save_freq=freq, save_path=str(out / "checkpoints"), name_prefix="model")
-    return [evaluate, checkpoint]
+    return [evaluate, *checkpoint_callbacks(params, out)]
 
 
 def plot_curve(curve: dict[str, Any], path: Path) -> Path:

@@ -2,7 +2,8 @@
 
 :func:`rollout` rebuilds the wrappers from ``run.json`` (curiosity, strategy; no Monitor), drives
 ``steps`` steps with the policy's deterministic action and returns a :class:`Rollout`: per-step arrays
-of what the Rerun layer shows (model det/shift/error, rewards, speeds, strategy activity, pose).
+of what the Rerun layer shows (model det/shift/error, rewards, actions, speeds, strategy activity, pose;
+:meth:`Rollout.columns` in the schema of :mod:`agents.rerun_log`).
 """
 
 from __future__ import annotations
@@ -25,8 +26,9 @@ from agents.rl.wrappers import (
     INFO_Y,
 )
 
-# on_step(t, values, pose): values by agents.types.Trace field name, pose (x, y, theta) or None
-StepCallback = Callable[[int, dict[str, float], "tuple[float, float, float] | None"], None]
+# on_step(t, values, pose): values by the Rerun schema's entity path (agents.rerun_log.SCHEMA), pose (x, y,
+# theta) or None
+StepCallback = Callable[[int, dict[str, Any], "tuple[float, float, float] | None"], None]
 
 
 @dataclass
@@ -37,7 +39,7 @@ class Rollout:
     sent (S, n_action) the command the env got (after a strategy); reward, task_reward (S,);
     det, shift, error, threshold (S,) (NaN where the stack has no world model / strategy);
     active (S,) bool; pose (S, 3) x, y (m), theta (rad), NaN if the env reports none;
-    episode_returns: returns of the finished episodes.
+    episode_returns: returns of the finished episodes; strategy: the stack has a strategy.
     """
 
     obs: np.ndarray
@@ -52,6 +54,23 @@ class Rollout:
     active: np.ndarray
     pose: np.ndarray
     episode_returns: list[float]
+    strategy: bool = False  # the stack has a strategy (its active flag means something)
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """The rollout as the Rerun schema's series (agents.rerun_log.SCHEMA): entity path -> (S,) or
+        (S, k). The world model's and the strategy's series only where the stack has them."""
+        cols = {
+            "model/det": self.det, "model/shift": self.shift, "model/error": self.error,
+            "strategy/threshold": self.threshold,
+            "robot/forward": 0.5 * (self.obs[:, 0] + self.obs[:, 1]),
+            "robot/turn": 0.5 * (self.obs[:, 1] - self.obs[:, 0]),
+            "robot/wheels": self.obs[:, :2],
+            "action/y": self.sent, "action/policy": self.action,
+            "reward": self.reward, "reward/task": self.task_reward,
+        }  # fmt: skip
+        if self.strategy:
+            cols["strategy/active"] = self.active.astype(np.float64)
+        return cols
 
     def trace(self) -> Any:
         """The rollout as a one-replica :class:`agents.types.Trace` (what agents.rerun_log logs).
@@ -76,7 +95,7 @@ def env_from_run(run: dict[str, Any]) -> Any:
     """The env stack of a training run (as :func:`agents.rl.training.make_env` built it), unmonitored."""
     from agents.strategies import StrategyParams
 
-    params = TrainParams(**run["train"])
+    params = TrainParams.from_run(run["train"])
     strategy_params = StrategyParams(**run["strategy_params"]) if run.get("strategy_params") else None
     return make_env(
         params.env,
@@ -120,6 +139,7 @@ class Recorder:
         self.rows: dict[str, list[Any]] = {k: [] for k in _FIELDS}
         self.episode_returns: list[float] = []
         self._episode = 0.0
+        self.strategy = False  # set once a step reports the strategy's flag
 
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, info: dict[str, Any], done: bool
@@ -138,12 +158,19 @@ class Recorder:
         }  # fmt: skip
         for k, v in row.items():
             self.rows[k].append(v)
+        self.strategy = self.strategy or INFO_ACTIVE in info
         if self.on_step is not None:
             values = {
-                "det": row["det"], "shift_norm": row["shift"], "error": row["error"],
-                "active": float(row["active"]), "threshold": row["threshold"],
-                "forward": 0.5 * (obs[0] + obs[1]), "turn": 0.5 * (obs[1] - obs[0]),
+                "robot/forward": 0.5 * (obs[0] + obs[1]), "robot/turn": 0.5 * (obs[1] - obs[0]),
+                "robot/wheels": obs[:2], "action/y": row["sent"], "action/policy": action,
+                "reward": row["reward"], "reward/task": row["task_reward"],
             }  # fmt: skip
+            for key, path in ((INFO_DET, "model/det"), (INFO_SHIFT, "model/shift"), (INFO_ERROR, "model/error"),
+                              (INFO_THRESHOLD, "strategy/threshold")):  # fmt: skip
+                if key in info:
+                    values[path] = info[key]
+            if INFO_ACTIVE in info:
+                values["strategy/active"] = float(row["active"])
             self.on_step(t, values, pose if "x" in info else None)
         self._episode += float(reward)
         if done:
@@ -154,7 +181,7 @@ class Recorder:
         if not self.rows["obs"]:
             raise ValueError("the recorder has no steps")
         arrays = {k: np.asarray(v, dtype=bool if k == "active" else np.float64) for k, v in self.rows.items()}
-        return Rollout(**arrays, episode_returns=list(self.episode_returns))
+        return Rollout(**arrays, episode_returns=list(self.episode_returns), strategy=self.strategy)
 
 
 _FIELDS = (

@@ -16,8 +16,12 @@ from typing import Any
 
 from agents.rl import INSTALL
 from agents.rl.wrappers import CuriosityParams
+from agents.strategies import GATE, STRATEGIES
+from agents.world import ENVS
 
-ALGOS = ("ppo", "sac", "td3")
+ALGOS = ("ppo", "a2c", "sac", "td3")
+ON_POLICY = ("ppo", "a2c")  # rollouts of n_steps per env; the others keep a replay buffer
+DEVICES = ("cpu", "auto", "cuda")
 VEC = ("auto", "native", "dummy", "subproc")
 
 
@@ -41,7 +45,10 @@ def set_threads(threads: int) -> None:
 class TrainParams:
     """One SB3 training run (the flags of ``turni train``)."""
 
-    env: str = field(default="Turni-v0", metadata={"help": "registered Gymnasium env id."})
+    env: str = field(
+        default="Turni-v0",
+        metadata={"help": f"a registered Gymnasium env id (turni's: {', '.join(ENVS)})."},
+    )
     algo: str = field(default="ppo", metadata={"help": f"SB3 algorithm, one of {', '.join(ALGOS)}."})
     steps: int = field(
         default=100_000,
@@ -79,7 +86,7 @@ class TrainParams:
         default="",
         metadata={
             "help": "if set, the policy is the restricted controller of this strategy "
-            "(passive, middle, far, farlimit, faradapt)."
+            f"({', '.join(STRATEGIES)}; the suffix {GATE} adds the remedy, = --gate)."
         },
     )
     # SB3 hyperparameters; 0 = SB3's default for the algorithm (ent_coef's default is 0 anyway)
@@ -88,7 +95,10 @@ class TrainParams:
     )
     n_steps: int = field(
         default=0,
-        metadata={"help": "PPO rollout length per env; 0 = SB3's default (2048).", "range": "[0, inf)"},
+        metadata={
+            "help": "PPO/A2C rollout length per env; 0 = SB3's default (PPO 2048, A2C 5).",
+            "range": "[0, inf)",
+        },  # fmt: skip
     )
     batch_size: int = field(
         default=0, metadata={"help": "minibatch size; 0 = SB3's default.", "range": "[0, inf)"}
@@ -96,10 +106,14 @@ class TrainParams:
     n_epochs: int = field(
         default=0, metadata={"help": "PPO epochs per rollout; 0 = SB3's default (10).", "range": "[0, inf)"}
     )
-    discount: float = field(
-        default=0.0, metadata={"help": "SB3 gamma, the RL discount; 0 = SB3's default.", "range": "[0, 1]"}
+    gamma: float = field(
+        default=0.0,
+        metadata={"help": "SB3's gamma, the RL discount factor; 0 = SB3's default (0.99). (The world model's "
+                  "partial shift ratio is --model-gamma.)", "range": "[0, 1]"},
+    )  # fmt: skip
+    ent_coef: float = field(
+        default=0.0, metadata={"help": "PPO/A2C entropy coefficient.", "range": "[0, inf)"}
     )
-    ent_coef: float = field(default=0.0, metadata={"help": "PPO entropy coefficient.", "range": "[0, inf)"})
     net_arch: str = field(
         default="", metadata={"help": "hidden sizes of the MLPs, e.g. '64,64' (default: SB3's)."}
     )
@@ -122,6 +136,41 @@ class TrainParams:
             "range": "[0, inf)",
         },
     )
+    save_freq: int = field(
+        default=0,
+        metadata={
+            "help": "save a checkpoint (SB3 CheckpointCallback, checkpoints/) every this many env steps; "
+            "0 = with every evaluation (--eval-freq), -1 = never (rl-zoo3's default).",
+            "range": "[-1, inf)",
+        },
+    )
+    save_replay_buffer: bool = field(
+        default=False,
+        metadata={"help": "also write replay_buffer.pkl (SAC, TD3), which -i/--trained-agent continues."},
+    )
+    tensorboard_log: str = field(
+        default="",
+        metadata={"help": "TensorBoard log folder (SB3's tensorboard_log: runs <ALGO>_<N> under it); "
+                  "'' = none (DIR/logs/ gets TensorBoard files anyway)."},
+    )  # fmt: skip
+    trained_agent: str = field(
+        default="",
+        metadata={"help": "continue this trained agent (a turni train folder or its model.zip; SB3's load, "
+                  "a pickle: only files you trust), with its replay buffer where it has one."},
+    )  # fmt: skip
+    log_interval: int = field(
+        default=-1,
+        metadata={"help": "SB3's log_interval (rollouts for PPO/A2C, episodes for SAC/TD3) between two rows "
+                  "of logs/progress.csv; -1 = the algorithm's default.", "range": "[-1, inf)"},
+    )  # fmt: skip
+    device: str = field(
+        default="cpu", metadata={"help": f"torch device, one of {', '.join(DEVICES)} (small MLPs: cpu)."}
+    )
+    verbose: int = field(
+        default=0,
+        metadata={"help": "SB3's verbosity: 0 none (the progress bar and the summary), 1 training tables "
+                  "(rl-zoo3's default), 2 debug.", "range": "[0, 2]"},
+    )  # fmt: skip
     threads: int = field(
         default=1, metadata={"help": "torch threads (1 is fastest for small MLPs).", "range": "[1, 64]"}
     )
@@ -129,7 +178,8 @@ class TrainParams:
 
     def __post_init__(self) -> None:
         check_types(self)
-        for name, value, allowed in (("algo", self.algo, ALGOS), ("vec", self.vec, VEC)):
+        for name, value, allowed in (("algo", self.algo, ALGOS), ("vec", self.vec, VEC),
+                                     ("device", self.device, DEVICES)):  # fmt: skip
             if value not in allowed:
                 close = difflib.get_close_matches(str(value), allowed, n=1)
                 hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -145,8 +195,13 @@ class TrainParams:
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name} must be a finite number >= 0 (0 = SB3's default), got {value}")
-        if not (math.isfinite(self.discount) and 0 <= self.discount <= 1):
-            raise ValueError(f"discount must be in [0, 1] (0 = SB3's default), got {self.discount}")
+        if not (math.isfinite(self.gamma) and 0 <= self.gamma <= 1):
+            raise ValueError(f"gamma must be in [0, 1] (0 = SB3's default), got {self.gamma}")
+        for name in ("save_freq", "log_interval"):
+            if getattr(self, name) < -1:
+                raise ValueError(f"{name} must be an integer >= -1, got {getattr(self, name)}")
+        if not 0 <= self.verbose <= 2:
+            raise ValueError(f"verbose must be 0, 1 or 2, got {self.verbose}")
         if self.eval_episodes < 1:
             raise ValueError(f"eval_episodes must be an integer >= 1, got {self.eval_episodes}")
         if not 1 <= self.threads <= 64:
@@ -154,6 +209,15 @@ class TrainParams:
         CuriosityParams(intrinsic=self.intrinsic, coef=self.intrinsic_coef, clip=self.intrinsic_clip)
         if self.net_arch:
             parse_net_arch(self.net_arch)
+
+    @classmethod
+    def from_run(cls, train: dict[str, Any]) -> TrainParams:
+        """The parameters recorded in a run.json (``discount``, the discount's name before it was
+        ``gamma``, read as ``gamma``)."""
+        values = dict(train)
+        if "discount" in values:
+            values.setdefault("gamma", values.pop("discount"))
+        return cls(**values)
 
     def curiosity(self) -> CuriosityParams:
         return CuriosityParams(
@@ -197,14 +261,18 @@ def parse_net_arch(text: str) -> list[int]:
 
 def algo_class(algo: str) -> Any:
     sb3 = require_sb3()
-    return {"ppo": sb3.PPO, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
+    return {"ppo": sb3.PPO, "a2c": sb3.A2C, "sac": sb3.SAC, "td3": sb3.TD3}[algo]
 
 
 def algo_kwargs(params: TrainParams, hyperparams: dict[str, Any] | None = None) -> dict[str, Any]:
     """SB3 constructor kwargs: the flags that are set, then ``hyperparams`` (key:value) on top."""
-    names = {"learning_rate": "learning_rate", "batch_size": "batch_size", "discount": "gamma"}
+    names = {"learning_rate": "learning_rate", "gamma": "gamma"}
+    if params.algo != "a2c":  # A2C has no minibatches
+        names["batch_size"] = "batch_size"
+    if params.algo in ON_POLICY:
+        names.update({"n_steps": "n_steps", "ent_coef": "ent_coef"})
     if params.algo == "ppo":
-        names.update({"n_steps": "n_steps", "n_epochs": "n_epochs", "ent_coef": "ent_coef"})
+        names["n_epochs"] = "n_epochs"
     kwargs = {sb3: getattr(params, ours) for ours, sb3 in names.items() if getattr(params, ours) != 0}
     if params.net_arch:
         kwargs["policy_kwargs"] = {"net_arch": parse_net_arch(params.net_arch)}

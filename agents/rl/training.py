@@ -40,9 +40,13 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
+from agents.rl import INSTALL
 from agents.rl.env_stack import check_setup, make_env, make_vec, vec_kind
 from agents.rl.train_params import (
     ALGOS,
+    ON_POLICY,
     VEC,
     TrainParams,
     algo_class,
@@ -96,8 +100,61 @@ class TrainResult:
     interrupted: bool = False  # Ctrl-C/SIGTERM stopped learn(): everything up to then is saved
 
 
-def _logger_formats() -> list[str]:
-    return ["csv"] + (["tensorboard"] if importlib.util.find_spec("tensorboard") is not None else [])
+def make_logger(params: TrainParams, out: Path) -> Any:
+    """SB3's logger: ``out/logs/progress.csv`` (and TensorBoard files there when tensorboard is installed,
+    as it is with the ``rl`` extra), stdout tables with ``verbose >= 1``, and with ``tensorboard_log``
+    SB3's own layout, a run folder ``<tensorboard_log>/<ALGO>_<N>`` numbered after the last one."""
+    from stable_baselines3.common.logger import Logger, make_output_format
+    from stable_baselines3.common.utils import get_latest_run_id
+
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    tb = importlib.util.find_spec("tensorboard") is not None
+    formats = [make_output_format("csv", str(logs))] + (
+        [make_output_format("tensorboard", str(logs))] if tb else []
+    )
+    if params.verbose >= 1:
+        formats.append(make_output_format("stdout", str(logs)))
+    if params.tensorboard_log:
+        if not tb:
+            raise ImportError(f"--tensorboard-log needs tensorboard: {INSTALL}")
+        name = params.algo.upper()
+        folder = (
+            Path(params.tensorboard_log) / f"{name}_{get_latest_run_id(params.tensorboard_log, name) + 1}"
+        )
+        formats.append(make_output_format("tensorboard", str(folder)))
+    return Logger(str(logs), formats)
+
+
+def trained_agent_path(path: str) -> Path:
+    """The model.zip of ``-i/--trained-agent`` (a turni train folder or a zip); ValueError if missing."""
+    zip_path = Path(path) / "model.zip" if Path(path).is_dir() else Path(path)
+    if not zip_path.is_file():
+        raise ValueError(
+            f"--trained-agent: no SB3 model at {str(zip_path)!r} (a turni train folder or a .zip)"
+        )
+    return zip_path
+
+
+def load_trained_agent(
+    params: TrainParams, vec: Any, kwargs: dict[str, Any], warn: Callable[[str], None]
+) -> Any:
+    """``-i``: the SB3 model of ``params.trained_agent`` on ``vec``, with its replay buffer
+    (``replay_buffer.pkl`` beside the zip) for SAC/TD3 when there is one (rl-zoo3's continuation)."""
+    zip_path = trained_agent_path(params.trained_agent)
+    keep = {k: v for k, v in kwargs.items() if k != "policy_kwargs"}  # the architecture is the zip's
+    agent = algo_class(params.algo).load(zip_path, env=vec, device=params.device, seed=params.seed, **keep)
+    buffer = zip_path.parent / REPLAY_BUFFER
+    if params.algo not in ON_POLICY:
+        if buffer.is_file():
+            agent.load_replay_buffer(buffer)
+        else:
+            warn(f"--trained-agent: no {REPLAY_BUFFER} beside {zip_path} (written with "
+                 "--save-replay-buffer); continuing with an empty replay buffer")  # fmt: skip
+    return agent
+
+
+REPLAY_BUFFER = "replay_buffer.pkl"
 
 
 def _write_json(path: Path, data: Any) -> None:
@@ -115,17 +172,24 @@ def train(
     strategy_params: Any = None,
     rerun: Any = None,
     warn: Callable[[str], None] | None = None,
+    eval_env_kwargs: dict[str, Any] | None = None,
 ) -> TrainResult:
     """Train ``params.algo`` on ``params.env``; write the outputs listed in the module docstring.
 
     rerun: an :class:`agents.rerun_log.RerunLog`; env 0's steps go to it (live per step in spawn /
     connect mode, in bulk at the end when saving). The caller closes it. warn: where the zero-reward
-    warning goes (default ``warnings.warn``).
+    warning goes (default ``warnings.warn``). eval_env_kwargs: on top of ``env_kwargs`` for the
+    evaluation env (rl-zoo3's ``--eval-env-kwargs``).
     """
     from stable_baselines3.common.callbacks import CallbackList
-    from stable_baselines3.common.logger import configure
 
-    from agents.rl.callbacks import CurveCallback, eval_callbacks, plot_curve
+    from agents.rl.callbacks import (
+        CurveCallback,
+        WorldModelLogger,
+        checkpoint_callbacks,
+        eval_callbacks,
+        plot_curve,
+    )  # fmt: skip
     from agents.rl.policy_file import save_policy
 
     require_sb3()
@@ -135,10 +199,16 @@ def train(
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     vec = make_vec(params, env_kwargs, model_params, strategy_params, monitor_dir=out / "monitor")
-    agent = algo_class(params.algo)(
-        "MlpPolicy", vec, seed=params.seed, verbose=0, device="cpu", **algo_kwargs(params, hyperparams)
-    )
-    agent.set_logger(configure(str(out / "logs"), _logger_formats()))
+    kwargs = algo_kwargs(params, hyperparams)
+    if params.trained_agent:
+        agent = load_trained_agent(params, vec, kwargs, warn or (lambda m: None))
+    else:
+        agent = algo_class(params.algo)(
+            "MlpPolicy", vec, seed=params.seed, verbose=params.verbose, device=params.device, **kwargs
+        )
+    agent.verbose = params.verbose
+    agent.set_logger(make_logger(params, out))
+    start_timesteps = int(agent.num_timesteps)  # > 0 when continuing a trained agent
     planned, chunk = planned_timesteps(params, agent)
     recorder = None
     if rerun is not None:
@@ -146,29 +216,34 @@ def train(
 
         recorder = Recorder(rerun.log_step if rerun.mode != "save" else None)
     curve = CurveCallback(planned, params.progress, recorder, ZERO_REWARD_HINT, warn)
-    callbacks: list[Any] = [curve]
+    callbacks: list[Any] = [curve, WorldModelLogger()]
     eval_env = None
     if 0 < params.eval_freq <= planned:  # no empty eval/ and checkpoints/ when no evaluation is due
         limit = {"max_episode_steps": params.eval_max_steps} if params.eval_max_steps else {}
         eval_env = make_vec(  # the training env's kind (SB3 warns otherwise), one env
             dataclasses.replace(params, n_envs=1, vec=vec_kind(params)),
-            {**(env_kwargs or {}), **limit}, model_params, strategy_params,
+            {**(env_kwargs or {}), **(eval_env_kwargs or {}), **limit}, model_params, strategy_params,
         )  # fmt: skip
         eval_env.seed(params.seed + 10_000)  # its own episodes, reproducible
         callbacks += eval_callbacks(params, eval_env, out, save_policy)
+    elif params.save_freq > 0:
+        callbacks += checkpoint_callbacks(params, out)
     start = time.perf_counter()
     interrupted = False
     try:
-        agent.learn(total_timesteps=params.steps, callback=CallbackList(callbacks))
+        agent.learn(total_timesteps=params.steps, callback=CallbackList(callbacks),
+                    reset_num_timesteps=not params.trained_agent,
+                    **({"log_interval": params.log_interval} if params.log_interval > 0 else {}))  # fmt: skip
     except KeyboardInterrupt:  # Ctrl-C or SIGTERM (the CLI turns it into one): keep what was trained
         interrupted = True
     seconds = time.perf_counter() - start
-    timesteps = int(agent.num_timesteps)
+    timesteps = int(agent.num_timesteps) - start_timesteps
     agent.logger.close()  # flushes and closes logs/progress.csv (and the TensorBoard writer)
     if eval_env is not None:
         eval_env.close()
     if recorder is not None and rerun.mode == "save":
-        rerun.log_trace(recorder.rollout().trace())
+        done = recorder.rollout()
+        rerun.log_columns(0, done.columns(), done.pose if np.isfinite(done.pose).all() else None)
     world_model = vec.get_attr("world_model", indices=[0])[0] if vec.has_attr("world_model") else None
     if world_model is not None:
         from agents.storage import savez
@@ -177,17 +252,21 @@ def train(
     vec.close()
     model_path = out / "model.zip"
     agent.save(model_path)
+    if params.save_replay_buffer and params.algo not in ON_POLICY:
+        agent.save_replay_buffer(out / REPLAY_BUFFER)
     policy_path, _ = save_policy(agent, out, params.algo)
     zero = curve.zero_reward()
     run = {
         "train": asdict(params),
         "env_kwargs": env_kwargs or {},
+        "eval_env_kwargs": eval_env_kwargs or {},
         "hyperparams": hyperparams or {},
         "model": asdict(model_params),
         "strategy_params": asdict(strategy_params) if strategy_params is not None else None,
         "vec": vec_kind(params),
         "steps_requested": params.steps,
         "timesteps": timesteps,
+        "timesteps_total": int(agent.num_timesteps),  # with -i: the trained agent's steps too
         "rollout": chunk,
         "seconds": seconds,
         "steps_per_s": timesteps / seconds,

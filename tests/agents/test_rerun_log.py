@@ -9,7 +9,7 @@ import pytest
 
 from agents.controllers import turni
 from agents.loop import build_loop
-from agents.rerun_log import SERIES, RerunLog, read_scalars
+from agents.rerun_log import TRACE_SERIES, RerunLog, read_recording, read_scalars
 
 
 @pytest.fixture(scope="module")
@@ -24,13 +24,19 @@ def test_saved_recording_holds_det_and_speeds(tmp_path, run):
     log.log_trace(run, start=0)
     log.close()
     data = read_scalars(path)
-    for entity, field in (("model/det", "det"), ("speed/forward", "forward"), ("speed/turn", "turn"),
-                          ("shift/norm", "shift_norm"), ("shift/threshold", "threshold"),
+    for entity, field in (("model/det", "det"), ("robot/forward", "forward"), ("robot/turn", "turn"),
+                          ("model/shift", "shift_norm"), ("strategy/threshold", "threshold"),
                           ("model/error", "error")):  # fmt: skip
         steps, values = data[entity]
         np.testing.assert_array_equal(steps, np.arange(3000))
         np.testing.assert_array_equal(values.astype(np.float32), getattr(run, field)[:, 0], err_msg=entity)
     np.testing.assert_array_equal(data["strategy/active"][1], run.active[:, 0].astype(float))
+    steps, y = data["action/y"]  # the commands: one series per motor
+    np.testing.assert_array_equal(y.astype(np.float32), run.y[:, 0])
+    _, wheels = data["robot/wheels"]  # x1 = forward - turn, x2 = forward + turn
+    np.testing.assert_allclose(wheels, np.stack([run.forward[:, 0] - run.turn[:, 0],
+                                                 run.forward[:, 0] + run.turn[:, 0]], axis=1), atol=1e-6)  # fmt: skip
+    assert read_recording(path)["model/det"]["timelines"] == {"step"}  # no time line without a robot
 
 
 def test_chunked_logging_equals_one_bulk_call(tmp_path, run):
@@ -61,8 +67,8 @@ def test_streamed_recording_holds_every_value_of_every_series(tmp_path, run, chu
         log.log_trace(trace, steps=slice(done, done + n))
     log.close()
     data = read_scalars(tmp_path / "streamed.rrd")
-    assert set(SERIES) <= set(data)
-    for entity, (field, _) in SERIES.items():
+    assert set(TRACE_SERIES.values()) <= set(data)
+    for field, entity in TRACE_SERIES.items():
         steps_read, values = data[entity]
         np.testing.assert_array_equal(steps_read, np.arange(steps), err_msg=entity)
         expected = getattr(trace, field)[:, 0].astype(np.float64)
@@ -83,41 +89,33 @@ def test_spawn_without_display_falls_back_to_saving(tmp_path, monkeypatch, capsy
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     start = time.perf_counter()
     log = RerunLog("spawn", tmp_path / "fallback.rrd")
-    log.log_step(7, {"det": 0.5, "forward": 0.25})
+    log.log_step(7, {"model/det": 0.5, "robot/forward": 0.25})
+    log.log_step(8, {"model/det": 0.75, "robot/turn": 0.5, "action/y": [0.1, -0.1]})
     log.close()
     assert time.perf_counter() - start < 5  # no 17 s hang of a viewer that cannot start
     assert "no display" in capsys.readouterr().err
     data = read_scalars(tmp_path / "fallback.rrd")
-    assert data["model/det"][0].tolist() == [7] and data["speed/forward"][1].tolist() == [0.25]
-    assert np.isnan(data["speed/turn"][1]).all()  # a series log_step was not given: a gap at step 7
+    assert data["model/det"][0].tolist() == [7, 8] and data["model/det"][1].tolist() == [0.5, 0.75]
+    assert data["robot/forward"][1][0] == 0.25 and np.isnan(data["robot/forward"][1][1])  # a gap at step 8
+    assert np.isnan(data["robot/turn"][1][0]) and data["robot/turn"][1][1] == 0.5
+    assert data["action/y"][1].shape == (2, 2) and data["action/y"][1][1].tolist() == [0.1, -0.1]
 
 
-def test_the_seven_series_are_one_entity_and_each_view_shows_its_own(tmp_path, run):
-    """The trace's series share one entity (one Scalars batch per step, in SERIES order); every view
-    of the default blueprint makes visible exactly the series it names."""
-    from rerun.chunk import RrdReader
-
-    from agents.rerun_log import TRACE_ENTITY, blueprint
+def test_one_entity_per_quantity_and_each_view_shows_its_own(tmp_path, run):
+    """Every quantity is its own entity (no series told apart by position); every time-series view of
+    the default blueprint shows entities of the schema."""
+    from agents.rerun_log import SCHEMA, blueprint
 
     log = RerunLog("save", tmp_path / "one.rrd")
     log.log_trace(run, steps=slice(0, 100))
     log.close()
-    scalar_entities = {str(c.entity_path) for c in RrdReader(str(tmp_path / "one.rrd")).stream().to_chunks()
-                       if "Scalars:scalars" in c.to_record_batch().schema.names}  # fmt: skip
-    assert scalar_entities == {f"/{TRACE_ENTITY}"}
-    views = blueprint().root_container.contents
-    shown = {}
-    for view in views:
-        (override,) = view.visualizer_overrides.values()
-        mask = override.visible_series.as_arrow_array().to_pylist()
-        shown[view.name] = [name for name, on in zip(SERIES, mask, strict=True) if on]
-    assert shown == {
-        "model: det W": ["model/det"],
-        "forward and turning speed": ["speed/forward", "speed/turn"],
-        "shift norm and threshold": ["shift/norm", "shift/threshold"],
-        "active learning": ["strategy/active"],
-        "prediction error E": ["model/error"],
-    }
+    data = read_recording(tmp_path / "one.rrd")
+    scalar_entities = {e for e, d in data.items() if "values" in d}
+    assert scalar_entities == {*TRACE_SERIES.values(), "action/y", "robot/wheels"}
+    assert data["action/y"]["values"].shape == (100, 2)
+    for view in blueprint(rl=True).root_container.contents:
+        paths = [str(p).lstrip("/") for p in view.contents]
+        assert paths and set(paths) <= set(SCHEMA), view.name
 
 
 def test_turni_v0_logs_the_robot(tmp_path):
@@ -125,9 +123,13 @@ def test_turni_v0_logs_the_robot(tmp_path):
 
     loop = build_loop("Turni-v0", turni(), ["middle"], ["backmodel"], [0])
     trace = loop.run(50)
-    log = RerunLog("save", tmp_path / "world.rrd", world=True, arena_size=loop.world.arena_size)
+    log = RerunLog("save", tmp_path / "world.rrd", world=True, arena_size=loop.world.arena_size, dt=0.1)
     log.log_trace(trace)
     log.close()
+    data = read_recording(tmp_path / "world.rrd")
+    assert data["robot/contact"]["values"].tolist() == trace.contact[:, 0].astype(float).tolist()
+    np.testing.assert_allclose(data["model/det"]["time"], 0.1 * np.arange(50))  # seconds beside step
+    assert data["world/robot"]["timelines"] == {"step", "time"}
     columns = {}
     for chunk in RrdReader(str(tmp_path / "world.rrd")).stream().to_chunks():
         columns.setdefault(str(chunk.entity_path), set()).update(chunk.to_record_batch().schema.names)

@@ -119,7 +119,7 @@ def test_off_policy_algorithms_run(tmp_path, algo: str) -> None:  # noqa: ANN001
 
 
 def test_flags_map_onto_sb3_kwargs() -> None:
-    params = TrainParams(algo="ppo", learning_rate=1e-3, n_steps=64, discount=0.9, net_arch="32,32")
+    params = TrainParams(algo="ppo", learning_rate=1e-3, n_steps=64, gamma=0.9, net_arch="32,32")
     assert algo_kwargs(params, {"clip_range": 0.1}) == {
         "learning_rate": 1e-3, "gamma": 0.9, "n_steps": 64,
         "policy_kwargs": {"net_arch": [32, 32]}, "clip_range": 0.1,
@@ -228,7 +228,7 @@ def test_eval_callback_evaluates_and_checkpoints_and_keeps_the_best_policy_weigh
     [
         ({"seed": -1}, "seed must be an integer in [0, 2**32), got -1"),
         ({"learning_rate": float("nan")}, "learning_rate must be a finite number >= 0"),
-        ({"discount": 1.5}, "discount must be in [0, 1] (0 = SB3's default), got 1.5"),
+        ({"gamma": 1.5}, "gamma must be in [0, 1] (0 = SB3's default), got 1.5"),
         ({"learning_rate": "fast"}, "learning_rate must be a number, got 'fast'"),
         ({"n_envs": 2.5}, "n_envs must be an integer, got 2.5"),
         ({"vec": "nativ"}, "did you mean 'native'?"),

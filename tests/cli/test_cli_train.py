@@ -71,7 +71,7 @@ def test_train_records_env_0_for_rerun(trained: Path) -> None:
     assert list(steps) == list(range(512)) and np.all(np.isfinite(det))
     active = scalars["strategy/active"][1]
     assert set(np.unique(active)) <= {0.0, 1.0} and active.any()  # FARADAPT queried sometimes
-    assert np.all(np.isfinite(scalars["shift/threshold"][1]))
+    assert np.all(np.isfinite(scalars["strategy/threshold"][1]))
 
 
 def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Path) -> None:
@@ -85,11 +85,11 @@ def test_enjoy_runs_the_policy_and_saves_a_recording(trained: Path, tmp_path: Pa
     scalars = read_scalars(rrd)
     steps, det = scalars["model/det"]
     assert list(steps) == list(range(60)) and np.all(np.isfinite(det))
-    assert np.all(scalars["shift/norm"][1] >= 0)
+    assert np.all(scalars["model/shift"][1] >= 0)
 
 
 BAD_TRAIN = [
-    (["--algo", "ppp"], "algo must be one of ('ppo', 'sac', 'td3'), got 'ppp' (did you mean 'ppo'?)"),
+    (["--algo", "ppp"], "algo must be one of ('ppo', 'a2c', 'sac', 'td3'), got 'ppp' (did you mean 'ppo'?)"),
     (["--env", "Turni-v1"], "--env:"),
     (["--env", "CartPole-v1"], "turni train needs a 1-D Box action space, got Discrete(2)"),
     (["--env-kwargs", "task"], "--env-kwargs takes key:value pairs, got 'task'"),
@@ -103,7 +103,14 @@ BAD_TRAIN = [
     (["--hyperparams", "policy_kwargs:{'net_arch':'x'}"], "PPO refuses the arguments"),
     (["--seed", "-1"], "seed must be an integer in [0, 2**32), got -1"),
     (["--learning-rate", "nan"], "--learning-rate: expected a finite number, got 'nan'"),
-    (["--discount", "1.5"], "discount must be in [0, 1] (0 = SB3's default), got 1.5"),
+    (["--gamma", "1.5"], "gamma must be in [0, 1] (0 = SB3's default), got 1.5"),
+    (["--discount", "0.9"], "--discount is gone: --gamma is SB3's discount factor now (as in SB3 and rl-zoo3); "
+     "the world model's partial shift ratio, which --gamma set before, is --model-gamma"),
+    (["--model-gamma", "1.5"], "gamma"),
+    (["--strategy", "middle+gate+gate"], "strategy 'middle+gate+gate': the suffix '+gate' is given twice"),
+    (["--strategy", "middle+gate", "--no-gate"], "--strategy middle+gate and --no-gate contradict each other"),
+    (["--trained-agent", "/nonexistent"], "--trained-agent: no SB3 model at '/nonexistent'"),
+    (["--device", "tpu"], "device must be one of ('cpu', 'auto', 'cuda'), got 'tpu'"),
     (["--intrinsic", "shift", "--rule", "backmodl"], "did you mean 'backmodel'?"),
     (["--intrinsic", "shfit"], "did you mean 'shift'"),
     (["--strategy", "midle"], "did you mean 'middle'"),
@@ -123,6 +130,7 @@ BAD_CONFIG = [
     ("stpes = 100\n", "unknown key 'stpes' (did you mean 'steps'?)"),
     ("steps = 1.5\n", "'steps' must be an integer, got 1.5"),
     ("task_reward = 1\n", "'task_reward' must be a boolean, got 1"),
+    ("discount = 0.9\n", "key 'discount': --discount is gone: --gamma is SB3's discount factor now"),
     ('env_kwargs = "task:forward"\n', "'env_kwargs' must be a table of key = value"),
     ("[hyperparams]\nnonsense = 1\n", "PPO has no parameter 'nonsense'"),
 ]

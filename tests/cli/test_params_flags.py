@@ -33,9 +33,61 @@ def test_flags_are_kebab_case_and_documented() -> None:
 
 
 def test_cli_overrides_config_overrides_default() -> None:
-    args = _parser().parse_args(["--alpha", "0.3", "--verbose", "yes"])
+    args = _parser().parse_args(["--alpha", "0.3", "--verbose"])
     demo = dataclass_from_args(Demo, args, {"alpha": 0.2, "max-iter": 7})
     assert demo == Demo(alpha=0.3, max_iter=7, name="far", verbose=True)
+
+
+def test_boolean_fields_are_switches_and_a_value_after_one_is_explained() -> None:
+    """A bool field is --flag / --no-flag (BooleanOptionalAction); not given, the config or default holds;
+    the old spelling ``--verbose yes`` is refused with a message saying how to write it."""
+    from turni_lab.cli.cli import Parser
+
+    assert _parser().parse_args(["--no-verbose"]).verbose is False
+    unset = _parser().parse_args([])
+    assert unset.verbose is None and dataclass_from_args(Demo, unset, {"verbose": True}).verbose is True
+    parser = Parser(prog="turni demo")
+    add_dataclass_arguments(parser, Demo)
+    with pytest.raises(SystemExit) as exc:
+        parser.parse_args(["--verbose", "yes"])
+    assert exc.value.code == 2
+    assert _parser(lists=True).parse_args(["--verbose", "true,false"]).verbose == [True, False]  # sweeps
+
+
+def test_rename_gives_a_field_another_flag_and_config_key() -> None:
+    parser = argparse.ArgumentParser()
+    add_dataclass_arguments(parser, Demo, rename={"alpha": "demo_alpha"})
+    args = parser.parse_args(["--demo-alpha", "0.4"])
+    assert dataclass_from_args(Demo, args, rename={"alpha": "demo_alpha"}).alpha == 0.4
+    assert dataclass_from_args(Demo, parser.parse_args([]), {"demo-alpha": 0.3}, {"alpha": "demo_alpha"}).alpha == 0.3
+
+
+def test_every_help_list_is_the_registry_it_describes() -> None:
+    """--env, --controller, --strategy, --learner (turni run/compare) and --algo, --env, --strategy
+    (turni train) list every name of their registry."""
+    from agents.controllers import CONTROLLERS
+    from agents.learning import LEARNING_RULES
+    from agents.rl.train_params import ALGOS
+    from agents.strategies import STRATEGIES
+    from agents.world import ENVS
+    from turni_lab.cli import compare, run, train
+    from worldmodels import RULES
+
+    def helps(module) -> dict[str, str]:  # noqa: ANN001
+        parser = argparse.ArgumentParser()
+        module.add_arguments(parser)
+        return {o: " ".join((a.help or "").split()) for a in parser._actions for o in a.option_strings}
+
+    for module in (run, compare):
+        h = helps(module)
+        for flag, names in (("--env", ENVS), ("--controller", CONTROLLERS + LEARNING_RULES)):
+            assert all(name in h[flag] for name in names), (module.__name__, flag, h[flag])
+    h = helps(run)
+    assert all(name in h["--strategy"] for name in STRATEGIES) and "+gate" in h["--strategy"]
+    assert all(name in h["--learner"] for name in RULES)
+    h = helps(train)
+    for flag, names in (("--algo", ALGOS), ("--env", ENVS), ("--strategy", STRATEGIES)):
+        assert all(name in h[flag] for name in names), (flag, h[flag])
 
 
 def test_list_flags_split_on_commas() -> None:

@@ -44,7 +44,7 @@ def test_live_rerun_saves_without_a_viewer(tmp_path: Path) -> None:
     scalars = read_scalars(tmp_path / "live.rrd")
     steps, det = scalars["model/det"]
     assert list(steps) == list(range(250)) and np.isfinite(det).all()
-    assert list(scalars["speed/turn"][0]) == list(range(250))
+    assert list(scalars["robot/turn"][0]) == list(range(250))
 
 
 @pytest.mark.rl

@@ -44,7 +44,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 # flag -> aliases (rl-zoo3's spellings), added where a subcommand has the flag
-ALIASES: dict[str, tuple[str, ...]] = {"--steps": ("-n", "--n-timesteps"), "--out": ("-f", "--folder")}
+ALIASES: dict[str, tuple[str, ...]] = {"--steps": ("-n", "--n-timesteps"), "--out": ("-f", "--folder"),
+                                       "--tensorboard-log": ("-tb",), "--trained-agent": ("-i",)}  # fmt: skip
 OUTPUT_DIRS = ("out",)  # argument dests that name an output folder
 OUTPUT_FILES = ("checkpoint", "rerun_save", "json")  # ... and an output file
 
@@ -59,6 +60,10 @@ class Parser(argparse.ArgumentParser):
     def parse_args(self, args=None, namespace=None):  # noqa: ANN001, ANN201 - argparse's signature
         parsed, extras = self.parse_known_args(args, namespace)
         if extras:
+            tokens = list(sys.argv[1:] if args is None else args)
+            switch = _switch_with_value(self, tokens, extras[0])
+            if switch:
+                self.error(switch)
             first = next((e for e in extras if e.startswith("-")), extras[0])
             options = sorted(o for o in self._option_string_actions if o.startswith("--"))
             close = difflib.get_close_matches(first.split("=")[0], options, n=1, cutoff=0.6)
@@ -69,6 +74,19 @@ class Parser(argparse.ArgumentParser):
     def error(self, message: str) -> typing.NoReturn:
         """One line (no usage block): ``turni run: error: ... (see turni run --help)``."""
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _switch_with_value(parser: argparse.ArgumentParser, tokens: list[str], extra: str) -> str | None:
+    """The message for ``--gate true`` (a switch given a value), else None."""
+    if extra.lower() not in ("true", "false", "yes", "no", "on", "off", "1", "0") or extra not in tokens:
+        return None
+    i = tokens.index(extra)
+    action = parser._option_string_actions.get(tokens[i - 1]) if i > 0 else None
+    if not isinstance(action, argparse.BooleanOptionalAction):
+        return None
+    on = action.option_strings[0]
+    off = next((o for o in action.option_strings if o.startswith("--no-")), "--no-" + on[2:])
+    return f"{tokens[i - 1]} is a switch: write {on} or {off}, got {tokens[i - 1]} {extra}"
 
 
 def add_conventions(parser: argparse.ArgumentParser) -> None:
@@ -132,6 +150,9 @@ def _top_parser() -> argparse.ArgumentParser:
         prog="turni",
         description="Active learning in the sensorimotor loop (G. Martius): envs, world models, experiments.",
     )
+    from turni_lab import __version__
+
+    parser.add_argument("-V", "--version", action="version", version=f"turni {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (_, help_text) in COMMANDS.items():
         sub.add_parser(name, help=help_text, add_help=False)

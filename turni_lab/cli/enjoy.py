@@ -84,9 +84,11 @@ def main(args: argparse.Namespace) -> int:
         from agents.rerun_log import RerunLog
 
         mode = "spawn" if args.rerun == "spawn" else "save"
-        world = run["train"]["env"].startswith("Turni-")
-        arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
-        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy")
+        from agents.rerun_log import robot_setting
+
+        world, arena, dt = robot_setting(run["train"]["env"], run.get("env_kwargs") or {})
+        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy",
+                       dt=dt, rl=True)  # fmt: skip
     live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
     folder = run_folder(args.model)  # continue with the trained world model (DIR/eval: DIR's)
     wm_path = (folder if (folder / "run.json").exists() else folder.parent) / "world_model.npz"
@@ -97,7 +99,7 @@ def main(args: argparse.Namespace) -> int:
     result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:
         if not live:
-            log.log_trace(result.trace())
+            log.log_columns(0, result.columns(), result.pose if np.isfinite(result.pose).all() else None)
         log.close()
     returns = result.episode_returns
     print(

@@ -1,8 +1,10 @@
 """Build argparse options from parameter dataclasses, so ``--help`` documents every parameter once.
 
 A field is documented by ``field(metadata={"help": "...", "range": "[0, 1]"})``. Flags are the field
-names in kebab case (``damping`` -> ``--damping``, ``max_iter`` -> ``--max-iter``). With ``lists=True``
-each option takes a comma-separated list (sweeps); the result then maps names to lists of values.
+names in kebab case (``damping`` -> ``--damping``, ``max_iter`` -> ``--max-iter``); a boolean field is a
+switch pair (``gate`` -> ``--gate`` / ``--no-gate``, argparse's ``BooleanOptionalAction``). With
+``lists=True`` each option takes a comma-separated list (sweeps, booleans too: ``--gate true,false``); the
+result then maps names to lists of values.
 
 Bad input is a :class:`UsageError` (a ValueError) whose message names the parameter, what was expected
 and what came; ``turni`` prints it on one line and exits with status 2. Float flags and TOML values
@@ -78,12 +80,16 @@ def add_dataclass_arguments(
     *,
     lists: bool = False,
     skip: tuple[str, ...] = (),
+    rename: dict[str, str] | None = None,
 ) -> None:
-    """Add one option per field of the dataclass ``cls`` (defaults and ranges in the help text)."""
+    """Add one option per field of the dataclass ``cls`` (defaults and ranges in the help text).
+    rename: field -> option name where two classes of one command share a field name (``turni train``:
+    the world model's ``gamma`` is ``--model-gamma``, ``--gamma`` is SB3's discount)."""
     hints = typing.get_type_hints(cls)
     for f in dataclasses.fields(cls):
         if f.name in skip or not f.init:
             continue
+        name = (rename or {}).get(f.name, f.name)
         convert = _scalar_type(hints[f.name])
         default = f.default if f.default is not dataclasses.MISSING else None
         help_text = f.metadata.get("help", "")
@@ -93,28 +99,37 @@ def add_dataclass_arguments(
         if lists:
             help_text += " Comma-separated list to sweep."
 
-            def convert_list(text: str, _c: Any = convert, _n: str = f.name) -> list[Any]:
+            def convert_list(text: str, _c: Any = convert, _n: str = name) -> list[Any]:
                 try:
                     return [_c(part) for part in text.split(",") if part != ""]
                 except (ValueError, argparse.ArgumentTypeError) as err:
                     raise argparse.ArgumentTypeError(f"{flag(_n)}: {err}") from err
 
-            parser.add_argument(flag(f.name), dest=f.name, type=convert_list, default=None, help=help_text)
+            parser.add_argument(flag(name), dest=name, type=convert_list, default=None, help=help_text)
+        elif convert is _parse_bool:  # a switch: --gate / --no-gate (None: not given, the default holds)
+            parser.add_argument(flag(name), dest=name, action=argparse.BooleanOptionalAction,
+                                default=None, help=help_text)  # fmt: skip
         else:
-            parser.add_argument(flag(f.name), dest=f.name, type=convert, default=None, help=help_text)
+            parser.add_argument(flag(name), dest=name, type=convert, default=None, help=help_text)
 
 
-def dataclass_from_args(cls: type, args: argparse.Namespace, config: dict[str, Any] | None = None) -> Any:
-    """An instance of ``cls``: command-line values override ``config`` (TOML) values override defaults."""
+def dataclass_from_args(
+    cls: type,
+    args: argparse.Namespace,
+    config: dict[str, Any] | None = None,
+    rename: dict[str, str] | None = None,
+) -> Any:
+    """An instance of ``cls``: command-line values override ``config`` (TOML) values override defaults.
+    rename: as for :func:`add_dataclass_arguments` (the option and TOML key of a field)."""
     values: dict[str, Any] = {}
     hints = typing.get_type_hints(cls)
-    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    names = {(rename or {}).get(f.name, f.name): f.name for f in dataclasses.fields(cls) if f.init}
     for key, value in (config or {}).items():
-        name = key.replace("-", "_")
-        if name in names:
-            values[name] = check_config_value(key, value, hints[name])
-    for name in names:
-        value = getattr(args, name, None)
+        option = key.replace("-", "_")
+        if option in names:
+            values[names[option]] = check_config_value(key, value, hints[names[option]])
+    for option, name in names.items():
+        value = getattr(args, option, None)
         if value is not None:
             values[name] = value
     return cls(**values)

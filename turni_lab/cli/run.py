@@ -32,14 +32,28 @@ def _param_classes() -> list[type]:
     return [StrategyParams, ModelParams, WorldParams, ControllerParams]
 
 
+def registry_list(kind: str) -> str:
+    """The names a flag takes, from the registry that defines them (so ``--help`` cannot fall behind):
+    env (agents.world.ENVS), controller (agents.controllers.CONTROLLERS), learnt
+    (agents.learning.LEARNING_RULES), strategy (agents.strategies.STRATEGIES), learner (worldmodels.RULES)."""
+    import importlib
+
+    module, name = {
+        "env": ("agents.world", "ENVS"), "controller": ("agents.controllers", "CONTROLLERS"),
+        "learnt": ("agents.learning", "LEARNING_RULES"), "strategy": ("agents.strategies", "STRATEGIES"),
+        "learner": ("worldmodels", "RULES"),
+    }[kind]  # fmt: skip
+    return ", ".join(getattr(importlib.import_module(module), name))
+
+
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags shared by ``turni run`` and ``turni compare``: env, controller, steps, config, parameters."""
-    parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1) or Turni-v0 (pymunk). "
-                        "Default: TurniLinear-v0.")  # fmt: skip
-    parser.add_argument("--controller", default=None, help="turni (y1 = -y2 = sin(omega t)), straight "
-                        "(y1 = y2 = sin(omega t)), sine (--amplitude/--period/--phase), or a controller "
-                        "y = tanh(C x + h) learnt with the world model: prediction or homeokinesis "
-                        "(--ctrl-*). Default: turni.")  # fmt: skip
+    parser.add_argument("--env", default=None, help=f"one of {registry_list('env')}. "
+                        f"Default: {TOP_LEVEL['env']}.")  # fmt: skip
+    parser.add_argument("--controller", default=None, help=f"a fixed controller, one of "
+                        f"{registry_list('controller')} (--amplitude/--period/--phase shape sine), or one "
+                        f"y = tanh(C x + h) learnt with the world model: {registry_list('learnt')} "
+                        f"(--ctrl-*). Default: {TOP_LEVEL['controller']}.")  # fmt: skip
     parser.add_argument("--steps", type=int, default=None, help="control steps per run. Default: 20000.")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML file whose keys are these options' names "
@@ -56,10 +70,11 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
-    parser.add_argument("--strategy", default=None, help="passive, middle, far, farlimit or faradapt. "
+    parser.add_argument("--strategy", default=None, help=f"one of {registry_list('strategy')}; the "
+                        "suffix +gate adds the remedy (= --gate, e.g. faradapt+gate). "
                         "Default: farlimit.")  # fmt: skip
-    parser.add_argument("--learner", default=None, help="backprop, backmodelgiant, backmodel, "
-                        "backmodel-nobp, backmodel-fullbp or backmodelsim. Default: backmodel.")  # fmt: skip
+    parser.add_argument("--learner", default=None, help=f"one of {registry_list('learner')}. "
+                        "Default: backmodel.")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None, help="seed of the run. Default: 0.")
     rerun = parser.add_argument_group("Rerun").add_mutually_exclusive_group()
     rerun.add_argument("--rerun", choices=["spawn"], default=None,
@@ -130,14 +145,18 @@ def main(args: argparse.Namespace) -> int:
 
     from agents.learning import make_any_controller
     from agents.model import check_rule
-    from agents.strategies import check_strategy_name
+    from agents.strategies import GATE, split_gate
     from agents.world import check_env_id
 
     try:
         config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0})
         sp, mp, wp, cp = parameters(args, config)
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
-        strategy = check_strategy_name(option(args, config, "strategy", "farlimit"))
+        strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
+        if gate and getattr(args, "gate", None) is False:
+            raise ValueError(f"--strategy {strategy}{GATE} and --no-gate contradict each other")
+        if gate:
+            sp = dataclasses.replace(sp, gate=True)
         learner = check_rule(option(args, config, "learner", "backmodel"))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         seed = option(args, config, "seed", 0)
@@ -203,6 +222,10 @@ def resumed_loop(
     for name, key in _RESUME_TOP.items():
         if name in given:
             mine = option(args, config, name, None)
+            if name == "strategy":
+                from agents.strategies import split_gate
+
+                mine = split_gate(mine)[0]  # "+gate" is the gate parameter, compared below
             theirs = (saved.get(key) or [None])[0] if key != "env_id" else saved.get(key)
             if mine != theirs:
                 conflicts.append(f"--{name} {mine} (checkpoint: {theirs})")
@@ -255,6 +278,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
+                       dt=loop.world.envs[0].params.dt if loop.world.has_pose else None,
                        background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t

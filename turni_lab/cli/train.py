@@ -1,7 +1,7 @@
 """``turni train``: train a stable-baselines3 agent (PPO, SAC, TD3) on a Turni env.
 
     turni train --env Turni-v0 --algo ppo --steps 100000 --seed 0 --out runs/ppo
-    turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --task-reward false --out runs/cur
+    turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --no-task-reward --out runs/cur
     turni train --env Turni-v0 --n-envs 4 --env-kwargs sigma:0.1 --hyperparams clip_range:0.1 --out runs/x
     turni train --env TurniLinear-v0 --n-envs 64 --n-steps 128 --steps 8192 --out runs/v  # native vector env
     turni train --config my.toml --out runs/y  # TOML keys: flag names; tables [env_kwargs], [hyperparams]
@@ -38,6 +38,12 @@ from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, l
 
 HELP = "train a stable-baselines3 agent on a Turni env"
 CLASSES = (TrainParams, WorldModelParams, StrategyParams)
+# the world model's gamma (the partial shift ratio) is --model-gamma: --gamma is SB3's discount
+RENAME = {WorldModelParams: {"gamma": "model_gamma"}}
+OLD_DISCOUNT = (
+    "--discount is gone: --gamma is SB3's discount factor now (as in SB3 and rl-zoo3); the world model's "
+    "partial shift ratio, which --gamma set before, is --model-gamma"
+)
 
 
 def parse_pairs(items: list[str] | None, flag: str) -> dict[str, Any]:
@@ -63,6 +69,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--env-kwargs", nargs="*", metavar="KEY:VALUE", default=None, help="env constructor kwargs"
     )
     parser.add_argument(
+        "--eval-env-kwargs", nargs="*", metavar="KEY:VALUE", default=None,
+        help="kwargs of the evaluation env, on top of --env-kwargs (rl-zoo3's --eval-env-kwargs)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--force", action="store_true",
+        help="overwrite a turni train run already in --out (without it such a folder is refused)",
+    )  # fmt: skip
+    parser.add_argument("--discount", dest="old_discount", default=None, help=argparse.SUPPRESS)
+    parser.add_argument(
         "--hyperparams",
         nargs="*",
         metavar="KEY:VALUE",
@@ -77,21 +92,25 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     )
     add_dataclass_arguments(parser.add_argument_group("training"), TrainParams)
     add_dataclass_arguments(
-        parser.add_argument_group("world model (for --intrinsic and --strategy; --gamma is the shift ratio)"),
+        parser.add_argument_group("world model (for --intrinsic and --strategy)"),
         WorldModelParams,
         skip=("model_inputs",),  # the loop's name; the RL wrappers' model takes --inputs
+        rename=RENAME[WorldModelParams],
     )
     add_dataclass_arguments(parser.add_argument_group("strategy (with --strategy)"), StrategyParams)
 
 
-TABLES = ("env_kwargs", "hyperparams")  # TOML tables besides the flag names
+TABLES = ("env_kwargs", "eval_env_kwargs", "hyperparams")  # TOML tables besides the flag names
 
 
 def check_config(config: dict[str, Any], path: str | None) -> None:
     """Unknown keys (with a did-you-mean) and values of the wrong kind, each naming the key."""
-    fields = {f.name: cls for cls in CLASSES for f in dataclasses.fields(cls)}
+    fields = {RENAME.get(cls, {}).get(f.name, f.name): (cls, f.name) for cls in CLASSES
+              for f in dataclasses.fields(cls)}  # fmt: skip
     for key, value in config.items():
         name = key.replace("-", "_")
+        if name == "discount":
+            raise ValueError(f"config file {path!r}: key {key!r}: {OLD_DISCOUNT}")
         if name in TABLES:
             if not isinstance(value, dict):
                 raise ValueError(
@@ -102,7 +121,8 @@ def check_config(config: dict[str, Any], path: str | None) -> None:
             close = difflib.get_close_matches(name, sorted([*fields, *TABLES]), n=1)
             hint = f" (did you mean {close[0]!r}?)" if close else ""
             raise ValueError(f"config file {path!r}: unknown key {key!r}{hint}")
-        tp = typing.get_type_hints(fields[name])[name]
+        cls, field_name = fields[name]
+        tp = typing.get_type_hints(cls)[field_name]
         ok = {
             bool: isinstance(value, bool),
             int: isinstance(value, int) and not isinstance(value, bool),
@@ -114,11 +134,29 @@ def check_config(config: dict[str, Any], path: str | None) -> None:
             raise ValueError(f"config file {path!r}: {key!r} must be {what}, got {value!r}")
 
 
+RUN_FILES = ("run.json", "config.toml", "model.zip")  # a folder holding one of them holds a run
+
+
+def free_folder(out: Path) -> Path:
+    """``out_2``, ``out_3``, ...: the first that does not exist (rl-zoo3 numbers its run folders so)."""
+    n = 2
+    while out.with_name(f"{out.name}_{n}").exists():
+        n += 1
+    return out.with_name(f"{out.name}_{n}")
+
+
 def check_outputs(args: argparse.Namespace) -> None:
-    """--out must be a folder (or not exist yet), --rerun-save a file in an existing folder."""
+    """--out must be a folder (or not exist yet) that holds no run (unless --force), --rerun-save a file
+    in an existing folder."""
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out!r} is a file, expected a folder (existing or new)")
+    held = [name for name in RUN_FILES if (out / name).exists()]
+    if held and not getattr(args, "force", False):
+        raise ValueError(
+            f"--out {args.out!r} already holds a run ({', '.join(held)}); pass --force to overwrite it, "
+            f"or write to a new folder, e.g. -f {free_folder(out)}"
+        )
     if args.rerun_save is not None:
         path = Path(args.rerun_save)
         if path.is_dir():
@@ -129,25 +167,65 @@ def check_outputs(args: argparse.Namespace) -> None:
             )
 
 
-def build(args: argparse.Namespace) -> tuple[TrainParams, WorldModelParams, StrategyParams, dict, dict]:
+def build(
+    args: argparse.Namespace,
+) -> tuple[TrainParams, WorldModelParams, StrategyParams, dict, dict, dict]:
     """Every parameter object from flags over TOML over defaults, the env stack built once and the
-    hyperparameter names checked; ValueError on bad input, before any work."""
+    hyperparameter names checked; ValueError on bad input, before any work.
+    Returns (params, model, strategy, env_kwargs, hyperparams, eval_env_kwargs)."""
+    if getattr(args, "old_discount", None) is not None:
+        raise ValueError(OLD_DISCOUNT)
     check_outputs(args)
     config = load_config(args.config)
     check_config(config, args.config)
     params = dataclass_from_args(TrainParams, args, config)
-    model = dataclass_from_args(WorldModelParams, args, config)
+    model = dataclass_from_args(WorldModelParams, args, config, rename=RENAME[WorldModelParams])
     strategy = dataclass_from_args(StrategyParams, args, config)
     env_kwargs = {**config.get("env_kwargs", {}), **parse_pairs(args.env_kwargs, "--env-kwargs")}
+    eval_kwargs = {**config.get("eval_env_kwargs", {}),
+                   **parse_pairs(getattr(args, "eval_env_kwargs", None), "--eval-env-kwargs")}  # fmt: skip
     hyperparams = {**config.get("hyperparams", {}), **parse_pairs(args.hyperparams, "--hyperparams")}
     if params.strategy:
-        from agents.strategies import check_strategy_name
+        from agents.strategies import GATE, split_gate
 
-        params.strategy = check_strategy_name(params.strategy)
+        base, gate = split_gate(params.strategy)  # "middle+gate": the remedy, StrategyParams.gate
+        if gate and getattr(args, "gate", None) is False:
+            raise ValueError(f"--strategy {base}{GATE} and --no-gate contradict each other")
+        params.strategy = base
+        if gate:
+            strategy = dataclasses.replace(strategy, gate=True)
+    if params.trained_agent:
+        check_trained_agent(params)
     from agents.rl.training import check_setup
 
     check_setup(params, env_kwargs, hyperparams, model, strategy)
-    return params, model, strategy, env_kwargs, hyperparams
+    if eval_kwargs:
+        check_setup(params, {**env_kwargs, **eval_kwargs}, hyperparams, model, strategy)
+    return params, model, strategy, env_kwargs, hyperparams, eval_kwargs
+
+
+def check_trained_agent(params: TrainParams) -> None:
+    """-i: the model.zip exists and, where its run.json says, was trained with the same algorithm/env."""
+    import json
+
+    from agents.rl.training import trained_agent_path
+
+    zip_path = trained_agent_path(params.trained_agent)
+    run_path = zip_path.parent / "run.json"
+    if not run_path.is_file():
+        return
+    try:
+        train = json.loads(run_path.read_text())["train"]
+    except (ValueError, KeyError, OSError) as err:
+        raise ValueError(
+            f"--trained-agent: {str(run_path)!r} is not a run.json of turni train: {err}"
+        ) from err
+    for name in ("algo", "env"):
+        if train.get(name) != getattr(params, name):
+            raise ValueError(
+                f"--trained-agent {params.trained_agent}: trained with --{name} {train.get(name)}, "
+                f"got --{name} {getattr(params, name)}"
+            )
 
 
 def _warn(message: str) -> None:
@@ -156,7 +234,7 @@ def _warn(message: str) -> None:
 
 def main(args: argparse.Namespace) -> int:
     try:
-        params, model, strategy, env_kwargs, hyperparams = build(args)
+        params, model, strategy, env_kwargs, hyperparams, eval_kwargs = build(args)
     except (ValueError, TypeError) as err:
         print(f"turni train: error: {err}", file=sys.stderr)
         return 2
@@ -164,8 +242,10 @@ def main(args: argparse.Namespace) -> int:
     from turni_lab.cli.params import write_config
 
     # every parameter as a TOML that `turni train --config` reads back (tables: env_kwargs, hyperparams)
-    values = {**dataclasses.asdict(params), **dataclasses.asdict(model), **dataclasses.asdict(strategy)}
-    write_config(args.out, {**values, "env_kwargs": env_kwargs, "hyperparams": hyperparams}, "train")
+    model_values = {RENAME[WorldModelParams].get(k, k): v for k, v in dataclasses.asdict(model).items()}
+    values = {**dataclasses.asdict(params), **model_values, **dataclasses.asdict(strategy)}
+    tables = {"env_kwargs": env_kwargs, "eval_env_kwargs": eval_kwargs, "hyperparams": hyperparams}
+    write_config(args.out, {**values, **tables}, "train")
     n_steps = int(hyperparams.get("n_steps", params.n_steps or 2048))
     if params.algo == "ppo" and params.steps < n_steps * params.n_envs / 2:
         _warn(
@@ -179,11 +259,14 @@ def main(args: argparse.Namespace) -> int:
         from agents.rerun_log import RerunLog
 
         mode = "spawn" if args.rerun == "spawn" else "save"
-        world = params.env.startswith("Turni-")
-        arena = float(env_kwargs.get("arena_size", 1.0))
-        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-train")
+        from agents.rerun_log import robot_setting
+
+        world, arena, dt = robot_setting(params.env, env_kwargs)
+        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-train",
+                       dt=dt, rl=True)  # fmt: skip
     try:
-        result = train(params, args.out, env_kwargs, hyperparams, model, strategy, rerun=log, warn=_warn)
+        result = train(params, args.out, env_kwargs, hyperparams, model, strategy, rerun=log, warn=_warn,
+                       eval_env_kwargs=eval_kwargs)  # fmt: skip
     finally:
         if log is not None:
             log.close()
