@@ -165,8 +165,7 @@ class Recorder:
                 "robot/wheels": obs[:2], "action/y": row["sent"], "action/policy": action,
                 "reward": row["reward"], "reward/task": row["task_reward"],
             }  # fmt: skip
-            for key, path in ((INFO_DET, "model/det"), (INFO_SHIFT, "model/shift"), (INFO_ERROR, "model/error"),
-                              (INFO_THRESHOLD, "strategy/threshold")):  # fmt: skip
+            for key, path in _INFO_PATHS:
                 if key in info:
                     values[path] = info[key]
             if INFO_ACTIVE in info:
@@ -184,6 +183,8 @@ class Recorder:
         return Rollout(**arrays, episode_returns=list(self.episode_returns), strategy=self.strategy)
 
 
+_INFO_PATHS = ((INFO_DET, "model/det"), (INFO_SHIFT, "model/shift"), (INFO_ERROR, "model/error"),
+               (INFO_THRESHOLD, "strategy/threshold"))  # fmt: skip  # info key -> the Rerun schema's entity
 _FIELDS = (
     "obs",
     "action",

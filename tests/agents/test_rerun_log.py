@@ -34,8 +34,8 @@ def test_saved_recording_holds_det_and_speeds(tmp_path, run):
     steps, y = data["action/y"]  # the commands: one series per motor
     np.testing.assert_array_equal(y.astype(np.float32), run.y[:, 0])
     _, wheels = data["robot/wheels"]  # x1 = forward - turn, x2 = forward + turn
-    np.testing.assert_allclose(wheels, np.stack([run.forward[:, 0] - run.turn[:, 0],
-                                                 run.forward[:, 0] + run.turn[:, 0]], axis=1), atol=1e-6)  # fmt: skip
+    f, t = run.forward[:, 0], run.turn[:, 0]
+    np.testing.assert_allclose(wheels, np.stack([f - t, f + t], axis=1), atol=1e-6)
     assert read_recording(path)["model/det"]["timelines"] == {"step"}  # no time line without a robot
 
 

@@ -38,7 +38,17 @@ def test_ppo_2048_steps_on_turni_writes_model_curve_and_png(ppo_run) -> None:  #
     # SB3's Monitor CSV (two finished episodes) and logger
     monitor = (out / "monitor" / "0.monitor.csv").read_text().splitlines()
     assert monitor[1] == "r,l,t" and len(monitor) == 4 and monitor[2].split(",")[1] == "1000"
-    assert "time/total_timesteps" in (out / "logs" / "progress.csv").read_text().splitlines()[0]
+    header = (out / "logs" / "progress.csv").read_text().splitlines()[0].split(",")
+    assert "time/total_timesteps" in header
+    # the world model's figures in SB3's logger (curiosity: det, shift, error; no strategy: no active)
+    assert {"world_model/det", "world_model/shift", "world_model/error"} <= set(header)
+    assert "strategy/active_fraction" not in header
+    rows = [line.split(",") for line in (out / "logs" / "progress.csv").read_text().splitlines()[1:]]
+    shifts = [
+        float(r[header.index("world_model/shift")]) for r in rows if r[header.index("world_model/shift")]
+    ]
+    assert shifts and all(np.isfinite(shifts)) and min(shifts) >= 0
+    assert list((out / "logs").glob("events.out.tfevents.*"))  # TensorBoard (in the rl extra)
     # Turni-v0 episodes are 1,000 steps (registration): two finished episodes in 2,048 steps.
     assert curve["steps"] == [1000, 2000]
     assert len(curve["returns"]) == len(curve["task_returns"]) == 2
@@ -118,13 +128,47 @@ def test_off_policy_algorithms_run(tmp_path, algo: str) -> None:  # noqa: ANN001
     )
 
 
+def test_a2c_trains_and_its_policy_reloads_weights_only(tmp_path) -> None:  # noqa: ANN001
+    params = TrainParams(env="TurniLinear-v0", algo="a2c", steps=40, n_steps=8, gamma=0.9, progress=False)
+    result = train(params, tmp_path)
+    assert result.agent.num_timesteps == 40 and result.agent.gamma == 0.9  # --gamma: SB3's discount
+    policy, _ = load_run(tmp_path)
+    obs = np.zeros((3, 2), dtype=np.float32)
+    np.testing.assert_array_equal(policy.predict(obs, deterministic=True)[0],
+                                  result.agent.predict(obs, deterministic=True)[0])  # fmt: skip
+
+
+def test_trained_agent_continues_with_its_replay_buffer(tmp_path) -> None:  # noqa: ANN001
+    """-i/--trained-agent (rl-zoo3): SAC continues from model.zip and replay_buffer.pkl; the step count
+    goes on (timesteps_total), the buffer holds the first run's transitions; save_freq writes
+    checkpoints without evaluations; tensorboard_log gets SB3's numbered run folders."""
+    hyper = {"learning_starts": 50, "batch_size": 16, "buffer_size": 1000}
+    first = TrainParams(env="TurniLinear-v0", algo="sac", steps=60, save_replay_buffer=True, save_freq=30,
+                        eval_freq=0, tensorboard_log=str(tmp_path / "tb"), progress=False)  # fmt: skip
+    train(first, tmp_path / "a", hyperparams=hyper)
+    assert (tmp_path / "a" / "replay_buffer.pkl").stat().st_size > 0
+    assert sorted(p.name for p in (tmp_path / "a" / "checkpoints").iterdir()) == [
+        "model_30_steps.zip", "model_60_steps.zip", "model_replay_buffer_30_steps.pkl",
+        "model_replay_buffer_60_steps.pkl",
+    ]  # fmt: skip
+    again = TrainParams(env="TurniLinear-v0", algo="sac", steps=40, trained_agent=str(tmp_path / "a"),
+                        eval_freq=0, tensorboard_log=str(tmp_path / "tb"), progress=False)  # fmt: skip
+    result = train(again, tmp_path / "b", hyperparams=hyper)
+    run = json.loads((tmp_path / "b" / "run.json").read_text())
+    assert result.timesteps == run["timesteps"] == 40 and run["timesteps_total"] == 100
+    assert result.agent.replay_buffer.size() == 100  # 60 loaded + 40 new
+    assert sorted(p.name for p in (tmp_path / "tb").iterdir()) == ["SAC_1", "SAC_2"]
+
+
 def test_flags_map_onto_sb3_kwargs() -> None:
     params = TrainParams(algo="ppo", learning_rate=1e-3, n_steps=64, gamma=0.9, net_arch="32,32")
     assert algo_kwargs(params, {"clip_range": 0.1}) == {
         "learning_rate": 1e-3, "gamma": 0.9, "n_steps": 64,
         "policy_kwargs": {"net_arch": [32, 32]}, "clip_range": 0.1,
     }  # fmt: skip
-    with pytest.raises(ValueError, match=re.escape("algo must be one of ('ppo', 'sac', 'td3'), got 'ppo2'")):
+    with pytest.raises(
+        ValueError, match=re.escape("algo must be one of ('ppo', 'a2c', 'sac', 'td3'), got 'ppo2'")
+    ):
         TrainParams(algo="ppo2")
     with pytest.raises(ValueError, match="net_arch must be comma-separated integers"):
         TrainParams(net_arch="64,x")

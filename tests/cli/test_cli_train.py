@@ -104,11 +104,14 @@ BAD_TRAIN = [
     (["--seed", "-1"], "seed must be an integer in [0, 2**32), got -1"),
     (["--learning-rate", "nan"], "--learning-rate: expected a finite number, got 'nan'"),
     (["--gamma", "1.5"], "gamma must be in [0, 1] (0 = SB3's default), got 1.5"),
-    (["--discount", "0.9"], "--discount is gone: --gamma is SB3's discount factor now (as in SB3 and rl-zoo3); "
-     "the world model's partial shift ratio, which --gamma set before, is --model-gamma"),
+    (
+        ["--discount", "0.9"],
+        "--discount is gone: --gamma is SB3's discount factor now (as in SB3 and "
+        "rl-zoo3); the world model's partial shift ratio, which --gamma set before, is --model-gamma",
+    ),
     (["--model-gamma", "1.5"], "gamma"),
     (["--strategy", "middle+gate+gate"], "strategy 'middle+gate+gate': the suffix '+gate' is given twice"),
-    (["--strategy", "middle+gate", "--no-gate"], "--strategy middle+gate and --no-gate contradict each other"),
+    (["--strategy", "middle+gate", "--no-gate"], "--strategy middle+gate and --no-gate contradict"),
     (["--trained-agent", "/nonexistent"], "--trained-agent: no SB3 model at '/nonexistent'"),
     (["--device", "tpu"], "device must be one of ('cpu', 'auto', 'cuda'), got 'tpu'"),
     (["--intrinsic", "shift", "--rule", "backmodl"], "did you mean 'backmodel'?"),
@@ -336,3 +339,32 @@ def test_sigterm_of_train_keeps_the_policy_trained_so_far(tmp_path: Path) -> Non
     run = json.loads((out / "run.json").read_text())
     assert run["interrupted"] is True and 64 <= run["timesteps"] < 10_000_000
     assert (out / "policy.pt").is_file() and (out / "model.zip").is_file() and (out / "curve.png").is_file()
+
+
+def test_a_folder_holding_a_run_is_refused_without_force(
+    trained: Path, capsys: pytest.CaptureFixture
+) -> None:
+    """`turni train -f DIR` twice: the second is refused before any work (naming a free folder), so the
+    first run is not overwritten silently; the run's files are untouched."""
+    before = (trained / "run.json").read_text()
+    code, err = _cli(["train", "-f", str(trained), "--steps", "64"], capsys)
+    assert (
+        code == 2 and f"--out {str(trained)!r} already holds a run (run.json, config.toml, model.zip)" in err
+    )
+    assert f"-f {trained.with_name(trained.name + '_2')}" in err
+    assert (trained / "run.json").read_text() == before
+
+
+def test_gamma_is_sb3s_discount_and_model_gamma_the_shift_ratio(tmp_path: Path) -> None:
+    from turni_lab.cli import train
+
+    parser = argparse.ArgumentParser()
+    train.add_arguments(parser)
+    args = parser.parse_args(["--out", str(tmp_path / "o"), "--gamma", "0.9", "--model-gamma", "0.3",
+                              "--intrinsic", "shift", "--strategy", "faradapt+gate"])  # fmt: skip
+    params, model, strategy, *_ = train.build(args)
+    assert params.gamma == 0.9 and model.gamma == 0.3
+    assert params.strategy == "faradapt" and strategy.gate is True  # the +gate notation of compare
+    from agents.rl.training import algo_kwargs
+
+    assert algo_kwargs(params)["gamma"] == 0.9

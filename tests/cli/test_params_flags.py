@@ -59,7 +59,10 @@ def test_rename_gives_a_field_another_flag_and_config_key() -> None:
     add_dataclass_arguments(parser, Demo, rename={"alpha": "demo_alpha"})
     args = parser.parse_args(["--demo-alpha", "0.4"])
     assert dataclass_from_args(Demo, args, rename={"alpha": "demo_alpha"}).alpha == 0.4
-    assert dataclass_from_args(Demo, parser.parse_args([]), {"demo-alpha": 0.3}, {"alpha": "demo_alpha"}).alpha == 0.3
+    from_config = dataclass_from_args(
+        Demo, parser.parse_args([]), {"demo-alpha": 0.3}, {"alpha": "demo_alpha"}
+    )
+    assert from_config.alpha == 0.3
 
 
 def test_every_help_list_is_the_registry_it_describes() -> None:
