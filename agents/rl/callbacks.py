@@ -46,6 +46,7 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
         self.steps: list[int] = []
         self.returns: list[float] = []
         self.task_returns: list[float] = []
+        self.envs: list[int] = []  # the env each finished episode ran in
         self.window_steps: list[int] = []
         self.reward_per_step: list[float] = []
         self.task_reward_per_step: list[float] = []
@@ -87,6 +88,7 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
                 self.steps.append(int(self.num_timesteps))
                 self.returns.append(float(info["episode"]["r"]))
                 self.task_returns.append(float(self._task[i]))
+                self.envs.append(i)
                 self._task[i] = 0.0
         if self._count >= self.window:
             self._flush()
@@ -124,6 +126,7 @@ class CurveCallback(BaseCallback):  # type: ignore[misc]
             "steps": self.steps,
             "returns": self.returns,
             "task_returns": self.task_returns,
+            "envs": self.envs,
         }
 
 
@@ -192,35 +195,66 @@ def eval_callbacks(params: Any, eval_env: Any, out: Path, save_policy: Any) -> l
     return [evaluate, *checkpoint_callbacks(params, out)]
 
 
-def plot_curve(curve: dict[str, Any], path: Path) -> Path:
-    """Mean reward per step over the run (left) and the returns of finished episodes (right)."""
+MAX_LABELLED_ENVS = 8  # more envs than this: one line each, one legend entry for all
+
+
+def curve_figure(curve: dict[str, Any]) -> Any:
+    """Mean reward per step over the run (left) and the returns of finished episodes, one line per env
+    (right; an env's episodes follow each other, the envs run side by side). Ticks in steps (20k)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import EngFormatter, MaxNLocator
 
-    fig, (ax, ax_ep) = plt.subplots(1, 2, figsize=(10, 3.5))
+    fig, (ax, ax_ep) = plt.subplots(1, 2, figsize=(10, 3.6), layout="constrained")
     intrinsic = curve.get("intrinsic", "none") != "none"
     ax.plot(curve["window_steps"], curve["reward_per_step"], ".-", lw=1, ms=3, label="reward (optimised)")
     if intrinsic:
         ax.plot(curve["window_steps"], curve["task_reward_per_step"], ".-", lw=1, ms=3, label="task reward")
-    ax.set_xlabel("env steps")
+    ax.set_xlabel("env steps (all envs)")
     ax.set_ylabel("mean reward per step")
+    ax.set_title("reward per step, over windows of 1 % of the run", fontsize=9)
     ax.legend(loc="best", fontsize=8)
     if curve["steps"]:
-        ax_ep.plot(curve["steps"], curve["returns"], ".-", lw=1, ms=3, label="return (optimised)")
-        if intrinsic:
-            ax_ep.plot(curve["steps"], curve["task_returns"], ".-", lw=1, ms=3, label="task return")
-        ax_ep.legend(loc="best", fontsize=8)
+        steps, returns = np.asarray(curve["steps"]), np.asarray(curve["returns"])
+        tasks = np.asarray(curve["task_returns"])
+        envs = np.asarray(curve.get("envs") or [0] * len(steps))
+        ids = sorted(set(envs.tolist()))
+        colours = plt.get_cmap("tab10" if len(ids) <= 10 else "viridis")(np.linspace(0, 1, max(len(ids), 2)))
+        for k, i in enumerate(ids):
+            sel = envs == i
+            many = len(ids) > MAX_LABELLED_ENVS
+            label = (
+                (f"env {i}" if not many else f"one line per env ({len(ids)} envs)")
+                if k == 0 or not many
+                else None
+            )
+            ax_ep.plot(steps[sel], returns[sel], ".-", lw=1, ms=3, color=colours[k], label=label)
+            if intrinsic:
+                ax_ep.plot(steps[sel], tasks[sel], ":", lw=1, color=colours[k],
+                           label="task return (dotted)" if k == 0 else None)  # fmt: skip
+        ax_ep.legend(loc="best", fontsize=7, ncol=2 if len(ids) > 4 else 1)
     else:
         ax_ep.text(0.5, 0.5, "no episode finished\n(episodes outlast the run)", ha="center", va="center",
                    transform=ax_ep.transAxes)  # fmt: skip
-    ax_ep.set_xlabel("env steps")
-    ax_ep.set_ylabel("episode return")
+    ax_ep.set_xlabel("env steps (all envs) at the episode's end")
+    ax_ep.set_ylabel("episode return" + (" (optimised)" if intrinsic else ""))
+    ax_ep.set_title("returns of finished episodes", fontsize=9)
+    for a in (ax, ax_ep):
+        a.xaxis.set_major_locator(MaxNLocator(5))
+        a.xaxis.set_major_formatter(EngFormatter(sep=""))
     fig.suptitle(f"{curve['algo'].upper()} on {curve['env']}")
-    fig.tight_layout()
+    return fig
+
+
+def plot_curve(curve: dict[str, Any], path: Path) -> Path:
+    """:func:`curve_figure` written to ``path`` (atomically)."""
+    import matplotlib.pyplot as plt
+
     from agents.storage import atomic_write
 
+    fig = curve_figure(curve)
     with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
         fig.savefig(fh, dpi=100, format="png")
     plt.close(fig)

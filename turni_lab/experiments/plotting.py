@@ -1,5 +1,7 @@
 """Shared figure helpers in the thesis's style: a black mean line in a blue ±std hose, cyan dotted
-vertical lines at the parameter values that were simulated (captions of Figs 4.11, 4.15, 5.2).
+vertical lines at the parameter values that were simulated (captions of Figs 4.11, 4.15, 5.2); the
+suptitle kept clear of the panels (:func:`finish`), and :func:`text_overlaps`, the check that no two
+texts of a figure overlap (tests render each figure with it).
 
 matplotlib is imported lazily and always with the Agg backend (no display needed).
 """
@@ -132,11 +134,67 @@ def new_figure(rows: int = 1, cols: int = 1, width: float = 4.0, height: float =
     return fig, axes
 
 
-def save(fig: Any, path: str | Path, title: str | None = None) -> Path:
-    """Save a figure as PNG (150 dpi), close it and return the path."""
-    if title:
-        fig.suptitle(title, fontsize=9)
+def finish(fig: Any, title: str | None = None) -> Any:
+    """The figure's title (a suptitle) and a tight layout that keeps the panels below it (matplotlib's
+    ``tight_layout`` alone ignores the suptitle and draws the first row's titles over it)."""
+    if title is None and fig._suptitle is not None:  # finished before: keep its title clear again
+        title = fig._suptitle.get_text()
     fig.tight_layout()
+    if title:
+        text = fig.suptitle(title, fontsize=9)
+        renderer = fig.canvas.get_renderer()
+        height = text.get_window_extent(renderer).height / fig.bbox.height
+        fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 1.6 * height))
+    return fig
+
+
+def text_boxes(fig: Any) -> list[tuple[str, Any]]:
+    """Every drawn, non-empty text of a figure (the suptitle and figure texts, each panel's titles, axis
+    labels, the tick labels matplotlib draws, offset texts, annotations, legend entries and titles) with
+    its rendered extent in pixels (Agg renderer)."""
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    texts = list(fig.texts)
+    for legend in fig.legends:
+        texts += [*legend.get_texts(), legend.get_title()]
+    for ax in fig.axes:
+        if not ax.get_visible():
+            continue
+        texts += [ax.title, ax._left_title, ax._right_title, *ax.texts]  # matplotlib's three title slots
+        for axis in (ax.xaxis, ax.yaxis):
+            texts += [axis.label, axis.get_offset_text()]
+            for tick in axis._update_ticks():  # the ticks it draws (in view), not its stale spares
+                texts += [tick.label1, tick.label2]
+        legend = ax.get_legend()
+        if legend is not None:
+            texts += [*legend.get_texts(), legend.get_title()]
+    out = []
+    for text in texts:
+        if text.get_visible() and str(text.get_text()).strip():
+            box = text.get_window_extent(renderer)
+            if box.width > 0 and box.height > 0:
+                out.append((str(text.get_text()), box))
+    return out
+
+
+def text_overlaps(fig: Any, tolerance: float = 1.0) -> list[tuple[str, str]]:
+    """The pairs of texts of ``fig`` whose rendered boxes overlap by more than ``tolerance`` pixels in
+    both directions (tick labels crowding each other, a legend over a title, a suptitle over a panel's
+    title). Empty means a reader can read every text. For tests: ``assert not text_overlaps(fig)``."""
+    boxes = text_boxes(fig)
+    pairs = []
+    for i, (text_a, a) in enumerate(boxes):
+        for text_b, b in boxes[i + 1 :]:
+            dx = min(a.x1, b.x1) - max(a.x0, b.x0)
+            dy = min(a.y1, b.y1) - max(a.y0, b.y0)
+            if dx > tolerance and dy > tolerance:
+                pairs.append((text_a, text_b))
+    return pairs
+
+
+def save(fig: Any, path: str | Path, title: str | None = None) -> Path:
+    """Save a figure as PNG (150 dpi) after :func:`finish`, close it and return the path."""
+    finish(fig, title)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     from agents.storage import atomic_write

@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from turni_lab.experiments.plotting import hose, pyplot, save
+from turni_lab.experiments.plotting import finish, hose, pyplot, save
 
 # one style per quantity, in every chapter-6 and compare figure: (colour, line style, label)
 STYLES: dict[str, tuple[str, Any, str]] = {
@@ -127,21 +127,61 @@ def seed_panel(ax: Any, traces: dict[str, np.ndarray], title: str, steps: int = 
     return r
 
 
-def plot_pairs(entries: list[dict[str, Any]], out_dir: str | Path, title: str = "") -> list[Path]:
-    """One row per compared pair (its trace file): det and |forward speed| over seeds with the per-seed
-    strip, and the representative seed's last 2,000 steps. Returns the PNG paths."""
+def overview_panel(ax: Any, labels: list[str], traces: list[dict[str, np.ndarray]]) -> None:
+    """Every pair side by side: each seed's final det (second-half mean) as a dot, coloured by the sign
+    of its initial det, the median as a bar, the line det = 0.5 (a good model) and det = 0."""
+    for i, tr in enumerate(traces):
+        final = final_det(tr)
+        n = final.size
+        det0 = np.asarray(tr.get("det0", np.ones(n)))
+        xs = i + 0.3 * ((np.arange(n) % 9) / 8 - 0.5)  # a fixed spread, no random jitter
+        for positive in (True, False):
+            sel = (det0 > 0) == positive
+            if sel.any():
+                label = (
+                    f"a seed, initial det {'>' if positive else '<'} 0" if i == 0 or not sel.all() else None
+                )
+                ax.scatter(xs[sel], final[sel], s=9, color=START_COLORS[positive], zorder=3, label=label)
+        ax.hlines(np.nanmedian(final), i - 0.25, i + 0.25, color="black", linewidth=1.5,
+                  label="median over seeds" if i == 0 else None)  # fmt: skip
+    ax.axhline(GOOD_DET, color="green", linestyle="--", linewidth=0.8, label=f"det = {GOOD_DET} (good model)")
+    ax.axhline(0.0, color="grey", linewidth=0.6)
+    ax.set_xticks(range(len(labels)), labels, rotation=25, ha="right", fontsize=7)
+    ax.set_xlim(-0.6, len(labels) - 0.4)
+    ax.set_ylim(-1.05, 1.15)
+    ax.set_ylabel("final det W per seed", fontsize=7)
+    ax.set_title("every strategy/learner pair: each seed's det W over the second half of its run", fontsize=8)
+    ax.tick_params(axis="y", labelsize=6)
+    handles, names = ax.get_legend_handles_labels()
+    unique = dict(zip(names, handles, strict=True))
+    ax.legend(unique.values(), unique.keys(), fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+
+
+def pairs_figure(entries: list[dict[str, Any]], title: str = "") -> Any:
+    """The ``turni compare`` figure (None without trace files): an overview of every pair's final det per
+    seed, side by side; then one row per pair: det and |speeds| over seeds with the per-seed strip, and
+    the representative seed's last 2,000 steps."""
     from agents.compare import load_traces
 
     entries = [e for e in entries if e.get("traces") and Path(e["traces"]).exists()]
     if not entries:
-        return []
+        return None
+    traces = [load_traces(e["traces"]) for e in entries]
     plt = pyplot()
-    fig, axes = plt.subplots(len(entries), 2, figsize=(10.0, 2.8 * len(entries)), squeeze=False)
-    for row, e in zip(axes, entries, strict=True):
-        tr = load_traces(e["traces"])
+    n = len(entries)
+    fig = plt.figure(figsize=(10.0, 3.4 + 2.8 * n))
+    grid = fig.add_gridspec(n + 1, 2, height_ratios=[1.25] + [1.0] * n)
+    overview_panel(fig.add_subplot(grid[0, :]), [e["label"] for e in entries], traces)
+    for row, (e, tr) in enumerate(zip(entries, traces, strict=True), start=1):
         head = f"{e['label']}: det {e['det_mean']:.2f}±{e['det_std']:.2f}"
         if "det_good" in e:
             head += f", {e['det_good']}/{e['seeds']} seeds det > {GOOD_DET}"
-        time_panel(row[0], tr, head, speeds=("forward", "turn"))
-        seed_panel(row[1], tr, e["label"])
-    return [save(fig, Path(out_dir) / "compare.png", title=title)]
+        time_panel(fig.add_subplot(grid[row, 0]), tr, head, speeds=("forward", "turn"))
+        seed_panel(fig.add_subplot(grid[row, 1]), tr, e["label"])
+    return finish(fig, title)
+
+
+def plot_pairs(entries: list[dict[str, Any]], out_dir: str | Path, title: str = "") -> list[Path]:
+    """:func:`pairs_figure` as ``out_dir/compare.png``; returns the PNG paths (none without traces)."""
+    fig = pairs_figure(entries, title)
+    return [] if fig is None else [save(fig, Path(out_dir) / "compare.png")]
