@@ -12,7 +12,7 @@ DEMO_RUNS := passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmo
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e '.[dev,rl,ray]' $(TORCH)
+	$(PY) -m pip install -q -e '.[dev,rl,ray,mujoco]' $(TORCH)
 	@# compile the numba kernels once (cached on disk), so the first `make demo` does not wait ~20 s
 	$(VENV)/bin/turni compare --runs $(DEMO_RUNS) --seeds 1 --steps 50 --no-figures --no-progress \
 	  --out $(VENV)/warmup > /dev/null

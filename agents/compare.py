@@ -132,7 +132,7 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     out = rows(summary, seeds)
     for row, d in zip(out, det0, strict=True):
         row["det0"] = float(d)
-    if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed
+    if loop.model.linear and loop.model.inputs == "action":  # the learnt W of eq. 6.3 (x = W y), per seed
         for row, W in zip(out, loop.model.matrix(), strict=True):
             row["W"] = W.tolist()
     return out
@@ -162,7 +162,10 @@ def save_traces(
                                      "task_key": np.array(key)}  # fmt: skip
     arrays.update({k: np.asarray(v) for k, v in (extra or {}).items()})
     n = S // block
-    for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
+    wheels = trace.forward is not None
+    for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 and wheels else ()):
+        if getattr(trace, key.removeprefix("abs_")) is None:  # a body without wheel speeds
+            continue
         a = np.abs(getattr(trace, key[4:])) if key.startswith("abs_") else getattr(trace, key)
         if block > 1:
             a = a[: n * block].astype(np.float32).reshape(n, block, -1).mean(axis=1)
@@ -171,6 +174,9 @@ def save_traces(
             arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
+    if trace.done is not None:  # episode ends per block (count)
+        d = trace.done
+        arrays["done"] = d[: n * block].reshape(n, block, -1).sum(axis=1) if block > 1 else d
     savez(path, compress=False, **arrays)
 
 

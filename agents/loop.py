@@ -37,7 +37,7 @@ from agents.model import WorldModel
 from agents.params import ModelParams, WorldParams
 from agents.strategies import Strategy, StrategyParams, combine, make_strategy
 from agents.types import Trace
-from agents.world import make_world
+from agents.world import check_world, make_world, world_name
 
 
 def replica_rngs(seeds: Sequence[int]) -> list[np.random.Generator]:
@@ -61,20 +61,36 @@ class SensorimotorLoop:
         strategy: Strategy,
         seeds: Sequence[int],
     ) -> None:
+        check_world(world)
         R = model.R
         if strategy.replicas != R or world.R != R or len(seeds) != R:
             raise ValueError(
                 f"world ({world.R}), model ({R}), strategy ({strategy.replicas}) and seeds "
                 f"({len(seeds)}) must have the same number of replicas"
             )
+        if (model.n_motors, model.n_obs) != (world.n_motors, world.n_obs):
+            raise ValueError(
+                f"the model has {model.n_motors} motors and {model.n_obs} sensors, the world "
+                f"{world_name(world)} {world.n_motors} and {world.n_obs}"
+            )
         self.world, self.controller, self.model, self.strategy = world, controller, model, strategy
         self.seeds = [int(s) for s in seeds]
         self.R = R
+        self.n_motors = int(world.n_motors)
         self.config: dict[str, Any] = {}  # set by build_loop (agents.checkpoint rebuilds from it)
         self.record_sensors = False  # also trace x_{t+1} and the model's prediction of it (Rerun)
         self.t = 0
-        self.obs = world.reset(self.seeds).astype(np.float64)  # x_t
-        self.y_prev = np.zeros((R, 2))  # y_{t-1}
+        self.obs = np.asarray(world.reset(self.seeds), dtype=np.float64)  # x_t
+        if self.obs.shape != (R, world.n_obs):
+            raise ValueError(
+                f"world {world_name(world)}: reset returned observations of shape {self.obs.shape}, "
+                f"expected ({R}, {world.n_obs})"
+            )
+        # the model's next target x_t: the observation, but an ended episode's last one where x_t is the
+        # next episode's start (worlds with ``done``)
+        self.x_target = self.obs
+        self.diverged: np.ndarray = ~np.asarray(np.isfinite(self.obs).all(axis=1))  # (R,) non-finite x came
+        self.y_prev = np.zeros((R, self.n_motors))  # y_{t-1}
         self.x_prev = np.zeros_like(self.obs)  # x_{t-1} (the model's input for 'action+obs')
         reset = getattr(controller, "reset", None)
         if callable(reset):  # a learning controller: tabula rasa per replica
@@ -87,11 +103,14 @@ class SensorimotorLoop:
 
     def empty_trace(self, steps: int) -> Trace:
         """A Trace of ``steps`` rows with every field this loop records (pose and contacts on the physics
-        robots, sensors and predictions when ``record_sensors``)."""
-        n_rec = self.world.n_obs if self.record_sensors else 0
+        robots, wheel speeds on the wheeled ones, episode ends where the world has episodes, sensors
+        and predictions when ``record_sensors``)."""
+        world = self.world
+        n_rec = world.n_obs if self.record_sensors else 0
         return Trace.empty(
-            steps, self.R, pose=self.world.has_pose, contact=self.world.has_pose, sensors=n_rec
-        )
+            steps, self.R, pose=bool(world.has_pose), contact=hasattr(world, "contact"), sensors=n_rec,
+            motors=self.n_motors, wheels=bool(getattr(world, "wheels", False)), done=hasattr(world, "done"),
+        )  # fmt: skip
 
     def run(
         self,
@@ -112,7 +131,7 @@ class SensorimotorLoop:
         """
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
-        R = self.R
+        R, n = self.R, self.n_motors
         if trace is None:
             trace = self.empty_trace(steps)
             offset = 0
@@ -135,9 +154,16 @@ class SensorimotorLoop:
         controller_learn = learn if callable(learn) else None
         det, shift, act, thr, err = trace.det, trace.shift_norm, trace.active, trace.threshold, trace.error
         ys, pose_tr = trace.y, trace.pose
-        contact_tr, sensors_tr, predicted_tr = trace.contact, trace.sensors, trace.predicted
-        obs_tr = np.empty((steps, R, 2), np.float32)  # wheels of x_{t+1}; speeds computed after the loop
-        x, y_prev, x_prev = self.obs, self.y_prev, self.x_prev
+        contact_tr, sensors_tr, predicted_tr, done_tr = (
+            trace.contact,
+            trace.sensors,
+            trace.predicted,
+            trace.done,
+        )
+        wheels = trace.forward is not None and trace.turn is not None
+        obs_tr = np.empty((steps, R, 2), np.float32) if wheels else None  # wheels of x_{t+1}
+        x, y_prev, x_prev, x_target = self.obs, self.y_prev, self.x_prev, self.x_target
+        diverged = self.diverged
         model_input = model.model_input
         for k in range(steps):
             t = self.t
@@ -150,15 +176,24 @@ class SensorimotorLoop:
                 act[i] = False
                 err[i] = np.nan
             else:
-                v, e = model.learn(model_input(y_prev, x_prev), x)  # the pattern (u_{t-1}, x_t), step 2
+                v, e = model.learn(
+                    model_input(y_prev, x_prev), x_target
+                )  # the pattern (u_{t-1}, x_t), step 2
                 if controller_learn is not None:
                     controller_learn(model, x)  # its step on its last command, with the model after its step
                 y_K = self._command(k, t, x, yk_seq)  # step 3
-                norm = np.sqrt(v[:, 0] * v[:, 0] + v[:, 1] * v[:, 1])  # |v_y|: the controller part
-                y, active = strategy.mix(y_K, y_prev + v[:, :2], norm)  # step 4
+                vy = v[:, :n]  # the controller part
+                norm = (
+                    np.sqrt(vy[:, 0] * vy[:, 0] + vy[:, 1] * vy[:, 1])
+                    if n == 2
+                    else np.sqrt((vy * vy).sum(1))
+                )
+                y, active = strategy.mix(y_K, y_prev + vy, norm)  # step 4
                 shift[i] = norm
                 act[i] = active
                 err[i] = e
+            if diverged.any():  # a replica whose world gave a non-finite value: finite commands go on
+                y = np.where(diverged[:, None], 0.0, y)
             u = model_input(y, x)
             det[i] = model.det(u)
             ys[i] = y
@@ -167,13 +202,23 @@ class SensorimotorLoop:
             obs, pose = world.step(y)
             if sensors_tr is not None:
                 sensors_tr[i] = obs
-            obs_tr[k] = obs[:, :2]
+            if obs_tr is not None:
+                obs_tr[k] = obs[:, :2]
             if pose_tr is not None:
                 pose_tr[i] = pose
             if contact_tr is not None:
                 contact_tr[i] = world.contact
             x_prev = x
-            x = obs.astype(np.float64)
+            x_target = np.asarray(obs, dtype=np.float64)  # x_{t+1}: the consequence of y_t
+            x = x_target
+            if done_tr is not None:
+                ended = np.asarray(world.done, dtype=bool)
+                done_tr[i] = ended
+                if ended.any():  # the controller and the model's input see the next episode's start
+                    x = np.where(ended[:, None], np.asarray(world.reset_obs, dtype=np.float64), x_target)
+            bad = ~np.isfinite(x).all(axis=1)
+            if bad.any():
+                diverged |= bad
             y_prev = y
             self.t = t + 1
             if progress is not None and (k + 1) % 1000 == 0:
@@ -181,18 +226,34 @@ class SensorimotorLoop:
         if progress is not None and steps % 1000:
             progress(steps % 1000)
         self.obs, self.y_prev, self.x_prev = x, np.array(y_prev, dtype=np.float64), x_prev
-        rows = slice(offset, offset + steps)
-        trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
-        trace.turn[rows] = 0.5 * (obs_tr[:, :, 1] - obs_tr[:, :, 0])  # (x2 - x1) / 2: + = left, as the env
+        self.x_target = x_target
+        if obs_tr is not None:
+            assert trace.forward is not None and trace.turn is not None, "wheels: both speeds are traced"
+            rows = slice(offset, offset + steps)
+            trace.forward[rows] = 0.5 * (obs_tr[:, :, 0] + obs_tr[:, :, 1])
+            trace.turn[rows] = 0.5 * (
+                obs_tr[:, :, 1] - obs_tr[:, :, 0]
+            )  # (x2 - x1) / 2: + = left, as the env
         return trace
 
     def _command(self, k: int, t: int, x: np.ndarray, yk_seq: np.ndarray | None) -> np.ndarray:
-        """y_K,t: row k of a sine controller's sequence, else ``controller(t, x_t)``."""
+        """y_K,t: row k of a sine controller's sequence, else ``controller(t, x_t)``; its shape is checked
+        at a run's first step."""
         if yk_seq is not None:
-            return np.broadcast_to(yk_seq[k], (self.R, 2))
+            return np.broadcast_to(yk_seq[k], (self.R, self.n_motors))
         if callable(getattr(self.controller, "learn", None)):
-            return self.controller(t, x)  # float64: the learnt controller's gradients need no rounding
-        return self.controller(t, x.astype(np.float32))
+            y = self.controller(t, x)  # float64: the learnt controller's gradients need no rounding
+        else:
+            y = self.controller(t, x.astype(np.float32))
+        if k == 0:
+            shape = np.shape(y)
+            if shape != (self.R, self.n_motors):
+                raise ValueError(
+                    f"controller {getattr(self.controller, 'name', type(self.controller).__name__)} returned "
+                    f"commands of shape {shape}, the world {world_name(self.world)} needs "
+                    f"({self.R}, {self.n_motors}) ({self.n_motors} motors)"
+                )
+        return y
 
     # -- checkpoint -------------------------------------------------------------------------------------
     def state_dict(self) -> dict[str, Any]:
@@ -212,6 +273,7 @@ class SensorimotorLoop:
             raise ValueError(f"checkpoint is of seeds {list(state['seeds'])}, this loop has {self.seeds}")
         self.t = int(state["t"])
         self.obs = np.asarray(state["obs"], dtype=np.float64).copy()
+        self.x_target = self.obs  # worlds with episodes have no checkpoints
         self.y_prev = np.asarray(state["y_prev"], dtype=np.float64).copy()
         if "x_prev" in state:  # checkpoints before model_inputs had none (their models used y only)
             self.x_prev = np.asarray(state["x_prev"], dtype=np.float64).copy()
@@ -225,10 +287,10 @@ class SensorimotorLoop:
 
 
 def build_loop(
-    env_id: str,
-    controller: Callable[[int, np.ndarray], np.ndarray],
-    strategies: Sequence[str],
-    learners: Sequence[str],
+    env: Any,
+    controller: Any,
+    strategies: str | Sequence[str],
+    learners: str | Sequence[str],
     seeds: Sequence[int],
     strategy_params: StrategyParams | Sequence[StrategyParams] | None = None,
     model_params: ModelParams | None = None,
@@ -237,9 +299,17 @@ def build_loop(
 ) -> SensorimotorLoop:
     """A loop of R = len(seeds) replicas; replica r runs ``strategies[r]`` with the rule ``learners[r]``.
 
+    env: one of our robots' ids, any registered Gymnasium id (Box actions and observations), an env
+    factory, a ``gymnasium.vector.VectorEnv`` of R sub-envs, or an object following
+    :class:`agents.world.World` (:func:`agents.world.make_world`).
+    controller: a controller object (``controller(t, x (R, m)) -> (R, n)``), a controller name of
+    :func:`agents.controllers.make_controller` (built for the world's n motors), or a policy.
+    strategies, learners: one name per seed, or one name for all.
     strategy_params: one StrategyParams for all replicas or one per replica.
     """
     R = len(seeds)
+    strategies = [strategies] * R if isinstance(strategies, str) else list(strategies)
+    learners = [learners] * R if isinstance(learners, str) else list(learners)
     if len(strategies) != R or len(learners) != R:
         raise ValueError(
             f"need one strategy and one learner per seed ({R}), got {len(strategies)} and {len(learners)}"
@@ -248,13 +318,18 @@ def build_loop(
     if len(sp) != R:
         raise ValueError(f"need one StrategyParams per replica ({R}), got {len(sp)}")
     strategy = combine([make_strategy(name, p, 1) for name, p in zip(strategies, sp, strict=True)])
-    world = make_world(env_id, R, world_params, **env_kwargs)
-    model = WorldModel(learners, model_params or ModelParams(), replica_rngs(seeds), n_obs=world.n_obs)
+    world = make_world(env, R, world_params, **env_kwargs)
+    controller = bind_controller(controller, world)
+    model = WorldModel(
+        learners, model_params or ModelParams(), replica_rngs(seeds), n_obs=world.n_obs,
+        n_motors=world.n_motors, motor_sensors=getattr(world, "motor_sensors", None),
+    )  # fmt: skip
     loop = SensorimotorLoop(world, controller, model, strategy, seeds)
     sine = controller if isinstance(controller, SineController) else None
     config = getattr(controller, "config", None)
     loop.config = {  # what agents.checkpoint needs to rebuild this loop (JSON-able)
-        "env_id": env_id, "strategies": list(strategies), "learners": list(learners),
+        "env_id": env if isinstance(env, str) else None, "env_name": world_name(world),
+        "strategies": list(strategies), "learners": list(learners),
         "seeds": [int(s) for s in seeds], "strategy_params": [asdict(p or StrategyParams()) for p in sp],
         "model_params": asdict(model.params), "world_params": asdict(world_params or WorldParams()),
         "env_kwargs": dict(env_kwargs),
@@ -265,3 +340,24 @@ def build_loop(
         },
     }  # fmt: skip
     return loop
+
+
+def bind_controller(controller: Any, world: Any) -> Any:
+    """The controller for ``world``: a name is built for its n motors, an object with ``bind(world)``
+    (a policy: the action bounds it answers in) is bound; a sine controller's motor count is checked."""
+    from agents.controllers import make_controller
+
+    if isinstance(controller, str):
+        controller = make_controller(controller, n_motors=int(world.n_motors))
+    bind = getattr(controller, "bind", None)
+    if callable(bind):
+        bind(world)
+    if isinstance(controller, SineController) and controller.n_motors != world.n_motors:
+        try:
+            controller = controller.for_motors(int(world.n_motors))
+        except ValueError:
+            raise ValueError(
+                f"controller {controller.name} drives {controller.n_motors} motors, the world "
+                f"{world_name(world)} has {world.n_motors} (give {world.n_motors} amplitudes/periods/phases)"
+            ) from None
+    return controller

@@ -3,7 +3,8 @@
 Thesis §6.2: the linear 2x2 model ``x = W y`` without bias (eq. 6.3), learnt online by a
 ``worldmodels`` rule (BACKPROP or a backward-modelling rule) with weight damping (§6.2.1). For Turni-v0
 an MLP 2-n-2 is offered (tanh hidden units with bias, linear outputs), since walls make that world
-nonlinear.
+nonlinear. Any body: n motors and m sensors give the linear n x m model or the MLP n-H-m (n + m inputs
+for ``action+obs``); nothing here assumes two motors.
 
 Replicas are grouped by learning rule (one ``worldmodels`` learner per group, so a batch may hold
 ``passive/backprop`` next to ``middle/backmodel``); each replica draws its initial weights from its own
@@ -17,15 +18,22 @@ Model inputs (``ModelParams.model_inputs``): ``action`` is eq. 6.3's ``x_{t+1} =
 is §6.1's "the inputs for the world model are the controller and sensor values", ``x_{t+1} = psi(y_t,
 x_t)``, input ``u_t = (y_t, x_t)`` (controller values first). Backward modelling then shifts both parts
 (Fig. 6.2): ``v = (v_y, v_x)``, the virtual controller value ``y + v_y`` and the virtual sensor value
-``x + v_x``; the strategies act on the controller part. The det metric becomes the determinant of the
-model's motor Jacobian ``d x_hat_wheels / d y`` (the 2x2 block of d psi / d u of the two wheel-speed
-outputs by the two controller inputs), which is det W of eq. 6.3 for the 2x2 model.
+``x + v_x``; the strategies act on the controller part.
+
+det (:func:`motor_det`, docs/interpretation/loop.md "det for n motors"): J = d x_hat / d y, the model's
+motor Jacobian (m sensors x n motors, the controller columns of d psi / d u). Where the world names the
+n sensors that measure the motors' response (``motor_sensors``: the Turni robots' two wheel speeds), or
+m = n, det is the determinant of that square block, which is det W of eq. 6.3 for the 2x2 model. Else
+it is the product of J's singular values, ``sqrt(det(J^T J))`` (m > n) or ``sqrt(det(J J^T))`` (m < n):
+the factor by which the model stretches a motor volume, >= 0 (the sign, the basin, is not defined).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
+import numba
 import numpy as np
 
 from agents.params import ModelParams, init_scale
@@ -73,8 +81,85 @@ def initial_network(params: ModelParams, spec: NetworkSpec, rngs: Sequence[np.ra
     return Network.from_weights(spec, [np.tile(np.eye(n_in), (len(rngs), 1, 1))])
 
 
+@numba.njit(cache=True)
+def _det_lu(A: np.ndarray) -> float:
+    """det of a square matrix by Gaussian elimination with partial pivoting (one code path, called by the
+    reference loop and the compiled one, so both give the same bits)."""
+    n = A.shape[0]
+    M = A.copy()
+    d = 1.0
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if M[p, k] == 0.0:
+            return 0.0
+        if p != k:
+            for j in range(n):
+                M[k, j], M[p, j] = M[p, j], M[k, j]
+            d = -d
+        d *= M[k, k]
+        for i in range(k + 1, n):
+            f = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= f * M[k, j]
+    return d
+
+
+@numba.njit(cache=True)
+def motor_det_kernel(J: np.ndarray, rows: np.ndarray, out: np.ndarray) -> None:
+    """out (R,): det of the square block ``J[:, rows, :]`` if ``rows`` is not empty or J is square, else
+    the product of J's singular values via its Gram matrix. J: (R, m, n) motor Jacobians."""
+    R, m, n = J.shape
+    for r in range(R):
+        if rows.shape[0] > 0:
+            B = np.empty((n, n))
+            for i in range(n):
+                for j in range(n):
+                    B[i, j] = J[r, rows[i], j]
+            out[r] = _det_lu(B)
+        elif m == n:
+            out[r] = _det_lu(J[r])
+        else:
+            k = min(m, n)
+            G = np.zeros((k, k))
+            for i in range(k):
+                for j in range(k):
+                    acc = 0.0
+                    if m > n:  # J^T J
+                        for o in range(m):
+                            acc += J[r, o, i] * J[r, o, j]
+                    else:  # J J^T
+                        for o in range(n):
+                            acc += J[r, i, o] * J[r, j, o]
+                    G[i, j] = acc
+            out[r] = math.sqrt(max(_det_lu(G), 0.0))
+
+
+def motor_det(J: np.ndarray, rows: Sequence[int] | None = None) -> np.ndarray:
+    """(R,) det of the motor Jacobians ``J (R, m, n)`` (module docstring): of the block of sensors ``rows``
+    (n of them), of J itself when m = n, else the product of its singular values. 1 and 2 motors with a
+    square block in numpy (det W of eq. 6.3 as the thesis writes it), the rest compiled."""
+    J = np.asarray(J, dtype=np.float64)
+    R, m, n = J.shape
+    idx = np.arange(n) if rows is None and m == n else np.asarray(rows if rows is not None else [], np.int64)
+    if idx.size == n and n <= 2:
+        B = J[:, idx, :]
+        if n == 1:
+            return B[:, 0, 0].copy()
+        return B[:, 0, 0] * B[:, 1, 1] - B[:, 0, 1] * B[:, 1, 0]
+    out = np.empty(R)
+    motor_det_kernel(np.ascontiguousarray(J), idx, out)
+    return out
+
+
 class WorldModel:
-    """R replicas of the world model; ``rules[r]`` is replica r's learning rule, ``rngs[r]`` its init RNG."""
+    """R replicas of the world model; ``rules[r]`` is replica r's learning rule, ``rngs[r]`` its init RNG.
+
+    n_motors, n_obs: the body's motors and sensors; motor_sensors: the sensors whose square block of
+    d x_hat / d y is det (None: J itself if square, else the product of its singular values).
+    """
 
     def __init__(
         self,
@@ -82,6 +167,8 @@ class WorldModel:
         params: ModelParams,
         rngs: Sequence[np.random.Generator],
         n_obs: int = 2,
+        n_motors: int = 2,
+        motor_sensors: Sequence[int] | None = None,
     ) -> None:
         if len(rules) != len(rngs):
             raise ValueError(
@@ -90,9 +177,20 @@ class WorldModel:
         self.params = params
         self.rules = [check_rule(r) for r in rules]
         self.R = len(self.rules)
-        self.n_obs = n_obs
+        self.n_obs = int(n_obs)
+        self.n_motors = int(n_motors)
+        if self.n_obs < 1 or self.n_motors < 1:
+            raise ValueError(f"the model needs n_motors >= 1 and n_obs >= 1, got {n_motors} and {n_obs}")
+        self.motor_sensors = None if motor_sensors is None else tuple(int(i) for i in motor_sensors)
+        if self.motor_sensors is not None and (
+            len(self.motor_sensors) != self.n_motors
+            or not all(0 <= i < self.n_obs for i in self.motor_sensors)
+        ):
+            raise ValueError(
+                f"motor_sensors must be {self.n_motors} sensor indices < {self.n_obs}, got {motor_sensors}"
+            )
         self.inputs = params.model_inputs
-        self.n_in = 2 + (n_obs if self.inputs == "action+obs" else 0)
+        self.n_in = self.n_motors + (self.n_obs if self.inputs == "action+obs" else 0)
         self.spec = network_spec(params, self.n_in, n_obs)
         self.linear = params.hidden == 0
         learn = learn_params(params)
@@ -109,7 +207,7 @@ class WorldModel:
         ]
 
     def model_input(self, y: np.ndarray, x: np.ndarray) -> np.ndarray:
-        """The model input u (R, n_in) of commands y (R, 2) and sensor values x (R, n_obs)."""
+        """The model input u (R, n_in) of commands y (R, n_motors) and sensor values x (R, n_obs)."""
         if self.inputs == "action":
             return y
         return np.concatenate((y, x), axis=1)
@@ -145,19 +243,22 @@ class WorldModel:
             err[sel] = info.error
         return v, err
 
-    def det(self, y: np.ndarray) -> np.ndarray:
-        """(R,) det of the motor Jacobian d x_hat_wheels / d y: det W (linear model), or at the model
-        input y (R, n_in) (MLP)."""
-        out = np.empty(self.R)
-        n = self.n_obs
+    def motor_jacobian(self, u: np.ndarray) -> np.ndarray:
+        """(R, n_obs, n_motors) J = d x_hat / d y at the model inputs u (R, n_in) (W of eq. 6.3 for the
+        linear model, whatever u)."""
+        out = np.empty((self.R, self.n_obs, self.n_motors))
+        n = self.n_motors
         for (_, _, net, _), sel in zip(self.groups, self._contiguous, strict=True):
-            if self.linear:
-                W = net.W  # (R_g, n_in * n_out): block (n_in, n_out) row-major, J[o, i] = W[i * n + o]
-                out[sel] = W[:, 0] * W[:, n + 1] - W[:, 1] * W[:, n]
+            if self.linear:  # (R_g, n_in * n_out): block (n_in, n_out) row-major, J[o, i] = W[i * n_out + o]
+                out[sel] = net.W.reshape(-1, self.n_in, self.n_obs)[:, :n, :].transpose(0, 2, 1)
             else:
-                J = net.jacobian(np.ascontiguousarray(y[sel]))
-                out[sel] = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+                out[sel] = net.jacobian(np.ascontiguousarray(u[sel]))[:, :, :n]
         return out
+
+    def det(self, y: np.ndarray) -> np.ndarray:
+        """(R,) det of the motor Jacobian d x_hat / d y (module docstring, :func:`motor_det`): det W
+        (linear model), or at the model input y (R, n_in) (MLP)."""
+        return motor_det(self.motor_jacobian(y), self.motor_sensors)
 
     def weights(self) -> np.ndarray:
         """(R, P) flat weights of every replica (a copy)."""
@@ -167,10 +268,10 @@ class WorldModel:
         return out
 
     def matrix(self) -> np.ndarray:
-        """(R, 2, 2) the matrix W of eq. 6.3 (x = W y) of the linear model."""
-        if not self.linear or self.n_in != 2 or self.n_obs != 2:
-            raise ValueError("matrix() is defined for the linear 2x2 model only (hidden = 0, action inputs)")
-        return self.weights().reshape(self.R, 2, 2).transpose(0, 2, 1)
+        """(R, n_obs, n_motors) the matrix W of eq. 6.3 (x = W y) of the linear model."""
+        if not self.linear or self.inputs != "action":
+            raise ValueError("matrix() is defined for the linear model of y only (hidden = 0, action inputs)")
+        return self.weights().reshape(self.R, self.n_motors, self.n_obs).transpose(0, 2, 1)
 
     def finite(self) -> np.ndarray:
         """(R,) whether all weights of each replica are finite."""

@@ -352,7 +352,8 @@ class RerunLog:
         times = [rr.TimeColumn("step", sequence=np.arange(first, first + n))]
         values = np.empty((n, len(SERIES)))  # step-major: row t holds the seven values of step t
         for k, (field, _) in enumerate(SERIES.values()):
-            values[:, k] = getattr(trace, field)[rows, replica]
+            series = getattr(trace, field)  # None: a measure this body does not have (a gap)
+            values[:, k] = np.nan if series is None else series[rows, replica]
         self.rec.send_columns(TRACE_ENTITY, indexes=times, columns=_scalar_column(rr, values))
         if self.world and trace.pose is not None:
             pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)

@@ -1,7 +1,8 @@
 """Per-run statistics of a loop trace and their aggregation over seeds (the rows of ``turni compare``).
 
 Time averages are over the second half of the steps (the thesis's runs settle into their regime in
-the first half). A replica is *diverged* if any weight, det, speed, shift or error value is non-finite;
+the first half). A replica is *diverged* if any weight, det, speed, shift or error value is non-finite
+(a body without wheel speeds has NaN speed means, not a diverged replica);
 its averages stay NaN (never dropped silently) and the aggregate reports how many diverged and takes
 its means and stds over the finite replicas.
 """
@@ -30,16 +31,18 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     """
     S = trace.steps
     half = slice(S // 2, S)
-    finite_steps = (
-        np.isfinite(trace.det) & np.isfinite(trace.forward) & np.isfinite(trace.turn)
-        & np.isfinite(trace.shift_norm)
-    )  # fmt: skip
+    finite_steps = np.isfinite(trace.det) & np.isfinite(trace.shift_norm)
+    for speed in (trace.forward, trace.turn):  # bodies with wheels
+        if speed is not None:
+            finite_steps &= np.isfinite(speed)
     finite_steps[1:] &= np.isfinite(trace.error[1:])  # E is NaN at t = 0 (no pattern yet)
     diverged = ~finite_steps.all(axis=0)
     if weights_finite is not None:
         diverged |= ~np.asarray(weights_finite, dtype=bool)
 
-    def mean(a: np.ndarray) -> np.ndarray:
+    def mean(a: np.ndarray | None) -> np.ndarray:
+        if a is None:  # a measure this body does not have (forward and turning speed without wheels)
+            return np.full(trace.replicas, np.nan)
         with np.errstate(invalid="ignore", over="ignore"):
             m = a[half].astype(np.float64).mean(axis=0)
         return np.where(diverged, np.nan, m)
@@ -50,8 +53,8 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     return RunSummary(
         det_mean=mean(trace.det),
         abs_det_mean=mean(np.abs(trace.det)),
-        abs_forward_mean=mean(np.abs(trace.forward)),
-        abs_turn_mean=mean(np.abs(trace.turn)),
+        abs_forward_mean=mean(None if trace.forward is None else np.abs(trace.forward)),
+        abs_turn_mean=mean(None if trace.turn is None else np.abs(trace.turn)),
         shift_mean=mean(trace.shift_norm),
         error_mean=mean(trace.error),
         active_fraction=trace.active[half].mean(axis=0).astype(np.float64),

@@ -64,6 +64,7 @@ class Rollout:
         tr = Trace.empty(S, 1, pose=bool(np.isfinite(self.pose).all()))
         tr.det[:, 0], tr.shift_norm[:, 0], tr.error[:, 0] = self.det, self.shift, self.error
         tr.active[:, 0], tr.threshold[:, 0] = self.active, self.threshold
+        assert tr.forward is not None and tr.turn is not None, "Trace.empty records wheel speeds"
         tr.forward[:, 0] = 0.5 * (self.obs[:, 0] + self.obs[:, 1])
         tr.turn[:, 0] = 0.5 * (self.obs[:, 1] - self.obs[:, 0])
         tr.y[:, 0] = self.sent[:, :2]

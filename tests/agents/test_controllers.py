@@ -52,9 +52,9 @@ def test_policy_objects_and_callables():
     ("kwargs", "message"),
     [
         ({"omega": 0.0}, "omega must be a finite number > 0, got 0.0"),
-        ({"amplitude": "2,1"}, "amplitude must be two values in [-1, 1], got '2,1'"),
-        ({"period": "0,5"}, "period must be two values > 0 (control steps), got '0,5'"),
-        ({"phase": "a,b"}, "phase must be two comma-separated numbers, got 'a,b'"),
+        ({"amplitude": "2,1"}, "amplitude must be values in [-1, 1], got '2,1'"),
+        ({"period": "0,5"}, "period must be values > 0 (control steps), got '0,5'"),
+        ({"phase": "a,b"}, "phase must be comma-separated numbers, got 'a,b'"),
     ],
 )
 def test_invalid_parameters(kwargs, message):
