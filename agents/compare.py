@@ -73,6 +73,7 @@ def make_task(
     traces: str | Path | None,
     label: str = "",
     learning_params: Any = None,
+    gym_packages: list[str] | tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """The JSON-able task of one pair (its key covers every parameter). ``strategy`` may end in
     ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``.
@@ -88,6 +89,8 @@ def make_task(
     extra = {}
     if str(controller).strip().lower() in LEARNING_RULES:
         extra["learning_params"] = asdict(learning_params or LearningParams())
+    if gym_packages:  # modules that register the env (a worker process imports them too)
+        extra["gym_packages"] = list(gym_packages)
     return {**extra,
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
@@ -106,7 +109,10 @@ def trace_file(task: dict[str, Any]) -> Path | None:
 
 def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Run one pair over its seeds; write its traces; return one row per seed."""
-    seeds = list(range(int(task["seeds"])))
+    from agents.world import import_gym_packages
+
+    import_gym_packages(task.get("gym_packages"))
+    seeds = list(range(int(task.get("first_seed", 0)), int(task.get("first_seed", 0)) + int(task["seeds"])))
     loop = build_loop(
         task["env"],
         make_any_controller(

@@ -61,12 +61,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     from agents.compare import make_task, parse_pairs
     from agents.learning import make_any_controller
-    from agents.world import check_env_id
+    from agents.world import check_env_id, import_gym_packages
 
     try:
         allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "out": 0, "backend": 0, "workers": 0, "sb3_seeds": 0}
         config = read_config(args, allowed)
         sp, mp, wp, cp = parameters(args, config)
+        gym_packages = import_gym_packages(option(args, config, "gym_packages", None))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         lp = learning_parameters(args, config)
@@ -105,7 +106,8 @@ def main(args: argparse.Namespace) -> int:
     from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
     tasks = [
-        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp)
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp,
+                  gym_packages=gym_packages)
         for s, lr in pairs
     ]
     params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),

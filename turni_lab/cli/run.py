@@ -20,7 +20,7 @@ from typing import Any
 from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "run one controller/model/strategy configuration, optionally live in Rerun"
-TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000}
+TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000, "gym_packages": None}
 LIVE_CHUNK = 250  # steps per live Rerun update
 
 
@@ -34,8 +34,11 @@ def _param_classes() -> list[type]:
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags shared by ``turni run`` and ``turni compare``: env, controller, steps, config, parameters."""
-    parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1) or Turni-v0 (pymunk). "
-                        "Default: TurniLinear-v0.")  # fmt: skip
+    parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1), Turni-v0 (pymunk), "
+                        "TurniIR-v0, or any registered Gymnasium id with Box actions and observations "
+                        "(e.g. Pendulum-v1; MuJoCo bodies with the mujoco extra). Default: TurniLinear-v0.")
+    parser.add_argument("--gym-packages", default=None, metavar="MOD[,MOD]",
+                        help="import these modules first (they register the envs --env names).")  # fmt: skip
     parser.add_argument("--controller", default=None, help="turni (y1 = -y2 = sin(omega t)), straight "
                         "(y1 = y2 = sin(omega t)), sine (--amplitude/--period/--phase), or a controller "
                         "y = tanh(C x + h) learnt with the world model: prediction or homeokinesis "
@@ -131,11 +134,12 @@ def main(args: argparse.Namespace) -> int:
     from agents.learning import make_any_controller
     from agents.model import check_rule
     from agents.strategies import check_strategy_name
-    from agents.world import check_env_id
+    from agents.world import check_env_id, import_gym_packages
 
     try:
         config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0})
         sp, mp, wp, cp = parameters(args, config)
+        import_gym_packages(option(args, config, "gym_packages", None))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         strategy = check_strategy_name(option(args, config, "strategy", "farlimit"))
         learner = check_rule(option(args, config, "learner", "backmodel"))

@@ -81,6 +81,8 @@ def time_panel(
     else:
         hose(ax, x, det, label="det W", color="black", mark_x=False, band_label=f"±std over {n} seeds")
     for key in speeds:
+        if key not in traces:  # a body without wheel speeds (agents.world: Gymnasium envs)
+            continue
         color, ls, label = STYLES[key]
         _, sp = blocks(traces.get(f"abs_{key}", np.abs(traces[key])))
         hose(ax, x, sp, label=f"|{label}|", color=color, hose_color=color, linestyle=ls, mark_x=False)
@@ -113,6 +115,8 @@ def seed_panel(ax: Any, traces: dict[str, np.ndarray], title: str, steps: int = 
     active = traces["window_active"][-steps:, r].astype(bool)
     ax.fill_between(t, -1.05, 1.05, where=active, color="orange", alpha=0.3, linewidth=0, label="active")
     for key in ("det", "forward", "turn", "threshold"):
+        if f"window_{key}" not in traces:  # no wheel speeds on this body
+            continue
         v = traces[f"window_{key}"][-steps:, r]
         if key == "threshold" and not np.isfinite(v).any():
             continue
