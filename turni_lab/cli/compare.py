@@ -105,9 +105,9 @@ def main(args: argparse.Namespace) -> int:
     from agents.summary import basin_line
     from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
+    kw = {"learning_params": lp, "gym_packages": gym_packages}
     tasks = [
-        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", learning_params=lp,
-                  gym_packages=gym_packages)
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", **kw)
         for s, lr in pairs
     ]
     params = {"env": env, "controller": controller, "runs": ",".join(f"{s}/{lr}" for s, lr in pairs),

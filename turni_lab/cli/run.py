@@ -36,7 +36,7 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags shared by ``turni run`` and ``turni compare``: env, controller, steps, config, parameters."""
     parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1), Turni-v0 (pymunk), "
                         "TurniIR-v0, or any registered Gymnasium id with Box actions and observations "
-                        "(e.g. Pendulum-v1; MuJoCo bodies with the mujoco extra). Default: TurniLinear-v0.")
+                        "(e.g. Pendulum-v1; MuJoCo: the mujoco extra). Default: TurniLinear-v0.")  # fmt: skip
     parser.add_argument("--gym-packages", default=None, metavar="MOD[,MOD]",
                         help="import these modules first (they register the envs --env names).")  # fmt: skip
     parser.add_argument("--controller", default=None, help="turni (y1 = -y2 = sin(omega t)), straight "
