@@ -86,7 +86,7 @@ def make_task(
         strategy_params = replace(strategy_params, gate=True)
     label = label or f"{strategy}/{learner}"
     strategy = base
-    extra = {}
+    extra: dict[str, Any] = {}
     if str(controller).strip().lower() in LEARNING_RULES:
         extra["learning_params"] = asdict(learning_params or LearningParams())
     if gym_packages:  # modules that register the env (a worker process imports them too)
