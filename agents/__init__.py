@@ -5,9 +5,50 @@ robot, an online world model
 (:mod:`agents.model`, a ``worldmodels`` learner) predicts x_{t+1} from y_t, backward modelling gives the
 virtual controller value y + v, and a presentation strategy (:mod:`agents.strategies`: passive,
 middle, far, farlimit, faradapt) mixes it into the motor command. :mod:`agents.loop` runs R replicas
-in one batch over a vectorised world (:mod:`agents.world`; :mod:`agents.fast` is its compiled path),
+in one batch over a vectorised world (:mod:`agents.world`: our robots, any Gymnasium Box env, or a
+user's own :class:`World`; :mod:`agents.fast` is its compiled path),
 :mod:`agents.summary` and :mod:`agents.behaviour` turn traces (:mod:`agents.types`) into per-run measures,
 :mod:`agents.checkpoint` saves and resumes a loop, :mod:`agents.rerun_log` holds every Rerun call,
 :mod:`agents.compare` is the task of ``turni compare``. ``agents.rl`` wraps it all for stable-baselines3.
 Choices where the thesis is ambiguous: docs/interpretation/loop.md.
+
+The public names below are imported on first use (``from agents import build_loop``), so ``import
+agents.world`` alone stays light.
 """
+
+from __future__ import annotations
+
+from typing import Any
+
+_EXPORTS = {  # public name -> its module
+    "build_loop": "agents.loop",
+    "SensorimotorLoop": "agents.loop",
+    "World": "agents.world",
+    "GymWorld": "agents.world",
+    "make_world": "agents.world",
+    "Trace": "agents.types",
+    "RunSummary": "agents.types",
+    "summarize": "agents.summary",
+    "ModelParams": "agents.params",
+    "WorldParams": "agents.params",
+    "StrategyParams": "agents.strategies",
+    "ControllerParams": "agents.controllers",
+    "LearningParams": "agents.learning",
+    "make_controller": "agents.controllers",
+    "SineController": "agents.controllers",
+    "PolicyController": "agents.controllers",
+    "motor_det": "agents.model",
+}
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str) -> Any:
+    if name not in _EXPORTS:
+        raise AttributeError(f"module 'agents' has no attribute {name!r}")
+    import importlib
+
+    return getattr(importlib.import_module(_EXPORTS[name]), name)
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_EXPORTS))
