@@ -89,11 +89,10 @@ def test_figures_quick(tmp_path, chapter):
 
 def test_figures_bad_chapter(tmp_path):
     res = turni("figures", "--chapter", "9", "--out", str(tmp_path))
-    assert res.returncode == 2 and "--chapter must be one of 4, 5, 6, robot, bootstrap, got 9" in res.stderr
+    known = "--chapter must be one of 4, 5, 6, robot, bootstrap, bodies"
+    assert res.returncode == 2 and f"{known}, got 9" in res.stderr
     res = turni("figures", "--chapter", "robt", "--out", str(tmp_path))
-    assert (
-        res.returncode == 2 and "--chapter must be one of 4, 5, 6, robot, bootstrap, got robt" in res.stderr
-    )
+    assert res.returncode == 2 and f"{known}, got robt" in res.stderr
 
 
 @pytest.mark.parametrize(

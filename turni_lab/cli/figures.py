@@ -19,6 +19,7 @@ CHAPTERS = {
     6: "turni_lab.experiments.chapter6",
     "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
     "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
+    "bodies": "turni_lab.experiments.bodies",  # issue 18: Gymnasium's continuous-control bodies
 }
 
 
@@ -32,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chapter",
         type=_chapter,
         default=None,
-        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot) or bootstrap (learnt controllers); required",
+        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot), bootstrap (learnt controllers) or bodies "
+        "(Gymnasium's continuous-control envs, the mujoco extra); required",
     )
     parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
     parser.add_argument(
@@ -89,7 +91,8 @@ def main(args: argparse.Namespace) -> int:
     args.chapter = _chapter(str(args.chapter))
     if args.chapter not in CHAPTERS:
         print(
-            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, got {args.chapter}",
+            "turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, bodies, "
+            f"got {args.chapter}",
             file=sys.stderr,
         )
         return 2
