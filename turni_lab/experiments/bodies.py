@@ -237,7 +237,8 @@ def write_report(out: Path, tasks: list[dict[str, Any]], rows: dict[str, list[di
         f"{seeds} seeds per configuration (seeds {first}..{first + seeds - 1}), {steps} steps, the "
         f"`(y, x) -> x` MLP world model ({HIDDEN} tanh hidden units, chapter 6's learning defaults), "
         f"controller `{CONTROLLER}` on n motors (y_i = (-1)^i sin(0.1 t)); wall time {wall:.0f} s. "
-        "Second-half means ± std over seeds. Nothing was tuned on these bodies (no parameter was chosen on any seed here); "
+        "Second-half means ± std over seeds. Nothing was tuned on these bodies (no parameter was "
+        "chosen on any seed here); "
         f"the sensor scales come from a random-action rollout on seed {CALIBRATION_SEED}.",
         "",
         "det: on every body here the sensors outnumber the motors, so det is the product of the motor "
