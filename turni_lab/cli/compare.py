@@ -104,13 +104,14 @@ def main(args: argparse.Namespace) -> int:
     from agents.compare import make_task, parse_pairs
     from agents.learning import make_any_controller
     from agents.storage import FolderClaim
-    from agents.world import check_env_id
+    from agents.world import check_env_id, import_gym_packages
 
     try:
         allowed = {**TOP_LEVEL, "runs": 0, "seeds": 0, "first_seed": 0, "out": 0, "backend": 0, "workers": 0,
                    "sb3_seeds": 0}  # fmt: skip
         config = read_config(args, allowed)
         sp, mp, wp, cp = parameters(args, config)
+        gym_packages = import_gym_packages(option(args, config, "gym_packages", None))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         lp = learning_parameters(args, config)
@@ -158,22 +159,9 @@ def main(args: argparse.Namespace) -> int:
     from agents.summary import basin_line
     from turni_lab.experiments.runner import RESULTS, read_results, run_tasks
 
+    kw = {"learning_params": lp, "gym_packages": gym_packages, "first_seed": first_seed}
     tasks = [
-        make_task(
-            env,
-            controller,
-            s,
-            lr,
-            seeds,
-            steps,
-            sp,
-            mp,
-            wp,
-            cp,
-            out / "traces",
-            learning_params=lp,
-            first_seed=first_seed,
-        )
+        make_task(env, controller, s, lr, seeds, steps, sp, mp, wp, cp, out / "traces", **kw)
         for s, lr in pairs
     ]
     write_config(out, params, "compare")

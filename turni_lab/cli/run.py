@@ -22,7 +22,7 @@ from typing import Any
 from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "run one controller/model/strategy configuration, optionally live in Rerun"
-TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000}
+TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000, "gym_packages": None}
 LIVE_CHUNK = 250  # steps per live Rerun update
 
 
@@ -50,8 +50,11 @@ def registry_list(kind: str) -> str:
 
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags shared by ``turni run`` and ``turni compare``: env, controller, steps, config, parameters."""
-    parser.add_argument("--env", default=None, help=f"one of {registry_list('env')}. "
-                        f"Default: {TOP_LEVEL['env']}.")  # fmt: skip
+    parser.add_argument("--env", default=None, help=f"one of {registry_list('env')}, or any registered "
+                        "Gymnasium id with Box actions and observations (e.g. Pendulum-v1; MuJoCo: the "
+                        f"mujoco extra). Default: {TOP_LEVEL['env']}.")  # fmt: skip
+    parser.add_argument("--gym-packages", default=None, metavar="MOD[,MOD]",
+                        help="import these modules first (they register the envs --env names).")  # fmt: skip
     parser.add_argument("--controller", default=None, help=f"a fixed controller, one of "
                         f"{registry_list('controller')} (--amplitude/--period/--phase shape sine), or one "
                         f"y = tanh(C x + h) learnt with the world model: {registry_list('learnt')} "
@@ -155,7 +158,7 @@ def main(args: argparse.Namespace) -> int:
     from agents.learning import make_any_controller
     from agents.model import check_rule
     from agents.strategies import GATE, split_gate
-    from agents.world import check_env_id
+    from agents.world import check_env_id, import_gym_packages
 
     try:
         config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0, "resume": 0})
@@ -166,6 +169,7 @@ def main(args: argparse.Namespace) -> int:
                 )
             args.resume = config["resume"]
         sp, mp, wp, cp = parameters(args, config)
+        import_gym_packages(option(args, config, "gym_packages", None))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
         if gate and getattr(args, "gate", None) is False:
