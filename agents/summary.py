@@ -1,7 +1,8 @@
 """Per-run statistics of a loop trace and their aggregation over seeds (the rows of ``turni compare``).
 
 Time averages are over the second half of the steps (the thesis's runs settle into their regime in
-the first half). A replica is *diverged* if any weight, det, speed, shift or error value is non-finite;
+the first half). A replica is *diverged* if any weight, det, speed, shift or error value is non-finite
+(a body without wheel speeds has NaN speed means, not a diverged replica);
 its averages stay NaN (never dropped silently) and the aggregate reports how many diverged and takes
 its means and stds over the finite replicas.
 """
@@ -30,16 +31,18 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     """
     S = trace.steps
     half = slice(S // 2, S)
-    finite_steps = (
-        np.isfinite(trace.det) & np.isfinite(trace.forward) & np.isfinite(trace.turn)
-        & np.isfinite(trace.shift_norm)
-    )  # fmt: skip
+    finite_steps = np.isfinite(trace.det) & np.isfinite(trace.shift_norm)
+    for speed in (trace.forward, trace.turn):  # bodies with wheels
+        if speed is not None:
+            finite_steps &= np.isfinite(speed)
     finite_steps[1:] &= np.isfinite(trace.error[1:])  # E is NaN at t = 0 (no pattern yet)
     diverged = ~finite_steps.all(axis=0)
     if weights_finite is not None:
         diverged |= ~np.asarray(weights_finite, dtype=bool)
 
-    def mean(a: np.ndarray) -> np.ndarray:
+    def mean(a: np.ndarray | None) -> np.ndarray:
+        if a is None:  # a measure this body does not have (forward and turning speed without wheels)
+            return np.full(trace.replicas, np.nan)
         with np.errstate(invalid="ignore", over="ignore"):
             m = a[half].astype(np.float64).mean(axis=0)
         return np.where(diverged, np.nan, m)
@@ -50,8 +53,8 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     return RunSummary(
         det_mean=mean(trace.det),
         abs_det_mean=mean(np.abs(trace.det)),
-        abs_forward_mean=mean(np.abs(trace.forward)),
-        abs_turn_mean=mean(np.abs(trace.turn)),
+        abs_forward_mean=mean(None if trace.forward is None else np.abs(trace.forward)),
+        abs_turn_mean=mean(None if trace.turn is None else np.abs(trace.turn)),
         shift_mean=mean(trace.shift_norm),
         error_mean=mean(trace.error),
         active_fraction=trace.active[half].mean(axis=0).astype(np.float64),
@@ -60,14 +63,37 @@ def summarize(trace: Trace, weights_finite: np.ndarray | None = None) -> RunSumm
     )
 
 
-def rows(summary: RunSummary, seeds: list[int]) -> list[dict[str, float | int | bool]]:
-    """One JSON-able dict per replica (seed) of a summary."""
+POSE_MEASURES = ("coverage", "contacts", "contacts_per_1000")
+
+
+def pose_measures(trace: Trace, arena_size: float | None) -> dict[str, np.ndarray]:
+    """For a robot with a pose (Turni-v0, TurniIR-v0), over the whole trace, each (R,): ``coverage``,
+    the fraction of the 10 x 10 cells of the arena visited (:func:`agents.behaviour.coverage`),
+    ``contacts``, the wall/obstacle contacts begun, and ``contacts_per_1000`` steps; {} without a pose."""
+    from agents.behaviour import contact_onsets, coverage
+
+    if trace.pose is None or not arena_size or trace.steps == 0:
+        return {}
+    out = {"coverage": coverage(trace.pose, float(arena_size))}
+    if trace.contact is not None:
+        n = contact_onsets(trace.contact).astype(np.float64)
+        out.update(contacts=n, contacts_per_1000=n * 1000.0 / trace.steps)
+    return out
+
+
+def rows(
+    summary: RunSummary, seeds: list[int], extra: Mapping[str, np.ndarray] | None = None
+) -> list[dict[str, float | int | bool]]:
+    """One JSON-able dict per replica (seed) of a summary; ``extra``: more (R,) measures
+    (:func:`pose_measures`)."""
     out = []
     for r, seed in enumerate(seeds):
         row: dict[str, float | int | bool] = {"seed": int(seed)}
         for name, values in summary._asdict().items():
             v = values[r]
             row[name] = bool(v) if name == "diverged" else float(v)
+        for name, values in (extra or {}).items():
+            row[name] = float(values[r])
         out.append(row)
     return out
 
@@ -99,6 +125,11 @@ def aggregate(per_seed: list[dict[str, float | int | bool]]) -> dict[str, float 
         out[name] = float(vals[ok].mean()) if ok.any() else float("nan")
         out[f"{name}_std"] = float(vals[ok].std()) if ok.any() else float("nan")
     out["det_std"] = out["det_mean_std"]
+    for name in POSE_MEASURES:  # robots with a pose: mean, std and median over seeds
+        if per_seed and all(name in r for r in per_seed):
+            vals = np.array([float(r[name]) for r in per_seed], dtype=np.float64)
+            out[name], out[f"{name}_std"] = float(vals.mean()), float(vals.std())
+            out[f"{name}_median"] = float(np.median(vals))
     out.update(basins(per_seed))
     return out
 
