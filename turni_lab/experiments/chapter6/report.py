@@ -148,12 +148,14 @@ def basin_map(out: Path, quick: bool, backend: str, workers: int | None, run: bo
                 f"Not run for this report: {how} runs it (100 seeds x 20,000 steps per strategy and cell, "
                 "~5 min on 2 cores, resumable) and adds it here.", ""]  # fmt: skip
     seed_text, step_text = _sizes(linear)  # as run: "100", or "5-100" when runs differ
-    seed_text += f" (seeds {min(r['seed'] for r in linear)}-{max(r['seed'] for r in linear)})"
     tab = basins.table(linear)
     image = basins.figure(tab, out / "figures" / "basin_map.png")
     v0_rows = [r for r in rows if r.get("env") == "Turni-v0"]
     v0 = basins.table(v0_rows, env="Turni-v0").get("default") if v0_rows else None
     lines = basins.report_lines(tab, str(image.relative_to(out)), seed_text, step_text, v0)
+    lo, hi = min(r["seed"] for r in linear), max(r["seed"] for r in linear)
+    lines.insert(2, f"Seeds {lo}-{hi} (`--first-seed` moves them; the gate was fixed on seeds 0-99).")
+    lines.insert(3, "")
     if not run:
         lines.insert(2, "")
         lines.insert(2, f"(Read from {out / 'basins'}, finished by an earlier {how}: {len(tab)} of "
