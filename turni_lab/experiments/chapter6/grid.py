@@ -41,7 +41,7 @@ RANGES: dict[str, tuple[float, float, bool]] = {
 TAUS = (1.0, 10.0)  # white noise, the chapter's coloured noise
 CONTROLLERS = ("turni", "straight", "sine")
 # the "sine" controller: two wheels with different periods and a phase shift (neither turni nor straight)
-SINE = {"amplitude": "1,0.8", "period": "62.83,40", "phase": "0,1"}
+SINE: dict[str, Any] = {"amplitude": "1,0.8", "period": "62.83,40", "phase": "0,1"}
 # (label, strategy, learner, StrategyParams overrides); "thesis" names the strategy whose character it keeps
 CANDIDATES: tuple[tuple[str, str, str, dict[str, Any]], ...] = (
     ("passive/backprop", "passive", "backprop", {}),
@@ -152,6 +152,7 @@ def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
         finite &= np.isfinite(tr.det).all(axis=0) & np.isfinite(tr.shift_norm).all(axis=0)
         lo = max(half - done, 0)  # the second half's rows of this chunk
         if lo < c:
+            assert tr.forward is not None and tr.turn is not None, "the grid's worlds have two wheels"
             sums["forward"] += np.abs(tr.forward[lo:]).sum(axis=0)
             sums["turn"] += np.abs(tr.turn[lo:]).sum(axis=0)
             n_runs, n_act = active_runs(tr.active[lo:])
