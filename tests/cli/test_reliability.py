@@ -17,11 +17,11 @@ import subprocess
 import sys
 import threading
 import time
-import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -29,8 +29,14 @@ ROOT = Path(__file__).resolve().parents[2]
 def turni(
     *args: str, cwd: Path, env: dict | None = None, timeout: float = 300
 ) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "turni_lab", *args], capture_output=True, text=True,
-                          cwd=cwd, timeout=timeout, env={**os.environ, **(env or {})})  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-m", "turni_lab", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=timeout,
+        env={**os.environ, **(env or {})},
+    )
 
 
 def one_line_error(res: subprocess.CompletedProcess, code: int = 2) -> str:
@@ -45,8 +51,17 @@ def one_line_error(res: subprocess.CompletedProcess, code: int = 2) -> str:
 def learnt(tmp_path_factory) -> Path:
     """A folder with a checkpoint of a homeokinesis run (300 steps)."""
     d = tmp_path_factory.mktemp("learnt")
-    res = turni("run", "--controller", "homeokinesis", "--steps", "300", "--checkpoint", "h.npz",
-                "--no-progress", cwd=d)  # fmt: skip
+    res = turni(
+        "run",
+        "--controller",
+        "homeokinesis",
+        "--steps",
+        "300",
+        "--checkpoint",
+        "h.npz",
+        "--no-progress",
+        cwd=d,
+    )
     assert res.returncode == 0, res.stderr
     return d
 
@@ -55,8 +70,19 @@ def learnt(tmp_path_factory) -> Path:
 
 
 def test_resumed_learnt_controller_writes_its_outputs_and_config_repeats_the_resume(learnt):
-    res = turni("run", "--resume", "h.npz", "--steps", "100", "--out", "o", "--checkpoint", "h2.npz",
-                "--no-progress", cwd=learnt)  # fmt: skip
+    res = turni(
+        "run",
+        "--resume",
+        "h.npz",
+        "--steps",
+        "100",
+        "--out",
+        "o",
+        "--checkpoint",
+        "h2.npz",
+        "--no-progress",
+        cwd=learnt,
+    )
     assert res.returncode == 0, res.stderr
     assert (learnt / "h2.npz").is_file() and (learnt / "o" / "trace.npz").is_file()
     config = tomllib.loads((learnt / "o" / "config.toml").read_text())
@@ -75,12 +101,14 @@ def test_resumed_learnt_controller_writes_its_outputs_and_config_repeats_the_res
 
 def test_compare_config_repeats_the_learnt_controller_parameters(tmp_path):
     common = ["--runs", "passive/backprop", "--seeds", "2", "--steps", "200", "--no-figures", "--no-progress"]
-    first = turni("compare", "--controller", "homeokinesis", "--ctrl-eps", "0.3", *common, "--out", "a",
-                  cwd=tmp_path)  # fmt: skip
+    first = turni(
+        "compare", "--controller", "homeokinesis", "--ctrl-eps", "0.3", *common, "--out", "a", cwd=tmp_path
+    )
     assert first.returncode == 0, first.stderr
     assert tomllib.loads((tmp_path / "a" / "config.toml").read_text())["ctrl_eps"] == 0.3
-    again = turni("compare", "--config", "a/config.toml", "--out", "a", "--no-figures", "--no-progress",
-                  cwd=tmp_path)  # fmt: skip
+    again = turni(
+        "compare", "--config", "a/config.toml", "--out", "a", "--no-figures", "--no-progress", cwd=tmp_path
+    )
     assert again.returncode == 0, again.stderr
     assert "reusing 1 of 1 finished tasks" in again.stderr
     lines = (tmp_path / "a" / "results.jsonl").read_text().splitlines()
@@ -93,8 +121,19 @@ def test_compare_config_repeats_the_learnt_controller_parameters(tmp_path):
 def test_out_of_another_command_is_refused_unless_force(tmp_path):
     assert turni("run", "--steps", "50", "--out", "X", "--no-progress", cwd=tmp_path).returncode == 0
     summary = (tmp_path / "X" / "summary.json").read_bytes()
-    args = ["compare", "--runs", "passive/backprop", "--seeds", "1", "--steps", "50", "--out", "X",
-            "--no-figures", "--no-progress"]  # fmt: skip
+    args = [
+        "compare",
+        "--runs",
+        "passive/backprop",
+        "--seeds",
+        "1",
+        "--steps",
+        "50",
+        "--out",
+        "X",
+        "--no-figures",
+        "--no-progress",
+    ]
     line = one_line_error(turni(*args, cwd=tmp_path))
     assert "holds the results of `turni run`" in line and "--force" in line
     assert (tmp_path / "X" / "summary.json").read_bytes() == summary
@@ -107,8 +146,20 @@ def test_a_second_writer_of_a_folder_is_refused(tmp_path):
 
     claim = FolderClaim(tmp_path / "o", "compare")
     try:
-        res = turni("compare", "--runs", "passive/backprop", "--seeds", "1", "--steps", "50", "--out", "o",
-                    "--no-figures", "--no-progress", cwd=tmp_path)  # fmt: skip
+        res = turni(
+            "compare",
+            "--runs",
+            "passive/backprop",
+            "--seeds",
+            "1",
+            "--steps",
+            "50",
+            "--out",
+            "o",
+            "--no-figures",
+            "--no-progress",
+            cwd=tmp_path,
+        )
         assert "is being written by turni compare (pid" in one_line_error(res)
         assert not (tmp_path / "o" / "results.jsonl").exists()
     finally:
@@ -120,8 +171,20 @@ def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
     stale = [tmp_path / "o" / ".summary.json.x1.tmp", tmp_path / "o" / "traces" / ".a.npz.x2.tmp"]
     for path in stale:
         path.write_bytes(b"\0" * 1000)
-    res = turni("compare", "--runs", "passive/backprop", "--seeds", "1", "--steps", "50", "--out", "o",
-                "--no-figures", "--no-progress", cwd=tmp_path)  # fmt: skip
+    res = turni(
+        "compare",
+        "--runs",
+        "passive/backprop",
+        "--seeds",
+        "1",
+        "--steps",
+        "50",
+        "--out",
+        "o",
+        "--no-figures",
+        "--no-progress",
+        cwd=tmp_path,
+    )
     assert res.returncode == 0, res.stderr
     assert not any(p.exists() for p in stale)
 
@@ -132,8 +195,12 @@ def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
 def test_two_interrupts_keep_the_finished_chunks(tmp_path):
     process = subprocess.Popen(
         [sys.executable, "-m", "turni_lab", "run", "--env", "Turni-v0", "--steps", "2000000", "--out", "o"],
-        cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-        env={**os.environ, "COLUMNS": "100"})  # fmt: skip
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, "COLUMNS": "100"},
+    )
     seen = []
 
     def read() -> None:
@@ -178,8 +245,25 @@ def test_two_interrupts_keep_the_finished_chunks(tmp_path):
 def trained(tmp_path_factory) -> Path:
     pytest.importorskip("stable_baselines3")
     d = tmp_path_factory.mktemp("trained")
-    res = turni("train", "--env", "TurniLinear-v0", "--intrinsic", "shift", "--steps", "128", "--n-steps", "64",
-                "--batch-size", "32", "--n-epochs", "1", "--out", "cur", "--no-progress", cwd=d)  # fmt: skip
+    res = turni(
+        "train",
+        "--env",
+        "TurniLinear-v0",
+        "--intrinsic",
+        "shift",
+        "--steps",
+        "128",
+        "--n-steps",
+        "64",
+        "--batch-size",
+        "32",
+        "--n-epochs",
+        "1",
+        "--out",
+        "cur",
+        "--no-progress",
+        cwd=d,
+    )
     assert res.returncode == 0, res.stderr
     return d / "cur"
 
@@ -224,11 +308,74 @@ def test_rerun_spawn_never_streams_to_a_stranger_on_the_port(tmp_path):
         cwd = tmp_path / "cwd"
         cwd.mkdir()
         env = {"DISPLAY": "", "WAYLAND_DISPLAY": ""}
-        res = turni("run", "--steps", "300", "--rerun", "spawn", "--out", "o", "--no-progress", cwd=cwd, env=env,
-                    timeout=50)  # fmt: skip
+        res = turni(
+            "run",
+            "--steps",
+            "300",
+            "--rerun",
+            "spawn",
+            "--out",
+            "o",
+            "--no-progress",
+            cwd=cwd,
+            env=env,
+            timeout=50,
+        )
     finally:
         stranger.close()
     assert res.returncode == 0, res.stderr
     assert "no viewer (no display" in res.stderr
     assert (cwd / "o" / FALLBACK_FILE).stat().st_size > 0
     assert not (cwd / FALLBACK_FILE).exists()
+
+
+# 13 and 27: damaged run folders of turni train
+
+
+def damage(folder: Path, kind: str) -> None:
+    run = json.loads((folder / "run.json").read_text())
+    wm = dict(np.load(folder / "world_model.npz"))
+    if kind == "truncated_wm":
+        data = (folder / "world_model.npz").read_bytes()
+        (folder / "world_model.npz").write_bytes(data[: len(data) // 2])
+    elif kind == "shape_wm":
+        np.savez(folder / "world_model.npz", **{**wm, "W": np.zeros((3, 7))})
+    elif kind == "rule_wm":
+        np.savez(folder / "world_model.npz", **{**wm, "rule": np.array("backprop")})
+    elif kind == "object_wm":
+        np.savez(folder / "world_model.npz", **{**wm, "W": np.array([object()] * 4, dtype=object)[None]})
+    elif kind == "nan_wm":
+        np.savez(folder / "world_model.npz", **{**wm, "W": np.full_like(wm["W"], np.nan)})
+    elif kind == "no_env":
+        del run["train"]["env"]
+    elif kind == "bad_kwargs":
+        run["env_kwargs"] = {"sigma": "loud"}
+    elif kind == "other_env":
+        run["train"]["env"] = "TurniIR-v0"
+    elif kind == "deep_policy":
+        (folder / "policy.json").write_text("[" * 100_000 + "]" * 100_000)
+    elif kind == "dtype_policy":
+        text = (folder / "policy.json").read_text().replace('"float32"', '"complex128"', 1)
+        (folder / "policy.json").write_text(text)
+    if kind in ("no_env", "bad_kwargs", "other_env"):
+        (folder / "run.json").write_text(json.dumps(run))
+
+
+@pytest.mark.parametrize(
+    "kind",
+    [
+        "truncated_wm",
+        "shape_wm",
+        "rule_wm",
+        "object_wm",
+        "nan_wm",
+        "no_env",
+        "bad_kwargs",
+        "other_env",
+        "deep_policy",
+        "dtype_policy",
+    ],
+)
+def test_enjoy_on_a_damaged_run_folder_is_one_line(trained, tmp_path, kind):
+    damage(copy_run(trained, tmp_path / "run"), kind)
+    one_line_error(turni("enjoy", "--model", "run", "--steps", "5", cwd=tmp_path))

@@ -74,11 +74,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "20,000 steps per strategy and cell, ~5 min on 2 cores) into OUT/basins. Without it the report "
         "shows the cells already finished there, or says how to run it",
     )
+    parser.add_argument("--force", action="store_true",
+                        help="write into an --out folder that holds another command's results")  # fmt: skip
 
 
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
            "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False), "basins": (bool, False)}  # fmt: skip
+           "sb3": (bool, False), "basins": (bool, False), "force": (bool, False)}  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
@@ -113,9 +115,9 @@ def main(args: argparse.Namespace) -> int:
             f"turni figures: error: --basins is for chapter 6, got --chapter {args.chapter}", file=sys.stderr
         )
         return 2
-    if args.finished_only and args.chapter == 6:
-        print("turni figures: error: --finished-only is for chapters 4 and 5 (chapter 6 reuses finished "
-              "configurations anyway)", file=sys.stderr)  # fmt: skip
+    if args.finished_only and args.chapter not in (4, 5):
+        print(f"turni figures: error: --finished-only is for chapters 4 and 5, got --chapter {args.chapter} "
+              "(which reuses its finished configurations anyway)", file=sys.stderr)  # fmt: skip
         return 2
     if args.finished_only:
         from turni_lab.experiments.runner import RESULTS, read_results
@@ -144,11 +146,18 @@ def main(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    from agents.storage import FolderClaim
+    from turni_lab.cli.params import UsageError
+
+    try:
+        claim = FolderClaim(args.out, "figures", force=args.force)
+    except ValueError as err:
+        raise UsageError(str(err)) from None
     start = time.perf_counter()
     from turni_lab.cli.params import write_config
 
     if not args.finished_only:
-        write_config(args.out, {name: getattr(args, name) for name in OPTIONS if name != "out"}, "figures")
+        write_config(args.out, {n: getattr(args, n) for n in OPTIONS if n not in ("out", "force")}, "figures")
     kwargs = {"quick": args.quick, "seeds": args.seeds, "backend": args.backend, "workers": args.workers}
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)
@@ -163,5 +172,6 @@ def main(args: argparse.Namespace) -> int:
     except ImportError as err:  # e.g. the ray extra
         print(f"turni figures: error: {err}", file=sys.stderr)
         return 2
+    claim.release()
     print(f"chapter {args.chapter}: wrote {report} in {time.perf_counter() - start:.0f} s", file=sys.stderr)
     return 0

@@ -235,7 +235,6 @@ def main(args: argparse.Namespace) -> int:
         print(f"turni sweep: error: {err}", file=sys.stderr)
         return 2
     seeds = tasks[0]["seeds"] if tasks else 0
-    print(f"{args.task}: {len(tasks)} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
     from agents.storage import FolderClaim
     from turni_lab.cli.params import config_toml, write_config
     from turni_lab.experiments.runner import check_address, check_results
@@ -251,6 +250,7 @@ def main(args: argparse.Namespace) -> int:
         claim = FolderClaim(args.out, "sweep", force=args.force)
     except ValueError as err:
         raise UsageError(str(err)) from None
+    print(f"{args.task}: {len(tasks)} configurations x {seeds} seeds -> {args.out}", file=sys.stderr)
     write_config(args.out, config, "sweep")
     from turni_lab.experiments.runner import run_tasks
     from turni_lab.experiments.summary import write_summary
