@@ -380,6 +380,8 @@ def test_resume_accepts_the_saved_value_spelled_otherwise(tmp_path):
         "run",
         "--resume",
         "s.npz",
+        "--init",
+        "0.10",
         "--controller",
         "sine",
         "--amplitude",

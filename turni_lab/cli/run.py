@@ -109,17 +109,23 @@ def option(args: argparse.Namespace, config: dict[str, Any], name: str, default:
 
 def parameters(args: argparse.Namespace, config: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
     """(StrategyParams, ModelParams, WorldParams, ControllerParams); ValueError on invalid values.
-    The sine controller's comma lists in one spelling (:func:`canonical_numbers`)."""
-    sp, mp, wp, cp = (dataclass_from_args(cls, args, config) for cls in _param_classes())
-    lists = {k: canonical_numbers(getattr(cp, k)) for k in ("amplitude", "period", "phase")}
-    return sp, mp, wp, dataclasses.replace(cp, **lists)
+    Numbers in text fields in one spelling (:func:`canonical`)."""
+    return tuple(canonical(dataclass_from_args(cls, args, config)) for cls in _param_classes())  # type: ignore[return-value]
+
+
+def canonical(params: Any) -> Any:
+    """``params`` with every text field that holds numbers in one spelling (:func:`canonical_numbers`:
+    ``--init 0.10`` is ``0.1``, ``--amplitude 1.0,1.0`` is ``1,1``), so equal values key and compare equal."""
+    texts = {f.name: getattr(params, f.name) for f in dataclasses.fields(params) if f.init}
+    texts = {k: canonical_numbers(v) for k, v in texts.items() if isinstance(v, str)}
+    return dataclasses.replace(params, **texts)
 
 
 def learning_parameters(args: argparse.Namespace, config: dict[str, Any]) -> Any:
     """The LearningParams of a learnt controller (--ctrl-* flags); ValueError on invalid values."""
     from agents.learning import LearningParams
 
-    return dataclass_from_args(LearningParams, args, config)
+    return canonical(dataclass_from_args(LearningParams, args, config))
 
 
 def positive_int(name: str, value: Any) -> int:

@@ -346,40 +346,57 @@ def check_address(address: str, timeout: float = 3.0) -> str:
     return address
 
 
-# The reaper: a small process in its own session that waits for the sweep to end (its stdin closes
-# however the sweep ends, kill -9 included), gives ``ray.shutdown`` a moment, then kills every process
-# still running whose command line names the local Ray's session (raylet, GCS, the dashboard and
-# runtime-env agents, workers): none is left behind, whatever ended the sweep.
+# The reaper: a small process in its own session that watches the sweep's process tree while Ray runs
+# (Ray renames its agents and workers, ``ray::DashboardAgent``, so they are known by ancestry, each by
+# pid and start time) and, once the sweep ends in any way (its stdin closes: kill -9 included), gives
+# ``ray.shutdown`` a moment, then ends every one of them still running (SIGTERM, then SIGKILL): no
+# raylet, GCS, dashboard or runtime-env agent or worker is left behind.
 _REAPER = """
-import os, signal, sys, time
-session = sys.argv[1]
-sys.stdin.buffer.read()
-for attempt in range(30):
-    found = []
-    for pid in os.listdir("/proc"):
-        if not pid.isdigit() or int(pid) == os.getpid():
-            continue
-        try:
-            with open(f"/proc/{pid}/cmdline", "rb") as fh:
-                if session.encode() in fh.read():
-                    found.append(int(pid))
-        except OSError:
-            pass
-    if not found:
+import os, select, signal, sys, time
+driver, me = int(sys.argv[1]), os.getpid()
+def table():
+    out = {}
+    for name in os.listdir("/proc"):
+        if name.isdigit():
+            try:
+                with open(f"/proc/{name}/stat", "rb") as fh:
+                    fields = fh.read().rsplit(b")", 1)[1].split()
+                out[int(name)] = (int(fields[1]), int(fields[19]), fields[0])
+            except (OSError, IndexError, ValueError):
+                pass
+    return out
+known = {}
+def watch(roots):
+    t = table()
+    frontier = set(roots)
+    while frontier:
+        found = {p for p, (pp, start, state) in t.items() if pp in frontier and p != me and p not in known}
+        known.update({p: t[p][1] for p in found})
+        frontier = found
+    return t
+while True:
+    ready = select.select([0], [], [], 0.5)[0]
+    watch({driver} | set(known))
+    if ready and not os.read(0, 4096):
         break
-    for pid in found:
+for attempt in range(40):
+    t = watch(set(known))
+    alive = [p for p, start in known.items() if p in t and t[p][1] == start and t[p][2] != b"Z"]
+    if not alive:
+        break
+    for p in alive:
         try:
-            os.kill(pid, signal.SIGTERM if attempt < 5 else signal.SIGKILL)
+            os.kill(p, signal.SIGTERM if attempt < 8 else signal.SIGKILL)
         except OSError:
             pass
-    time.sleep(0.2 if attempt else 1.0)
+    time.sleep(1.0 if attempt == 0 else 0.25)
 """
 
 
-def _start_reaper(session: str) -> Any:
+def _start_reaper() -> Any:
     import subprocess
 
-    return subprocess.Popen([sys.executable, "-c", _REAPER, session], stdin=subprocess.PIPE,
+    return subprocess.Popen([sys.executable, "-c", _REAPER, str(os.getpid())], stdin=subprocess.PIPE,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)  # fmt: skip
 
@@ -398,19 +415,22 @@ def _run_ray(fn, todo, workers, address, finish, failures) -> None:  # noqa: ANN
     reaper = None
     if not ray.is_initialized():
         previous = signal.getsignal(signal.SIGTERM)
+        if not address and sys.platform.startswith("linux"):
+            reaper = _start_reaper()  # before ray.init: it sees every process Ray starts
         try:
             if address:
                 ray.init(address=check_address(address))
             else:
                 # a local instance without the dashboard (its services still listen on all interfaces)
                 ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False)
+        except BaseException:
+            if reaper is not None:
+                reaper.stdin.close()
+            raise
         finally:
             if previous is not None:
                 signal.signal(signal.SIGTERM, previous)
         started = True
-        node = getattr(ray._private.worker, "_global_node", None)  # no public API names the session
-        if not address and node is not None and sys.platform.startswith("linux"):
-            reaper = _start_reaper(node.session_name)
     waiting: list[Any] = []
     try:
         remote = ray.remote(_call)
