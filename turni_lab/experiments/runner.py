@@ -25,7 +25,10 @@ workers and collects the results), on real engines:
   loopback-only mode here, so on an untrusted network use the process backend (no sockets).
 
 Only the main process writes the file, so lines of different tasks never interleave. Two runs writing
-to the same ``out_dir`` at the same time are not supported.
+to the same ``out_dir`` at the same time are not supported: the ``turni`` commands refuse the second
+(:class:`agents.storage.FolderClaim`). A local Ray started here is reaped when the sweep ends in any
+way (``_REAPER``); ``address`` is checked first (:func:`check_address`). Failed tasks and dead workers
+are a :class:`WorkFailedError`: one line that says what was kept.
 """
 
 from __future__ import annotations
