@@ -100,12 +100,15 @@ def main(args: argparse.Namespace) -> int:
     log = None
     if args.rerun == "spawn" or args.rerun_save:
         from agents.rerun_log import RerunLog
+        from turni_lab.cli.run import spawn_or_save
 
-        mode = "spawn" if args.rerun == "spawn" else "save"
+        mode, target = ("save", args.rerun_save)
+        if args.rerun == "spawn":  # the display probed first; never a stranger's listener on the port
+            mode, target = spawn_or_save(Path(args.rerun_save or "turni-enjoy.rrd"))
         world = run["train"]["env"].startswith("Turni-")
         arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
-        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy")
-    live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
+        log = RerunLog(mode, target=target, world=world, arena_size=arena, app_id="turni-enjoy")
+    live = log is not None and log.mode != "save"  # live: step by step; a file: in bulk afterwards
     on_step = log.log_step if log is not None and live else None
     result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:

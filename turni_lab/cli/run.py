@@ -244,21 +244,29 @@ def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     if args.rerun_save is not None:
         return "save", args.rerun_save
     if args.rerun:
-        from agents.rerun_log import FALLBACK_FILE, VIEWER_PORT, display_problem, spawn_viewer
-        from turni_lab.cli.params import check_output
+        from agents.rerun_log import FALLBACK_FILE
 
-        fallback = Path(args.out or ".") / FALLBACK_FILE
-        check_output(fallback, "--rerun spawn (no viewer: the recording's file)", "file")
-        problem = display_problem()
-        if problem is None:
-            try:
-                return "connect", spawn_viewer(VIEWER_PORT if _port_free(VIEWER_PORT) else _free_port())
-            except RuntimeError as why:
-                problem = str(why)
-        print(f"rerun: no viewer ({problem}); saving the recording to {fallback} instead "
-              f"(open it with: rerun {fallback})", file=sys.stderr)  # fmt: skip
-        return "save", fallback
+        return spawn_or_save(Path(args.out or ".") / FALLBACK_FILE)
     return None
+
+
+def spawn_or_save(fallback: Path) -> tuple[str, Any]:
+    """``("connect", url)`` of a viewer started now, after the display is probed, on 127.0.0.1 (on a
+    free port when something else holds the viewer's port), or ``("save", fallback)`` with a message
+    when no viewer can open; ``fallback`` is checked writable first (UsageError)."""
+    from agents.rerun_log import VIEWER_PORT, display_problem, spawn_viewer
+    from turni_lab.cli.params import check_output
+
+    check_output(fallback, "--rerun spawn (no viewer: the recording's file)", "file")
+    problem = display_problem()
+    if problem is None:
+        try:
+            return "connect", spawn_viewer(VIEWER_PORT if _port_free(VIEWER_PORT) else _free_port())
+        except RuntimeError as why:
+            problem = str(why)
+    print(f"rerun: no viewer ({problem}); saving the recording to {fallback} instead "
+          f"(open it with: rerun {fallback})", file=sys.stderr)  # fmt: skip
+    return "save", fallback
 
 
 def _port_free(port: int) -> bool:
