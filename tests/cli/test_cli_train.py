@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import tomllib
 
 pytestmark = pytest.mark.rl
 
@@ -54,7 +55,8 @@ def test_train_config_toml_repeats_the_run_bit_for_bit(trained: Path, tmp_path: 
 
     text = (trained / "config.toml").read_text()
     assert "intrinsic_coef = 0.5" in text and 'strategy = "faradapt"' in text and "beta = 0.1" in text
-    assert 'env_kwargs = {task = "forward"}' in text and "hyperparams = {clip_range = 0.1}" in text
+    tables = tomllib.loads(text)  # written by tomli-w: the tables as [env_kwargs], [hyperparams]
+    assert tables["env_kwargs"] == {"task": "forward"} and tables["hyperparams"] == {"clip_range": 0.1}
     res = _run(["train", "--config", str(trained / "config.toml"), "--out", str(tmp_path / "again")])
     assert res.returncode == 0, res.stderr
     first = torch.load(trained / "policy.pt", weights_only=True)

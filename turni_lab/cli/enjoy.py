@@ -104,7 +104,9 @@ def main(args: argparse.Namespace) -> int:
 
         mode, target = ("save", args.rerun_save)
         if args.rerun == "spawn":  # the display probed first; never a stranger's listener on the port
-            mode, target = spawn_or_save(Path(args.rerun_save or "turni-enjoy.rrd"))
+            from agents.rerun_log import FALLBACK_FILE
+
+            mode, target = spawn_or_save(Path(args.rerun_save or FALLBACK_FILE))
         world = run["train"]["env"].startswith("Turni-")
         arena = float((run.get("env_kwargs") or {}).get("arena_size", 1.0))
         log = RerunLog(mode, target=target, world=world, arena_size=arena, app_id="turni-enjoy")
