@@ -82,6 +82,12 @@ class TurniLinearParams(NoiseParams):
             and self.sensor_range > 0
         ):
             raise ValueError(f"sensor_range must be a finite number > 0 or None, got {self.sensor_range!r}")
+        a11, a12, a21, a22 = self.A
+        bound = max(abs(a11) + abs(a12), abs(a21) + abs(a22)) * MOTOR_LIMIT + self.noise_bound
+        if self.sensor_range is None and not bound < float(np.finfo(np.float32).max):
+            raise ValueError(
+                f"A must keep the sensor values float32 numbers (row sums of |A| < 3.4e38), got {self.A}"
+            )
 
     @property
     def obs_high(self) -> float:

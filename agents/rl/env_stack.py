@@ -163,7 +163,7 @@ def _probe_agent(
     ])  # fmt: skip
     try:
         cls("MlpPolicy", vec, device="cpu", verbose=0, **kwargs)
-    except (AssertionError, TypeError, ValueError) as err:
+    except (AssertionError, TypeError, ValueError, RuntimeError) as err:  # torch: e.g. net_arch [-1]
         raise ValueError(f"{params.algo.upper()} refuses the arguments {kwargs}: {err}") from err
     finally:
         vec.close()

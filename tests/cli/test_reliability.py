@@ -379,3 +379,57 @@ def damage(folder: Path, kind: str) -> None:
 def test_enjoy_on_a_damaged_run_folder_is_one_line(trained, tmp_path, kind):
     damage(copy_run(trained, tmp_path / "run"), kind)
     one_line_error(turni("enjoy", "--model", "run", "--steps", "5", cwd=tmp_path))
+
+
+# 11: hyperparameters TOML cannot hold as given, or torch refuses
+
+
+def test_train_with_a_none_hyperparameter_writes_its_config(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    args = ["train", "--env", "TurniLinear-v0", "--steps", "64", "--n-steps", "64", "--batch-size", "32"]
+    res = turni(
+        *args,
+        "--n-epochs",
+        "1",
+        "--hyperparams",
+        "target_kl:None",
+        "--out",
+        "t",
+        "--no-progress",
+        cwd=tmp_path,
+    )
+    assert res.returncode == 0, res.stderr
+    config = tomllib.loads((tmp_path / "t" / "config.toml").read_text())
+    assert config["env"] == "TurniLinear-v0" and "target_kl" not in config.get(
+        "hyperparams", {}
+    )  # none: SB3's default
+
+
+def test_train_with_a_net_arch_torch_refuses_is_one_line(tmp_path):
+    pytest.importorskip("stable_baselines3")
+    res = turni(
+        "train",
+        "--env",
+        "TurniLinear-v0",
+        "--steps",
+        "64",
+        "--hyperparams",
+        "policy_kwargs:{'net_arch':[-1]}",
+        "--out",
+        "t",
+        cwd=tmp_path,
+    )
+    assert "negative dimension" in one_line_error(res)
+
+
+# 27: a world matrix whose observations overflow
+
+
+def test_a_world_matrix_whose_observations_overflow_is_refused():
+    import gymnasium as gym
+
+    import turni_env  # noqa: F401
+
+    with pytest.raises(ValueError, match="A must keep the sensor values float32 numbers"):
+        gym.make("TurniLinear-v0", A="1e300,0,0,1e300")
+    assert gym.make("TurniLinear-v0", A="2,0,0,2").observation_space.high[0] < 3  # a large one is fine
