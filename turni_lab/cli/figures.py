@@ -19,6 +19,7 @@ CHAPTERS = {
     6: "turni_lab.experiments.chapter6",
     "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
     "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
+    "bodies": "turni_lab.experiments.bodies",  # issue 18: Gymnasium's continuous-control bodies
 }
 
 
@@ -32,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chapter",
         type=_chapter,
         default=None,
-        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot) or bootstrap (learnt controllers); required",
+        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot), bootstrap (learnt controllers) or bodies "
+        "(Gymnasium's continuous-control envs, the mujoco extra); required",
     )
     parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
     parser.add_argument(
@@ -47,6 +49,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=int, default=None, help="runs per configuration. Default: 25 (thesis)."
     )
+    parser.add_argument("--first-seed", type=int, default=None, metavar="K",
+                        help="chapter 6: the seeds K .. K+N-1 (the chapter's runs and the basin map; a "
+                        "held-out run is one flag). Default: 0.")  # fmt: skip
     parser.add_argument("--backend", default=None,
                         help="process (default), ray (a local Ray's services listen on all network "
                         "interfaces) or inline")  # fmt: skip
@@ -79,8 +84,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
-           "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False), "basins": (bool, False), "force": (bool, False)}  # fmt: skip
+           "first_seed": (int, 0), "backend": (str, "process"), "workers": (int, None),
+           "finished_only": (bool, False), "sb3": (bool, False), "basins": (bool, False),
+           "force": (bool, False)}  # fmt: skip
 
 
 def main(args: argparse.Namespace) -> int:
@@ -91,12 +97,20 @@ def main(args: argparse.Namespace) -> int:
     args.chapter = _chapter(str(args.chapter))
     if args.chapter not in CHAPTERS:
         print(
-            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, got {args.chapter}",
+            "turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, bodies, "
+            f"got {args.chapter}",
             file=sys.stderr,
         )
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.first_seed < 0:
+        print(f"turni figures: error: --first-seed must be >= 0, got {args.first_seed}", file=sys.stderr)
+        return 2
+    if args.first_seed and args.chapter != 6:
+        print(f"turni figures: error: --first-seed is for chapter 6, got --chapter {args.chapter}",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.backend not in ("process", "ray", "inline"):
         print(
@@ -164,7 +178,7 @@ def main(args: argparse.Namespace) -> int:
     else:
         kwargs.update(sb3=args.sb3)
         if args.chapter == 6:
-            kwargs.update(basins=args.basins)
+            kwargs.update(basins=args.basins, first_seed=args.first_seed)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:

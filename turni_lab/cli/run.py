@@ -22,7 +22,7 @@ from typing import Any
 from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
 HELP = "run one controller/model/strategy configuration, optionally live in Rerun"
-TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000}
+TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000, "gym_packages": None}
 LIVE_CHUNK = 250  # steps per live Rerun update
 
 
@@ -34,14 +34,31 @@ def _param_classes() -> list[type]:
     return [StrategyParams, ModelParams, WorldParams, ControllerParams]
 
 
+def registry_list(kind: str) -> str:
+    """The names a flag takes, from the registry that defines them (so ``--help`` cannot fall behind):
+    env (agents.world.ENVS), controller (agents.controllers.CONTROLLERS), learnt
+    (agents.learning.LEARNING_RULES), strategy (agents.strategies.STRATEGIES), learner (worldmodels.RULES)."""
+    import importlib
+
+    module, name = {
+        "env": ("agents.world", "ENVS"), "controller": ("agents.controllers", "CONTROLLERS"),
+        "learnt": ("agents.learning", "LEARNING_RULES"), "strategy": ("agents.strategies", "STRATEGIES"),
+        "learner": ("worldmodels", "RULES"),
+    }[kind]  # fmt: skip
+    return ", ".join(getattr(importlib.import_module(module), name))
+
+
 def add_common_arguments(parser: argparse.ArgumentParser) -> None:
     """Flags shared by ``turni run`` and ``turni compare``: env, controller, steps, config, parameters."""
-    parser.add_argument("--env", default=None, help="TurniLinear-v0 (eq. 6.1) or Turni-v0 (pymunk). "
-                        "Default: TurniLinear-v0.")  # fmt: skip
-    parser.add_argument("--controller", default=None, help="turni (y1 = -y2 = sin(omega t)), straight "
-                        "(y1 = y2 = sin(omega t)), sine (--amplitude/--period/--phase), or a controller "
-                        "y = tanh(C x + h) learnt with the world model: prediction or homeokinesis "
-                        "(--ctrl-*). Default: turni.")  # fmt: skip
+    parser.add_argument("--env", default=None, help=f"one of {registry_list('env')}, or any registered "
+                        "Gymnasium id with Box actions and observations (e.g. Pendulum-v1; MuJoCo: the "
+                        f"mujoco extra). Default: {TOP_LEVEL['env']}.")  # fmt: skip
+    parser.add_argument("--gym-packages", default=None, metavar="MOD[,MOD]",
+                        help="import these modules first (they register the envs --env names).")  # fmt: skip
+    parser.add_argument("--controller", default=None, help=f"a fixed controller, one of "
+                        f"{registry_list('controller')} (--amplitude/--period/--phase shape sine), or one "
+                        f"y = tanh(C x + h) learnt with the world model: {registry_list('learnt')} "
+                        f"(--ctrl-*). Default: {TOP_LEVEL['controller']}.")  # fmt: skip
     parser.add_argument("--steps", type=int, default=None, help="control steps per run. Default: 20000.")
     parser.add_argument("--config", default=None, metavar="FILE",
                         help="TOML file whose keys are these options' names "
@@ -58,10 +75,12 @@ def add_common_arguments(parser: argparse.ArgumentParser) -> None:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_common_arguments(parser)
-    parser.add_argument("--strategy", default=None, help="passive, middle, far, farlimit or faradapt. "
+    parser.add_argument("--strategy", default=None, help=f"one of {registry_list('strategy')}; the "
+                        "suffix +gate adds the remedy (= --gate, e.g. faradapt+gate). "
                         "Default: farlimit.")  # fmt: skip
-    parser.add_argument("--learner", default=None, help="backprop, backmodelgiant, backmodel, "
-                        "backmodel-nobp, backmodel-fullbp or backmodelsim. Default: backmodel.")  # fmt: skip
+    parser.add_argument("--learner", default=None, help=f"one of {registry_list('learner')} "
+                        "(backmodel-query: BACKPROP's step, BACKMODEL's shift only as the query). "
+                        "Default: backmodel.")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None, help="seed of the run. Default: 0.")
     rerun = parser.add_argument_group("Rerun").add_mutually_exclusive_group()
     rerun.add_argument("--rerun", choices=["spawn"], default=None,
@@ -144,8 +163,8 @@ def progress_bar(total: int, disable: bool, desc: str) -> Any:
 def main(args: argparse.Namespace) -> int:
     from agents.learning import make_any_controller
     from agents.model import check_rule
-    from agents.strategies import check_strategy_name
-    from agents.world import check_env_id
+    from agents.strategies import GATE, split_gate
+    from agents.world import check_env_id, import_gym_packages
 
     try:
         config = read_config(args, {**TOP_LEVEL, "strategy": 0, "learner": 0, "seed": 0, "resume": 0})
@@ -156,8 +175,13 @@ def main(args: argparse.Namespace) -> int:
                 )
             args.resume = config["resume"]
         sp, mp, wp, cp = parameters(args, config)
+        import_gym_packages(option(args, config, "gym_packages", None))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
-        strategy = check_strategy_name(option(args, config, "strategy", "farlimit"))
+        strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
+        if gate and getattr(args, "gate", None) is False:
+            raise ValueError(f"--strategy {strategy}{GATE} and --no-gate contradict each other")
+        if gate:
+            sp = dataclasses.replace(sp, gate=True)
         learner = check_rule(option(args, config, "learner", "backmodel"))
         steps = positive_int("steps", option(args, config, "steps", TOP_LEVEL["steps"]))
         seed = option(args, config, "seed", 0)
@@ -331,6 +355,10 @@ def _resume_conflicts(
     for name, key in _RESUME_TOP.items():
         if name in given:
             mine = option(args, config, name, None)
+            if name == "strategy":
+                from agents.strategies import split_gate
+
+                mine = split_gate(mine)[0]  # "+gate" is the gate parameter, compared below
             theirs = (saved.get(key) or [None])[0] if key != "env_id" else saved.get(key)
             if not same_value(mine, theirs):
                 conflicts.append(f"--{name} {mine} (checkpoint: {theirs})")
@@ -426,6 +454,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
+                       dt=loop.world.envs[0].params.dt if loop.world.has_pose else None,
                        background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t
@@ -502,14 +531,18 @@ def _report(
     from agents import checkpoint
     from agents.compare import COLUMNS
     from agents.storage import savez, write_json
-    from agents.summary import aggregate, rows, summarize
+    from agents.summary import aggregate, pose_measures, rows, summarize
     from turni_lab.cli.params import provenance, write_config
 
-    summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds))
+    pose = pose_measures(trace, getattr(loop.world, "arena_size", None))  # coverage, contacts
+    summary = aggregate(rows(summarize(trace, loop.model.finite()), loop.seeds, pose))
     print(f"{values['env']}, controller {values['controller']}, steps {start}..{end - 1} "
           f"(second-half averages)")  # fmt: skip
     for key, name in COLUMNS:
         print(f"  {name:9s} {summary[key]:.4g}")
+    if pose:
+        print(f"  coverage {summary['coverage']:.3g} of the 10 x 10 cells, {summary.get('contacts', 0):.0f} "
+              f"contacts ({summary.get('contacts_per_1000', 0):.3g} per 1000 steps), whole run")  # fmt: skip
     if loop.model.linear and loop.model.n_in == loop.model.n_obs == 2:  # W of eq. 6.3
         print(f"  W = {np.array2string(loop.model.matrix()[0], precision=4)}")
     record = getattr(loop.controller, "record", None)  # a learnt controller's C, W and gains
