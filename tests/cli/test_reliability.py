@@ -433,3 +433,20 @@ def test_a_world_matrix_whose_observations_overflow_is_refused():
     with pytest.raises(ValueError, match="A must keep the sensor values float32 numbers"):
         gym.make("TurniLinear-v0", A="1e300,0,0,1e300")
     assert gym.make("TurniLinear-v0", A="2,0,0,2").observation_space.high[0] < 3  # a large one is fine
+
+
+# 5, applied everywhere: modules to import (--gym-packages) are code, refused from a --config file
+
+
+@pytest.mark.parametrize("command", ["run", "compare"])
+def test_gym_packages_from_a_config_file_are_refused(tmp_path, command):
+    (tmp_path / "evilmod.py").write_text("from pathlib import Path\nPath('pwned').write_text('ran')\n")
+    (tmp_path / "c.toml").write_text('gym_packages = "evilmod"\n')
+    args = (
+        ["run", "--steps", "50"]
+        if command == "run"
+        else ["compare", "--runs", "passive/backprop", "--seeds", "1"]
+    )
+    line = one_line_error(turni(*args, "--config", "c.toml", "--out", "o", cwd=tmp_path))
+    assert "names modules to import" in line and "--gym-packages on the command line" in line
+    assert not (tmp_path / "pwned").exists()

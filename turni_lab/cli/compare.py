@@ -30,6 +30,7 @@ from turni_lab.cli.run import (
     parameters,
     positive_int,
     read_config,
+    trusted_packages,
 )
 
 HELP = "compare strategy/learner pairs over many seeds (chapter 6)"
@@ -111,7 +112,7 @@ def main(args: argparse.Namespace) -> int:
                    "sb3_seeds": 0}  # fmt: skip
         config = read_config(args, allowed)
         sp, mp, wp, cp = parameters(args, config)
-        gym_packages = import_gym_packages(option(args, config, "gym_packages", None))
+        gym_packages = import_gym_packages(trusted_packages(args, config))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         lp = learning_parameters(args, config)
@@ -145,6 +146,8 @@ def main(args: argparse.Namespace) -> int:
                   "seeds": seeds, "first_seed": first_seed, "steps": steps, "backend": backend,
                   "workers": workers, "sb3_seeds": sb3_seeds, **asdict(sp), **asdict(mp), **asdict(wp),
                   **asdict(cp), **asdict(lp)}  # fmt: skip
+        if gym_packages:  # recorded; a --config of it is refused until --gym-packages repeats them
+            params["gym_packages"] = ",".join(gym_packages)
         check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, out, params)
         from turni_lab.experiments.runner import check_results
 

@@ -175,7 +175,7 @@ def main(args: argparse.Namespace) -> int:
                 )
             args.resume = config["resume"]
         sp, mp, wp, cp = parameters(args, config)
-        import_gym_packages(option(args, config, "gym_packages", None))
+        gym_packages = import_gym_packages(trusted_packages(args, config))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
         if gate and getattr(args, "gate", None) is False:
@@ -210,6 +210,8 @@ def main(args: argparse.Namespace) -> int:
         values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
         values["learning_params"] = None if args.resume else dataclasses.asdict(lp)
         values["parameters"] = run_parameters(loop, values, args.resume)
+        if gym_packages:
+            values["parameters"]["gym_packages"] = ",".join(gym_packages)
         check_needs(args, loop, steps, values["parameters"])
         claim = None
         if args.out is not None:
@@ -225,6 +227,18 @@ def main(args: argparse.Namespace) -> int:
     finally:
         if claim is not None:
             claim.release()
+
+
+def trusted_packages(args: argparse.Namespace, config: dict[str, Any]) -> Any:
+    """``--gym-packages`` from the command line only: modules to import name code, and a ``--config``
+    file is not trusted to run code (ValueError when it names some the command line does not)."""
+    given = getattr(args, "gym_packages", None)
+    if given is None and config.get("gym_packages", config.get("gym-packages")):
+        raise ValueError(
+            f"config file {args.config!r}: gym_packages {config.get('gym_packages')!r} names modules to "
+            "import, which runs their code; give --gym-packages on the command line to trust them"
+        )
+    return given
 
 
 def check_controller_env(name: str, env: str) -> None:
