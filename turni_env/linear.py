@@ -31,6 +31,8 @@ def motor_commands(action: Any) -> tuple[float, float]:
         action = np.asarray(action, dtype=np.float64)
     if action.shape != (2,):
         raise ValueError(f"action must have shape (2,) (left, right motor values), got shape {action.shape}")
+    if action.dtype.kind not in "fiub":  # complex: float() would drop the imaginary part silently
+        raise ValueError(f"action must be real numbers, got dtype {action.dtype}: {action.tolist()}")
     y1 = float(action[0])
     y2 = float(action[1])
     if not (math.isfinite(y1) and math.isfinite(y2)):

@@ -131,7 +131,8 @@ def check_setup(
             raise ValueError(f"--hyperparams: {params.algo.upper()} has no parameter {key!r}{hint}")
     for key in ("seed", "device", "verbose"):
         if key in (hyperparams or {}):
-            raise ValueError(f"--hyperparams: {key!r} is set by turni train (use --{key} if it is a flag)")
+            how = "use --seed" if key == "seed" else "the device is cpu, the verbosity fixed"
+            raise ValueError(f"--hyperparams: {key!r} is set by turni train ({how})")
     _probe_agent(cls, params, env_kwargs, hyperparams, model, strategy_params)
 
 

@@ -466,3 +466,33 @@ def test_a_task_failure_without_finished_tasks_does_not_claim_a_kept_file(tmp_pa
         run_tasks(
             example_task, [{"x": 1.0, "seeds": 1, "fail": True}], tmp_path, backend="inline", progress=False
         )
+
+
+def test_complex_actions_are_refused():
+    import gymnasium as gym
+
+    import turni_env  # noqa: F401
+
+    env = gym.make("TurniLinear-v0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action must be real numbers, got dtype complex128"):
+        env.step(np.array([0.5 + 1j, 0.2]))
+
+
+@pytest.mark.parametrize(("key", "hint"), [("device", "the device is cpu"), ("seed", "use --seed")])
+def test_train_hyperparams_set_by_turni_give_a_true_hint(tmp_path, key, hint):
+    pytest.importorskip("stable_baselines3")
+    res = turni(
+        "train",
+        "--env",
+        "TurniLinear-v0",
+        "--steps",
+        "64",
+        "--hyperparams",
+        f"{key}:1",
+        "--out",
+        "t",
+        cwd=tmp_path,
+    )
+    line = one_line_error(res)
+    assert f"{key!r} is set by turni train ({hint}" in line and "--device" not in line
