@@ -68,9 +68,14 @@ class NoiseParams:
             hint = difflib.get_close_matches(str(self.noise), NOISE_KINDS, n=1)
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
             raise ValueError(f"noise must be one of {list(NOISE_KINDS)}, got {self.noise!r}{extra}")
-        if not (isinstance(self.sigma, (int, float)) and math.isfinite(self.sigma) and self.sigma >= 0):
+        number = (int, float)  # not bool (True is an int): sigma=True is a mistake, not 1.0
+        if isinstance(self.sigma, bool) or not (
+            isinstance(self.sigma, number) and math.isfinite(self.sigma) and self.sigma >= 0
+        ):
             raise ValueError(f"sigma must be a finite number >= 0, got {self.sigma!r}")
-        if not (isinstance(self.tau, (int, float)) and math.isfinite(self.tau) and self.tau >= 1):
+        if isinstance(self.tau, bool) or not (
+            isinstance(self.tau, number) and math.isfinite(self.tau) and self.tau >= 1
+        ):
             raise ValueError(
                 f"tau must be a finite number >= 1 (control steps; 1 = white noise), got {self.tau!r}"
             )

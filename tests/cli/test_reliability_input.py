@@ -496,3 +496,14 @@ def test_train_hyperparams_set_by_turni_give_a_true_hint(tmp_path, key, hint):
     )
     line = one_line_error(res)
     assert f"{key!r} is set by turni train ({hint}" in line and "--device" not in line
+
+
+def test_passive_gate_and_boolean_sigma_are_refused(tmp_path):
+    import gymnasium as gym
+
+    import turni_env  # noqa: F401
+
+    line = one_line_error(turni("run", "--strategy", "passive+gate", "--steps", "10", cwd=tmp_path))
+    assert "passive makes none" in line
+    with pytest.raises(ValueError, match="sigma must be a finite number >= 0, got True"):
+        gym.make("TurniLinear-v0", sigma=True)

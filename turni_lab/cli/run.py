@@ -180,6 +180,10 @@ def main(args: argparse.Namespace) -> int:
         strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
         if gate and getattr(args, "gate", None) is False:
             raise ValueError(f"--strategy {strategy}{GATE} and --no-gate contradict each other")
+        if gate and strategy == "passive":
+            raise ValueError(
+                f"--strategy passive{GATE}: +gate gates the active queries, and passive makes none"
+            )
         if gate:
             sp = dataclasses.replace(sp, gate=True)
         learner = check_rule(option(args, config, "learner", "backmodel"))
