@@ -175,7 +175,7 @@ def check_learning_rule(name: str) -> str:
 
 def motors(model: Any, default: int = 2) -> int:
     """The number m of motor values a world model takes (its input minus the sensor part)."""
-    n_act = getattr(model, "n_act", None)
+    n_act = getattr(model, "n_motors", None)
     if n_act is not None:
         return int(n_act)
     n_in = getattr(model, "n_in", None)

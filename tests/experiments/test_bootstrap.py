@@ -51,7 +51,7 @@ def test_plan_covers_learnt_and_fixed_controllers_and_both_envs(tmp_path) -> Non
 def test_figures_cli_knows_the_chapter() -> None:
     cmd = [sys.executable, "-m", "turni_lab", "figures", "--chapter", "bootstrapp", "--out", "x"]
     bad = subprocess.run(cmd, capture_output=True, text=True, timeout=120)
-    assert bad.returncode == 2 and "4, 5, 6, robot, bootstrap, got bootstrapp" in bad.stderr, bad.stderr
+    assert bad.returncode == 2 and "robot, bootstrap, bodies, got bootstrapp" in bad.stderr, bad.stderr
 
 
 def test_plan_has_both_timings_inits_and_models_on_every_robot(tmp_path) -> None:  # noqa: ANN001
