@@ -71,8 +71,21 @@ def test_plan_has_both_timings_inits_and_models_on_every_robot(tmp_path) -> None
     )
 
 
-def test_figures_and_report_from_a_small_run(tmp_path) -> None:  # noqa: ANN001
+def test_figures_and_report_from_a_small_run(tmp_path, monkeypatch) -> None:  # noqa: ANN001
+    """Every figure of the chapter from a tiny run: drawn, no two texts overlapping, panels titled."""
+    from turni_lab.experiments import plotting
     from turni_lab.experiments.runner import run_tasks, task_key
+
+    overlaps: dict[str, list] = {}
+    save = plotting.save
+
+    def checked_save(fig, path, title=None):  # noqa: ANN001, ANN202
+        plotting.finish(fig, title)
+        overlaps[str(path)] = plotting.text_overlaps(fig)
+        assert all(ax.get_title() for ax in fig.axes if ax.get_visible() and ax.has_data()), path
+        return save(fig, path, title)
+
+    monkeypatch.setattr(plotting, "save", checked_save)
 
     runs = tmp_path / "runs"
     full = bootstrap.plan(runs, 2, 200, 200)
@@ -89,6 +102,7 @@ def test_figures_and_report_from_a_small_run(tmp_path) -> None:  # noqa: ANN001
         bootstrap.fig_arena(t, figs, [dn[bootstrap.PHY], "ir_braitenberg_passive_backprop"]),
     ]
     assert all(p.stat().st_size > 10_000 for p in pngs)
+    assert len(overlaps) == 4 and all(v == [] for v in overlaps.values()), overlaps
     report = bootstrap.write_report(tmp_path, t, rows, {"f": pngs[0]}, 2, 100, True, 1.0).read_text()
     assert "reporting seeds 100..101" in report and "chosen on seeds 0..9" in report
     assert "Braitenberg median" in report and report.count("| met |") + report.count("| missed |") == 4
