@@ -9,7 +9,7 @@ agents.behaviour.regime) with a positive lag-1 autocorrelation (not the step-fli
 the same run: the same controller with C and h frozen at C_0 = 0.1 I (``ctrl_eps = ctrl_eps_h = 0``):
 what the initialisation alone gives. Writes a markdown table to stdout.
 
-    nice -n 5 .venv/bin/python scripts/bootstrap_bodies.py 10 20000 > docs/report/bootstrap_bodies.md
+    nice -n 5 .venv/bin/python scripts/bootstrap_bodies.py 10 10000 1 > docs/report/bootstrap_bodies.md
 """
 
 from __future__ import annotations
@@ -62,8 +62,9 @@ def one(cfg: tuple[str, bool, int, int]) -> dict[str, Any]:
 
 if __name__ == "__main__":
     seeds, steps = int(sys.argv[1]), int(sys.argv[2])
+    workers = int(sys.argv[3]) if len(sys.argv) > 3 else 2
     cfgs = [(b, learn, seeds, steps) for b in BODIES for learn in (True, False)]
-    with Pool(2) as pool:
+    with Pool(workers) as pool:
         rows = pool.map(one, cfgs)
     print(
         f"# Homeokinesis on issue 18's bodies (issue 21): seeds {SEED0}..{SEED0 + seeds - 1}, {steps} steps\n"
