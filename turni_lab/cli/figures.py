@@ -17,7 +17,7 @@ CHAPTERS = {
     4: "turni_lab.experiments.chapter4",
     5: "turni_lab.experiments.chapter5",
     6: "turni_lab.experiments.chapter6",
-    "robot": "turni_lab.experiments.robot",  # Fig. 6.1's robot: TurniIR-v0 (issue 10)
+    "robot": "turni_lab.experiments.robot",  # the world-model benchmark: TurniIR-v0, TurniLinear-v0 (19)
     "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
 }
 
@@ -74,11 +74,45 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "20,000 steps per strategy and cell, ~5 min on 2 cores) into OUT/basins. Without it the report "
         "shows the cells already finished there, or says how to run it",
     )
+    robot = parser.add_argument_group("--chapter robot (the world-model benchmark, issue 19)")
+    robot.add_argument("--first-seed", type=int, default=None,
+                       help="first reporting seed (a held-out run is one flag). Default: 0")  # fmt: skip
+    robot.add_argument("--methods", default=None,
+                       help="comma-separated methods, e.g. passive,far@rho=0.2,eps_random@0.1 "
+                       "(default: all)")  # fmt: skip
+    robot.add_argument("--test-sets", default=None,
+                       help="comma-separated test sets of the figures: on_policy, off_policy, jacobian "
+                       "(default: all)")  # fmt: skip
+    robot.add_argument("--probes", type=int, default=None,
+                       help="transitions per test set and seed (default 500; --quick 40)")  # fmt: skip
+    robot.add_argument("--eps", default=None, help="comma-separated extra eps values of eps-random in [0, 1]")
 
 
+ROBOT_OPTIONS = ("first_seed", "methods", "test_sets", "probes", "eps")
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
            "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False), "basins": (bool, False)}  # fmt: skip
+           "sb3": (bool, False), "basins": (bool, False), "first_seed": (int, 0), "methods": (str, None),
+           "test_sets": (str, None), "probes": (int, None), "eps": (str, None)}  # fmt: skip
+
+
+def robot_options(args: argparse.Namespace) -> dict[str, object]:
+    """The robot chapter's options as its main() takes them; UsageError (exit 2) on bad input."""
+    from turni_lab.cli.params import UsageError
+    from turni_lab.experiments.robot import FULL, QUICK, check_options
+
+    def items(text: str | None) -> list[str] | None:
+        return None if text is None else [t.strip() for t in str(text).split(",") if t.strip()]
+
+    eps = items(args.eps)
+    try:
+        eps_values = None if eps is None else [float(e) for e in eps]
+    except ValueError:
+        raise UsageError(f"--eps must be comma-separated numbers in [0, 1], got {args.eps!r}") from None
+    out = {"first_seed": args.first_seed, "methods": items(args.methods), "test_sets": items(args.test_sets),
+           "probes": args.probes, "eps": eps_values}  # fmt: skip
+    seeds = min(args.seeds, int((QUICK if args.quick else FULL)["max_seeds"]))  # robot.main caps them so
+    check_options(**out, seeds=seeds)  # type: ignore[arg-type]
+    return out
 
 
 def main(args: argparse.Namespace) -> int:
@@ -133,6 +167,13 @@ def main(args: argparse.Namespace) -> int:
         if missing := missing_extra():
             print(f"turni figures: error: --sb3: {missing}", file=sys.stderr)
             return 2
+    robot_set = [n for n in ROBOT_OPTIONS if getattr(args, n) not in (None, 0) and args.chapter != "robot"]
+    if robot_set:
+        flag = robot_set[0].replace("_", "-")
+        print(f"turni figures: error: --{flag} is for --chapter robot, got --chapter {args.chapter}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    robot_kwargs = robot_options(args) if args.chapter == "robot" else {}
     name = CHAPTERS[args.chapter]
     try:
         module = importlib.import_module(name)
@@ -153,7 +194,7 @@ def main(args: argparse.Namespace) -> int:
     if args.chapter in (4, 5):
         kwargs.update(finished_only=args.finished_only)
     else:
-        kwargs.update(sb3=args.sb3)
+        kwargs.update(sb3=args.sb3, **robot_kwargs)
         if args.chapter == 6:
             kwargs.update(basins=args.basins)
     try:

@@ -24,18 +24,24 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from agents.storage import write_text
 from turni_lab.experiments import wmbench as wm
 
-FULL = {"steps": 5000, "n_probe": 1000, "max_seeds": 5}
-QUICK = {"steps": 300, "n_probe": 60, "max_seeds": 2}
+QUICK_NOTE = " --quick (a smoke run: the numbers test nothing)"
+FULL = {"steps": 3000, "n_probe": 500, "max_seeds": 5, "offline_iter": wm.OFFLINE_ITER, "grid": 12}
+QUICK = {"steps": 200, "n_probe": 40, "max_seeds": 1, "offline_iter": 30, "grid": 2}
+QUICK_SETTINGS = ("TurniIR-v0", "TurniLinear-v0")
+QUICK_METHODS = ("passive", "far", "eps_random@0.1")
 
 
-def check_options(methods: list[str] | None = None, test_sets: list[str] | None = None,
-                  probes: int | None = None, eps: list[float] | None = None, first_seed: int = 0,
-                  seeds: int = 5) -> None:  # fmt: skip
+def check_options(
+    methods: list[str] | None = None,
+    test_sets: list[str] | None = None,
+    probes: int | None = None,
+    eps: list[float] | None = None,
+    first_seed: int = 0,
+    seeds: int = 5,
+) -> None:
     """Bad input as a UsageError (one line, exit 2) before any work."""
     import difflib
 
@@ -60,8 +66,10 @@ def check_options(methods: list[str] | None = None, test_sets: list[str] | None 
         raise UsageError(f"--first-seed must be an integer >= 0, got {first_seed!r}")
     overlap = sorted(set(range(first_seed, first_seed + seeds)) & set(wm.TUNE_SEEDS))
     if overlap:
-        raise UsageError(f"--first-seed {first_seed}: reporting seeds {overlap} are tuning seeds "
-                         f"{list(wm.TUNE_SEEDS)}; choose seeds disjoint from them")  # fmt: skip
+        raise UsageError(
+            f"--first-seed {first_seed}: reporting seeds {overlap} are tuning seeds "
+            f"{list(wm.TUNE_SEEDS)}; choose seeds disjoint from them"
+        )
 
 
 def split(rows: list[dict[str, Any]], phase: str) -> dict[str, list[dict[str, Any]]]:
@@ -73,10 +81,20 @@ def split(rows: list[dict[str, Any]], phase: str) -> dict[str, list[dict[str, An
     return out
 
 
-def main(out_dir: Path, quick: bool = False, seeds: int = 5, backend: str = "process",
-         workers: int | None = None, first_seed: int = 0, methods: list[str] | None = None,
-         test_sets: list[str] | None = None, probes: int | None = None, eps: list[float] | None = None,
-         settings: list[str] | None = None, **_: Any) -> Path:  # fmt: skip
+def main(
+    out_dir: Path,
+    quick: bool = False,
+    seeds: int = 5,
+    backend: str = "process",
+    workers: int | None = None,
+    first_seed: int = 0,
+    methods: list[str] | None = None,
+    test_sets: list[str] | None = None,
+    probes: int | None = None,
+    eps: list[float] | None = None,
+    settings: list[str] | None = None,
+    **_: Any,
+) -> Path:
     """Run the three phases (resumably), write benchmark.json, the figures and ``OUT/report.md``."""
     from turni_lab.experiments.runner import run_tasks
 
@@ -85,34 +103,41 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 5, backend: str = "pro
     check_options(methods, test_sets, probes, eps, first_seed, seeds)
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
-    steps, n_probe = size["steps"], int(probes or size["n_probe"])
-    settings = list(settings or wm.SETTINGS)
+    steps, n_probe, iters = size["steps"], int(probes or size["n_probe"]), size["offline_iter"]
+    settings = list(settings or (QUICK_SETTINGS if quick else wm.SETTINGS))
     report_seeds = list(range(first_seed, first_seed + seeds))
     tune_seeds = list(wm.TUNE_SEEDS[:1] if quick else wm.TUNE_SEEDS)
-    method_list = wm.methods_of(methods)
-    if eps:
-        method_list += [wm.method_name("eps_random", e) for e in eps]
-    method_list = list(dict.fromkeys(method_list))
+    if quick and methods is None:
+        methods = list(QUICK_METHODS)
+    extra = [wm.method_name("eps_random", e) for e in eps or []]
+    method_list = {
+        s: list(dict.fromkeys(wm.methods_of(methods, s in wm.SHORT_LIST) + extra)) for s in settings
+    }
     start = time.perf_counter()
 
     def run(tasks: list[dict[str, Any]], desc: str) -> list[dict[str, Any]]:
         return run_tasks(wm.run_config, tasks, out / "runs", backend=backend, workers=workers, desc=desc)
 
+    def job(s: str, method: str, model: dict[str, Any], phase: str) -> dict[str, Any]:
+        seeds_of = tune_seeds if phase == "tuning" else report_seeds
+        return wm.task(s, method, seeds_of, steps, n_probe, model, phase, iters)
+
     tuned = sorted(set(wm.TUNE_SETTING[s] for s in settings))
-    tune_rows = run([wm.task(s, "passive", tune_seeds, steps, n_probe, m, "tuning")
-                     for s in tuned for m in wm.tuning_grid(s)], "robot: tuning (passive)")  # fmt: skip
+    grid = [(s, m) for s in tuned for m in wm.tuning_grid(s)[: size["grid"]]]
+    tune_rows = run([job(s, "passive", m, "tuning") for s, m in grid], "robot: tuning (passive)")
     chosen = {s: wm.choose_model(split(tune_rows, "tuning")[s]) for s in tuned}
     model = {s: chosen[wm.TUNE_SETTING[s]][0] for s in settings}
-    tasks = [wm.task(s, m, report_seeds, steps, n_probe, model[s], "methods") for s in settings
-             for m in method_list]  # fmt: skip
-    tasks += [wm.task(s, "passive", report_seeds, steps, n_probe, wm.THESIS_MODEL, "thesis") for s in settings]
+    tasks = [job(s, m, model[s], "methods") for s in settings for m in method_list[s]]
+    tasks += [job(s, "passive", wm.THESIS_MODEL, "thesis") for s in settings]
     rows = run(tasks, "robot: methods")
     stats = {s: wm.summarise(r) for s, r in split(rows, "methods").items()}
     matched = []
     for s in settings:
-        done = {wm.parse_method(m)[1] for m in stats[s] if m.startswith("eps_random")}
-        matched += [wm.task(s, wm.method_name("eps_random", e), report_seeds, steps, n_probe, model[s], "methods")
-                    for e in wm.matched_eps(stats[s], done)]  # fmt: skip
+        done = {float(wm.parse_method(m)[1] or 0.0) for m in stats[s] if m.startswith("eps_random")}
+        matched += [
+            job(s, wm.method_name("eps_random", e), model[s], "methods")
+            for e in wm.matched_eps(stats[s], done)
+        ]
     if matched:
         rows += run(matched, "robot: eps-random at matched behaviour")
         stats = {s: wm.summarise(r) for s, r in split(rows, "methods").items()}
@@ -120,18 +145,35 @@ def main(out_dir: Path, quick: bool = False, seeds: int = 5, backend: str = "pro
     wall = time.perf_counter() - start
     bench = wm.benchmark(stats)
     write_text(out / "benchmark.json", json.dumps(bench, indent=1, allow_nan=False) + "\n")
-    figures = {s: pareto_figure(s, stats[s], out / "figures" / f"pareto-{s.replace('/', '-')}.png")
-               for s in settings}  # fmt: skip
-    info = {"seeds": report_seeds, "tune_seeds": tune_seeds, "steps": steps, "n_probe": n_probe,
-            "quick": quick, "wall": wall}  # fmt: skip
+    shown = [e for e in ERRORS if test_sets is None or e[0] in test_sets]
+    figures = {
+        s: pareto_figure(s, stats[s], out / "figures" / f"pareto-{s.replace('/', '-')}.png", shown)
+        for s in settings
+    }
+    info = {
+        "seeds": report_seeds,
+        "tune_seeds": tune_seeds,
+        "steps": steps,
+        "n_probe": n_probe,
+        "quick": quick,
+        "wall": wall,
+    }
     return write_report(out, stats, thesis, chosen, figures, info)
 
 
 # -- figure ---------------------------------------------------------------------------------------------
-ERRORS = (("on_policy", "on-policy MSE"), ("off_policy", "off-policy MSE"),
-          ("jacobian", "motor Jacobian error (relative)"))  # fmt: skip
-COLOURS = {"middle": "tab:purple", "far": "tab:red", "farlimit": "tab:orange", "faradapt": "tab:green",
-           "eps_random": "tab:grey"}  # fmt: skip
+ERRORS = (
+    ("on_policy", "on-policy MSE"),
+    ("off_policy", "off-policy MSE"),
+    ("jacobian", "motor Jacobian error (relative)"),
+)
+COLOURS = {
+    "middle": "tab:purple",
+    "far": "tab:red",
+    "farlimit": "tab:orange",
+    "faradapt": "tab:green",
+    "eps_random": "tab:grey",
+}
 
 
 def curves(stats: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
@@ -146,7 +188,9 @@ def curves(stats: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
     return {k: sorted(v, key=lambda m: stats[m]["own_steps"]) for k, v in out.items()}
 
 
-def pareto_figure(setting: str, stats: dict[str, dict[str, Any]], path: Path) -> Path:
+def pareto_figure(
+    setting: str, stats: dict[str, dict[str, Any]], path: Path, errors: list[tuple[str, str]] | None = None
+) -> Path:
     """Error on each test set against own steps kept (and contact-free distance, on the robots)."""
     from agents.storage import atomic_write
     from turni_lab.experiments.plotting import new_figure, pyplot
@@ -154,17 +198,24 @@ def pareto_figure(setting: str, stats: dict[str, dict[str, Any]], path: Path) ->
     xs = [("own_steps", "own steps kept (fraction of the controller's commands)")]
     if stats.get("passive", {}).get("distance_free_per_1000") is not None:
         xs.append(("distance_free_per_1000", "contact-free distance (m per 1000 steps)"))
-    fig, axes = new_figure(len(ERRORS), len(xs), width=4.0, height=2.8)
+    errors = list(ERRORS) if errors is None else errors
+    fig, axes = new_figure(len(errors), len(xs), width=4.0, height=2.8)
     lines = curves(stats)
-    for i, (test, ylabel) in enumerate(ERRORS):
+    for i, (test, ylabel) in enumerate(errors):
         key = f"online_{test}"
         for j, (xk, xlabel) in enumerate(xs):
             ax = axes[i, j]
             for kind, ms in lines.items():
                 pts = [(stats[m][xk], stats[m][key]) for m in ms if stats[m][key] is not None]
                 if pts:
-                    ax.plot(*zip(*pts, strict=True), "o-" if kind != "eps_random" else "s--", ms=3, lw=1,
-                            color=COLOURS[kind], label=kind.replace("_", "-"))  # fmt: skip
+                    ax.plot(
+                        *zip(*pts, strict=True),
+                        "o-" if kind != "eps_random" else "s--",
+                        ms=3,
+                        lw=1,
+                        color=COLOURS[kind],
+                        label=kind.replace("_", "-"),
+                    )
             if "passive" in stats and stats["passive"][key] is not None:
                 p = stats["passive"]
                 ax.plot(p[xk], p[key], "*", ms=10, color="tab:blue", label="passive", zorder=5)
@@ -172,25 +223,32 @@ def pareto_figure(setting: str, stats: dict[str, dict[str, Any]], path: Path) ->
                 if p[f"no_change_{test}"] is not None and test != "jacobian":
                     ax.axhline(p[f"no_change_{test}"], color="black", ls="--", lw=0.8, label="no change")
                 if p[f"offline_{test}"] is not None:
-                    ax.axhline(p[f"offline_{test}"], color="tab:cyan", ls="-.", lw=0.8,
-                               label="offline fit, passive data")  # fmt: skip
+                    ax.axhline(
+                        p[f"offline_{test}"],
+                        color="tab:cyan",
+                        ls="-.",
+                        lw=0.8,
+                        label="offline fit, passive data",
+                    )
             if xk == "own_steps":
                 ax.axvline(0.8, color="black", ls=":", lw=0.6)
             ax.set_yscale("log")
             ax.set_xlabel(xlabel, fontsize=7)
             ax.set_ylabel(ylabel, fontsize=7)
-            ax.tick_params(labelsize=6)
+            ax.tick_params(which="both", labelsize=6)
             ax.set_title(f"{ylabel} against {xlabel.split(' (')[0]}", fontsize=7)
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="center right", fontsize=6, frameon=False)
-    fig.suptitle(f"{setting}: world-model error against behaviour kept (online model, mean over seeds)",
-                 fontsize=8)  # fmt: skip
+    fig.suptitle(
+        f"{setting}: world-model error against behaviour kept (online model, mean over seeds)", fontsize=8
+    )
     legend_share = 1.7 / (4.0 * len(xs) + 1.7)  # inches of the legend column over the figure's width
-    fig.set_size_inches(4.0 * len(xs) + 1.7, 2.8 * len(ERRORS))
-    fig.tight_layout(rect=(0.0, 0.0, 1.0 - legend_share, 0.97))
+    fig.set_size_inches(4.0 * len(xs) + 1.7, 2.8 * len(errors))
+    # fixed margins (tight_layout measures every log-axis label: seconds per figure on a loaded machine)
+    fig.subplots_adjust(left=0.1, right=0.97 - legend_share, bottom=0.07, top=0.93, hspace=0.55, wspace=0.3)
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
-        fig.savefig(fh, dpi=150, format="png")
+        fig.savefig(fh, dpi=120, format="png")
     pyplot().close(fig)
     return path
 
@@ -209,7 +267,7 @@ def research_check(stats: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
     off-policy or Jacobian error <= 0.5 x passive's; and >= 1.5 x better than eps-random at eps = its
     measured active fraction on that measure."""
     p = stats.get("passive")
-    out = []
+    out: list[dict[str, Any]] = []
     if p is None:
         return out
     for m, s in stats.items():
@@ -222,49 +280,67 @@ def research_check(stats: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
             k = f"online_{test}"
             row[f"{test}_vs_passive"] = _ratio(s[k], p[k])
             row[f"{test}_eps_over_strategy"] = _ratio(e[k], s[k]) if e is not None else None
-            ok = (s["own_steps"] >= 0.8 and row[f"{test}_vs_passive"] is not None
-                  and row[f"{test}_vs_passive"] <= 0.5 and (row[f"{test}_eps_over_strategy"] or 0) >= 1.5)  # fmt: skip
+            ok = (
+                s["own_steps"] >= 0.8
+                and row[f"{test}_vs_passive"] is not None
+                and row[f"{test}_vs_passive"] <= 0.5
+                and (row[f"{test}_eps_over_strategy"] or 0) >= 1.5
+            )
             row["met"] = row["met"] or ok
         out.append(row)
     return out
 
 
-def write_report(out: Path, stats: dict[str, dict[str, dict[str, Any]]], thesis: dict[str, dict[str, Any]],
-                 chosen: dict[str, tuple[dict[str, Any], list[tuple[dict[str, Any], float]]]],
-                 figures: dict[str, Path], info: dict[str, Any]) -> Path:  # fmt: skip
+def write_report(
+    out: Path,
+    stats: dict[str, dict[str, dict[str, Any]]],
+    thesis: dict[str, dict[str, Any]],
+    chosen: dict[str, tuple[dict[str, Any], list[tuple[dict[str, Any], float]]]],
+    figures: dict[str, Path],
+    info: dict[str, Any],
+) -> Path:
     seeds, tune = info["seeds"], info["tune_seeds"]
     lines = [
         "# The robot chapter: does active learning buy a better world model for the behaviour given up?",
         "",
-        f"Generated by `turni figures --chapter robot`{' --quick (a smoke run: the numbers test nothing)' if info['quick'] else ''}. "
-        f"Reporting seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} per method), tuning seeds {', '.join(map(str, tune))} "
-        f"(passive runs only); {info['steps']} steps a run; test sets of {info['n_probe']} noise-free transitions "
-        f"per seed from env seeds the runs did not use. Wall time of this invocation {info['wall']:.0f} s "
+        f"Generated by `turni figures --chapter robot`{QUICK_NOTE if info['quick'] else ''}. "
+        f"Reporting seeds {seeds[0]}-{seeds[-1]} ({len(seeds)} per method), tuning seeds "
+        f"{', '.join(map(str, tune))} (passive runs only); {info['steps']} steps a run; test sets of "
+        f"{info['n_probe']} noise-free transitions per seed from env seeds the runs did not use. "
+        f"Wall time of this invocation {info['wall']:.0f} s "
         "(finished tasks are reused from OUT/runs). Numbers: mean over seeds.",
         "",
-        "Test sets: **on-policy**, the restricted controller's own transitions; **off-policy**, states of the "
-        f"controller's runs with a uniform command applied every {wm.OFF_EVERY}th step; **Jacobian**, the "
-        "relative error |J_hat - J|_F / |J|_F of the motor block d x_hat_wheels / d y at the off-policy "
+        "Test sets: **on-policy**, the restricted controller's own transitions; **off-policy**, states of "
+        f"the controller's runs with a uniform command applied every {wm.OFF_EVERY}th step; **Jacobian**, "
+        "the relative error |J_hat - J|_F / |J|_F of the motor block d x_hat_wheels / d y at the off-policy "
         "inputs (contact-free, outside the dead band) against the truth: TurniLinear-v0's A, TurniIR-v0's "
         "diag(g)(1 - m)/(1 - d) (wheel gains, motor lag, dead band). The thesis's det is the determinant "
         "of that motor Jacobian at the loop's own input: it belongs to the Jacobian test taken on-policy. "
         "Predictors: **online** (the loop's model after the run), **offline** (the same architecture fitted "
-        f"offline on the run's own data, full-batch L-BFGS, <= {wm.OFFLINE_ITER} iterations), **ridge** (linear "
-        "least squares with a bias on the run's data), **zero**, **no change** (x_hat_{t+1} = x_t).",
+        f"offline on the run's own data, full-batch L-BFGS, <= {wm.OFFLINE_ITER} iterations), **ridge** "
+        "(linear least squares with a bias on the run's data), **zero**, **no change** (x_hat_{t+1} = x_t).",
         "",
         "## The learner, tuned on passive runs only",
         "",
     ]
-    for s, (best, table) in chosen.items():
-        lines += [f"{s}, passive, seeds {', '.join(map(str, tune))}: online on-policy MSE per model "
-                  "(chosen: the first row; frozen for every method and seed)", "",
-                  "| eta | damping | residual (Δx, skip path) | on-policy MSE |", "|---|---|---|---|"]  # fmt: skip
+    for s, (_, table) in chosen.items():
+        lines += [
+            f"{s}, passive, seeds {', '.join(map(str, tune))}: online on-policy MSE per model "
+            "(chosen: the first row; frozen for every method and seed)",
+            "",
+            "| eta | damping | residual (Δx, skip path) | on-policy MSE |",
+            "|---|---|---|---|",
+        ]
         lines += [f"| {m['eta']:g} | {m['damping']:g} | {m['residual']} | {v:.3g} |" for m, v in table]
         lines.append("")
-    lines += ["On the reporting seeds, passive: the thesis's model (eta 0.1, damping 0.001, no skip path) "
-              "against the tuned one, with the baselines (on-policy MSE):", "",
-              "| setting | no change | thesis model, online | tuned model, online | offline fit | ridge "
-              "| no change / tuned online | tuned online / offline |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines += [
+        "On the reporting seeds, passive: the thesis's model (eta 0.1, damping 0.001, no skip path) "
+        "against the tuned one, with the baselines (on-policy MSE):",
+        "",
+        "| setting | no change | thesis model, online | tuned model, online | offline fit | ridge "
+        "| no change / tuned online | tuned online / offline |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for s, st in stats.items():
         p, t = st.get("passive"), thesis.get(s)
         if p is None:
@@ -277,31 +353,43 @@ def write_report(out: Path, stats: dict[str, dict[str, dict[str, Any]]], thesis:
         )
     lines += ["", "## Targets", ""] + target_lines(stats)
     for s, st in stats.items():
-        lines += ["", f"## {s} (controller: {wm.SETTINGS[s].controller})", "",
-                  "| method | own steps | contacts/1000 | contact-free m/1000 | on-policy: online | offline | ridge "
-                  "| off-policy: online | offline | Jacobian: online | offline |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "",
+            f"## {s} (controller: {wm.SETTINGS[s].controller})",
+            "",
+            "| method | own steps | contacts/1000 | contact-free m/1000 | on-policy: online | offline "
+            "| ridge | off-policy: online | offline | Jacobian: online | offline |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         p = st.get("passive")
         if p is not None:
             for b in ("zero", "no_change"):
-                lines.append(f"| *{b.replace('_', ' ')}* | | | | {_f(p[f'{b}_on_policy'])} | | | "
-                             f"{_f(p[f'{b}_off_policy'])} | | {_f(p[f'{b}_jacobian'])} | |")  # fmt: skip
+                lines.append(
+                    f"| *{b.replace('_', ' ')}* | | | | {_f(p[f'{b}_on_policy'])} | | | "
+                    f"{_f(p[f'{b}_off_policy'])} | | {_f(p[f'{b}_jacobian'])} | |"
+                )
         for m, v in st.items():
             lines.append(
-                f"| {m} | {_f(v['own_steps'])} | {_f(v['contacts_per_1000'])} | {_f(v['distance_free_per_1000'])} "
-                f"| {_f(v['online_on_policy'])} | {_f(v['offline_on_policy'])} | {_f(v['ridge_on_policy'])} "
+                f"| {m} | {_f(v['own_steps'])} | {_f(v['contacts_per_1000'])} "
+                f"| {_f(v['distance_free_per_1000'])} | {_f(v['online_on_policy'])} "
+                f"| {_f(v['offline_on_policy'])} | {_f(v['ridge_on_policy'])} "
                 f"| {_f(v['online_off_policy'])} | {_f(v['offline_off_policy'])} "
                 f"| {_f(v['online_jacobian'])} | {_f(v['offline_jacobian'])} |"
             )
         lines += ["", f"![{s}: error against behaviour kept]({figures[s].relative_to(out)})", ""]
-        lines += ["Research target per strategy configuration (own steps >= 0.8; error <= 0.5 x passive; "
-                  ">= 1.5 x better than eps-random at eps = its active fraction):", "",
-                  "| method | own steps | eps | off-policy / passive | eps-random / it | Jacobian / passive "
-                  "| eps-random / it | met |", "|---|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "Research target per strategy configuration (own steps >= 0.8; error <= 0.5 x passive; "
+            ">= 1.5 x better than eps-random at eps = its active fraction):",
+            "",
+            "| method | own steps | eps | off-policy / passive | eps-random / it | Jacobian / passive "
+            "| eps-random / it | met |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in research_check(st):
             lines.append(
-                f"| {r['method']} | {_f(r['own_steps'])} | {r['eps']:g} | {_f(r['off_policy_vs_passive'], 2)} "
-                f"| {_f(r['off_policy_eps_over_strategy'], 2)} | {_f(r['jacobian_vs_passive'], 2)} "
+                f"| {r['method']} | {_f(r['own_steps'])} | {r['eps']:g} "
+                f"| {_f(r['off_policy_vs_passive'], 2)} | {_f(r['off_policy_eps_over_strategy'], 2)} "
+                f"| {_f(r['jacobian_vs_passive'], 2)} "
                 f"| {_f(r['jacobian_eps_over_strategy'], 2)} | {'**yes**' if r['met'] else 'no'} |"
             )
     path = out / "report.md"
@@ -323,6 +411,8 @@ def target_lines(stats: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
         )
     for s, st in stats.items():
         met = [r["method"] for r in research_check(st) if r["met"]]
-        lines.append(f"- Research target on {s}: " + (f"met by {', '.join(met)}." if met else
-                     "no strategy configuration meets it (table below)."))  # fmt: skip
+        lines.append(
+            f"- Research target on {s}: "
+            + (f"met by {', '.join(met)}." if met else "no strategy configuration meets it (table below).")
+        )
     return lines

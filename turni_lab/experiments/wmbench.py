@@ -55,6 +55,7 @@ class Setting(NamedTuple):
     n_obs: int
 
 
+SHORT_LIST = ("TurniIR-v0/turni-avoid",)  # settings run with the short method list (the time budget)
 SETTINGS: dict[str, Setting] = {
     "TurniIR-v0": Setting("TurniIR-v0", "braitenberg", 8, "action+obs", 10),
     "TurniIR-v0/turni-avoid": Setting("TurniIR-v0", "turni-avoid", 8, "action+obs", 10),
@@ -118,14 +119,19 @@ def test_sets(setting: str, seed: int, n: int) -> dict[str, TestSet]:
     """The seed's ``on_policy`` and ``off_policy`` test sets of ``setting`` (module docstring)."""
     s = SETTINGS[setting]
     out = {}
-    for name, world_seed, every in (("on_policy", TEST_SEED + seed, 0), ("off_policy", 2 * TEST_SEED + seed,
-                                                                       OFF_EVERY)):  # fmt: skip
+    for name, world_seed, every in (
+        ("on_policy", TEST_SEED + seed, 0),
+        ("off_policy", 2 * TEST_SEED + seed, OFF_EVERY),
+    ):
         world, controller = _world(s.env), make_controller(s.controller)
         rng = np.random.default_rng([int(seed), 5])
         dead = world.envs[0].params.dead_band if s.env == "TurniIR-v0" else 0.0
         x = world.reset([world_seed]).astype(np.float64)
         contact = bool(getattr(world, "contact", [False])[0])
-        Y, X, XN, F = [], [], [], []
+        Y: list[np.ndarray] = []
+        X: list[np.ndarray] = []
+        XN: list[np.ndarray] = []
+        F: list[bool] = []
         t = 0
         while len(Y) < n:
             y = np.clip(np.asarray(controller(t, x.astype(np.float32)), np.float64), -1.0, 1.0)
@@ -136,7 +142,9 @@ def test_sets(setting: str, seed: int, n: int) -> dict[str, TestSet]:
             x_next = obs.astype(np.float64)
             after = bool(getattr(world, "contact", [False])[0])
             if take:
-                Y.append(y[0]), X.append(x[0]), XN.append(x_next[0])
+                Y.append(y[0])
+                X.append(x[0])
+                XN.append(x_next[0])
                 F.append(not contact and not after and bool(np.all(np.abs(y[0]) > dead + 0.01)))
             x, contact, t = x_next, after, t + 1
         out[name] = TestSet(np.array(Y), np.array(X), np.array(XN), np.array(F))
@@ -162,11 +170,13 @@ def ridge_fit(U: np.ndarray, T: np.ndarray) -> Any:
     return lambda V: np.concatenate((V, np.ones((len(V), 1))), axis=1) @ W
 
 
-def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed: int,
-                iters: int = OFFLINE_ITER) -> Any:  # fmt: skip
+def offline_fit(
+    U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed: int, iters: int = OFFLINE_ITER
+) -> Any:
     """The online model's architecture fitted offline: a tanh MLP n_in-hidden-n_out with biases (or the
     linear model without bias for hidden 0), plus the identity skip path with ``residual``; full-batch
-    L-BFGS (torch.optim.LBFGS, strong Wolfe line search) for at most ``iters`` iterations, on U (N, n_in) -> T (N, n_out). Returns f(U)."""
+    L-BFGS (torch.optim.LBFGS, strong Wolfe line search) for at most ``iters`` iterations, on
+    U (N, n_in) -> T (N, n_out). Returns f(U)."""
     try:
         import torch
     except ImportError as err:  # pragma: no cover - torch comes with make setup
@@ -177,7 +187,9 @@ def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed:
     net: Any = (
         torch.nn.Linear(n_in, n_out, bias=False)
         if hidden == 0
-        else torch.nn.Sequential(torch.nn.Linear(n_in, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, n_out))
+        else torch.nn.Sequential(
+            torch.nn.Linear(n_in, hidden), torch.nn.Tanh(), torch.nn.Linear(hidden, n_out)
+        )
     )
     net = net.double()
     with torch.no_grad():  # the online model's init (ModelParams.init 0.1): unexcited directions stay small
@@ -185,8 +197,15 @@ def offline_fit(U: np.ndarray, T: np.ndarray, hidden: int, residual: bool, seed:
             w.uniform_(-OFFLINE_INIT, OFFLINE_INIT)
     u, t = torch.from_numpy(np.ascontiguousarray(U)), torch.from_numpy(np.ascontiguousarray(T))
     skip = u[:, 2 : 2 + n_out] if residual else 0.0
-    opt = torch.optim.LBFGS(net.parameters(), lr=1.0, max_iter=int(iters), tolerance_grad=1e-10,
-                            tolerance_change=1e-14, history_size=20, line_search_fn="strong_wolfe")  # fmt: skip
+    opt = torch.optim.LBFGS(
+        net.parameters(),
+        lr=1.0,
+        max_iter=int(iters),
+        tolerance_grad=1e-10,
+        tolerance_change=1e-14,
+        history_size=20,
+        line_search_fn="strong_wolfe",
+    )
 
     def closure() -> Any:
         opt.zero_grad()
@@ -247,7 +266,7 @@ STRATEGY_SWEEPS: dict[str, tuple[str, tuple[float, ...]]] = {  # each strategy's
     "middle": ("alpha", (0.1, 0.5)),
     "far": ("rho", (0.05, 0.1, 0.2, 0.4)),
     "farlimit": ("limit", (2, 10)),
-    "faradapt": ("beta", (0.001, 0.01, 0.1)),
+    "faradapt": ("beta", (0.01, 0.1)),
 }
 EPS_SWEEP = (0.05, 0.1, 0.2, 0.5)
 MATCH_STEP = 0.02  # eps at matched behaviour: the active fraction rounded to this grid
@@ -317,13 +336,28 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
     if eps is not None:
         controller = EpsRandom(controller, eps, seeds, steps)
     strategy = "passive" if eps is not None else kind
-    sp = StrategyParams(**{STRATEGY_SWEEPS[kind][0]: type(DEFAULTS[STRATEGY_SWEEPS[kind][0]])(value)}) if (
-        kind in STRATEGY_SWEEPS) else StrategyParams()  # fmt: skip
+    sp = (
+        StrategyParams(**{STRATEGY_SWEEPS[kind][0]: type(DEFAULTS[STRATEGY_SWEEPS[kind][0]])(value)})  # type: ignore[arg-type]
+        if (kind in STRATEGY_SWEEPS)
+        else StrategyParams()
+    )
     m = task["model"]
-    mp = ModelParams(hidden=s.hidden, model_inputs=s.model_inputs, eta=float(m["eta"]),
-                     damping=float(m["damping"]), residual=bool(m["residual"]))  # fmt: skip
-    loop = build_loop(s.env, controller, [strategy] * len(seeds), ["backmodel"] * len(seeds), seeds,
-                      strategy_params=sp, model_params=mp)  # fmt: skip
+    mp = ModelParams(
+        hidden=s.hidden,
+        model_inputs=s.model_inputs,
+        eta=float(m["eta"]),
+        damping=float(m["damping"]),
+        residual=bool(m["residual"]),
+    )
+    loop = build_loop(
+        s.env,
+        controller,
+        [strategy] * len(seeds),
+        ["backmodel"] * len(seeds),
+        seeds,
+        strategy_params=sp,
+        model_params=mp,
+    )
     loop.record_sensors = True
     x0 = loop.obs.copy()
     trace = loop.run(steps, fast=False)
@@ -331,7 +365,9 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
     X = np.concatenate((x0[None], X_next[:-1]), axis=0)  # x_t
     Y = np.asarray(trace.y, np.float64)
     J = true_jacobian(task["setting"])
-    own = 1.0 - (controller.replaced.mean(axis=0) if eps is not None else np.asarray(trace.active).mean(axis=0))
+    own = 1.0 - (
+        controller.replaced.mean(axis=0) if eps is not None else np.asarray(trace.active).mean(axis=0)
+    )
     rows = []
     for r, seed in enumerate(seeds):
         sets = test_sets(task["setting"], seed, n)
@@ -339,12 +375,16 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
         preds = {
             "online": lambda V, r=r: loop.model.predict(np.broadcast_to(V, (len(seeds), *V.shape)))[r],
             "ridge": ridge_fit(U, X_next[:, r]),
-            "offline": offline_fit(U, X_next[:, r], s.hidden, mp.residual, seed,
-                                   int(task.get("offline_iter", OFFLINE_ITER))),
+            "offline": offline_fit(
+                U, X_next[:, r], s.hidden, mp.residual, seed, int(task.get("offline_iter", OFFLINE_ITER))
+            ),
             "zero": zero_predictor(s.n_obs),
         }
-        row: dict[str, Any] = {"seed": seed, "own_steps": float(own[r]),
-                               "finite": bool(loop.model.finite()[r])}  # fmt: skip
+        row: dict[str, Any] = {
+            "seed": seed,
+            "own_steps": float(own[r]),
+            "finite": bool(loop.model.finite()[r]),
+        }
         for p, f in preds.items():
             for test, v in evaluate(f, sets, s.model_inputs, J).items():
                 row[f"{p}_{test}"] = v
@@ -365,7 +405,10 @@ def behaviour(trace: Any, r: int) -> dict[str, float | None]:
     step = np.sqrt(np.sum(np.diff(xy, axis=0) ** 2, axis=-1))
     free = ~contact[1:] & ~contact[:-1]
     onsets = int((contact[1:] & ~contact[:-1]).sum() + contact[0])
-    return {"contacts_per_1000": onsets * 1000.0 / S, "distance_free_per_1000": float((step * free).sum() * 1000.0 / S)}
+    return {
+        "contacts_per_1000": onsets * 1000.0 / S,
+        "distance_free_per_1000": float((step * free).sum() * 1000.0 / S),
+    }
 
 
 # -- the plan: tuning (passive only, its own seeds), the methods, eps-random at matched behaviour -----------
@@ -382,20 +425,43 @@ def tuning_grid(setting: str) -> list[dict[str, Any]]:
     return [{"eta": e, "damping": d, "residual": r} for r in residual for d in TUNE_DAMPING for e in TUNE_ETA]
 
 
-def task(setting: str, method: str, seeds: list[int], steps: int, n_probe: int, model: dict[str, Any],
-         phase: str, offline_iter: int = OFFLINE_ITER) -> dict[str, Any]:  # fmt: skip
-    return {"experiment": "wmbench", "version": 1, "setting": setting, "method": method, "seeds": list(seeds),
-            "steps": steps, "n_probe": n_probe, "model": dict(model), "phase": phase, "offline_iter": offline_iter,
-            "label": f"{phase}:{setting}:{method}"}  # fmt: skip
+def task(
+    setting: str,
+    method: str,
+    seeds: list[int],
+    steps: int,
+    n_probe: int,
+    model: dict[str, Any],
+    phase: str,
+    offline_iter: int = OFFLINE_ITER,
+) -> dict[str, Any]:
+    return {
+        "experiment": "wmbench",
+        "version": 1,
+        "setting": setting,
+        "method": method,
+        "seeds": list(seeds),
+        "steps": steps,
+        "n_probe": n_probe,
+        "model": dict(model),
+        "phase": phase,
+        "offline_iter": offline_iter,
+        "label": f"{phase}:{setting}:{method}",
+    }
 
 
-def methods_of(names: list[str] | None) -> list[str]:
-    """The methods of a run: ``names`` (checked) or every strategy's sweep, the eps sweep and random."""
+SHORT = ("far",)  # the strategy swept on a setting's short list (the others at their defaults only)
+
+
+def methods_of(names: list[str] | None, short: bool = False) -> list[str]:
+    """The methods of a run: ``names`` (checked) or every strategy's sweep (``short``: FAR's sweep and
+    the others' defaults), the eps sweep and random."""
     if names is not None:
         return [method_name(*parse_method(n)) for n in names]
     out = ["passive"]
-    for kind, (_, values) in STRATEGY_SWEEPS.items():
-        out += [method_name(kind, v) for v in values]
+    for kind, (param, values) in STRATEGY_SWEEPS.items():
+        swept = values if kind in SHORT or not short else (DEFAULTS[param],)
+        out += [method_name(kind, v) for v in swept if not (kind == "middle" and short)]
     return out + [method_name("eps_random", e) for e in EPS_SWEEP] + ["random"]
 
 
@@ -451,12 +517,16 @@ def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
 def benchmark_entry(s: dict[str, Any], predictor: str = "online") -> dict[str, Any]:
     """One method's entry of benchmark.json (the issue's schema)."""
     return {
-        "on_policy_mse": s[f"{predictor}_on_policy"], "off_policy_mse": s[f"{predictor}_off_policy"],
-        "jacobian_error": s[f"{predictor}_jacobian"], "own_steps": s["own_steps"],
-        "contacts_per_1000": s["contacts_per_1000"], "distance_free_per_1000": s["distance_free_per_1000"],
-        "offline_fit_mse": s["offline_on_policy"], "offline_ridge_mse": s["ridge_on_policy"],
+        "on_policy_mse": s[f"{predictor}_on_policy"],
+        "off_policy_mse": s[f"{predictor}_off_policy"],
+        "jacobian_error": s[f"{predictor}_jacobian"],
+        "own_steps": s["own_steps"],
+        "contacts_per_1000": s["contacts_per_1000"],
+        "distance_free_per_1000": s["distance_free_per_1000"],
+        "offline_fit_mse": s["offline_on_policy"],
+        "offline_ridge_mse": s["ridge_on_policy"],
         "seeds": s["seeds"],
-    }  # fmt: skip
+    }
 
 
 def benchmark(stats: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str, dict[str, Any]]]:
@@ -467,8 +537,13 @@ def benchmark(stats: dict[str, dict[str, dict[str, Any]]]) -> dict[str, dict[str
         if "passive" in st:
             p = st["passive"]
             for b in ("zero", "no_change"):
-                entries[b] = {**benchmark_entry(p, b), "own_steps": None, "contacts_per_1000": None,
-                              "distance_free_per_1000": None, "offline_fit_mse": None,
-                              "offline_ridge_mse": None}  # fmt: skip
+                entries[b] = {
+                    **benchmark_entry(p, b),
+                    "own_steps": None,
+                    "contacts_per_1000": None,
+                    "distance_free_per_1000": None,
+                    "offline_fit_mse": None,
+                    "offline_ridge_mse": None,
+                }
         out[setting] = entries
     return out
