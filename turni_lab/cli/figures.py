@@ -103,6 +103,8 @@ def robot_options(args: argparse.Namespace) -> dict[str, object]:
     def items(text: str | None) -> list[str] | None:
         return None if text is None else [t.strip() for t in str(text).split(",") if t.strip()]
 
+    if args.sb3:
+        raise UsageError("--sb3: PPO is not on the robot benchmark's instrument yet (issue 19 left it out)")
     eps = items(args.eps)
     try:
         eps_values = None if eps is None else [float(e) for e in eps]

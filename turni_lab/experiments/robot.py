@@ -93,6 +93,7 @@ def main(
     probes: int | None = None,
     eps: list[float] | None = None,
     settings: list[str] | None = None,
+    sb3: bool = False,
     **_: Any,
 ) -> Path:
     """Run the three phases (resumably), write benchmark.json, the figures and ``OUT/report.md``."""
@@ -101,6 +102,10 @@ def main(
     size = QUICK if quick else FULL
     seeds = min(int(seeds), size["max_seeds"])
     check_options(methods, test_sets, probes, eps, first_seed, seeds)
+    if sb3:
+        from turni_lab.cli.params import UsageError
+
+        raise UsageError("--sb3: PPO is not on the robot benchmark's instrument yet (issue 19 left it out)")
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
     steps, n_probe, iters = size["steps"], int(probes or size["n_probe"]), size["offline_iter"]
