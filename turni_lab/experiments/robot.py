@@ -267,10 +267,11 @@ def _ratio(a: float | None, b: float | None) -> float | None:
     return None if a is None or b is None or b == 0 else a / b
 
 
-def research_check(stats: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
+def research_check(stats: dict[str, dict[str, Any]], predictor: str = "online") -> list[dict[str, Any]]:
     """Per strategy configuration: the research target's three parts (issue 19): own steps >= 0.8;
     off-policy or Jacobian error <= 0.5 x passive's; and >= 1.5 x better than eps-random at eps = its
-    measured active fraction on that measure."""
+    measured active fraction on that measure. ``predictor``: the online model (the target) or the
+    offline fit on each method's data (what the data bought)."""
     p = stats.get("passive")
     out: list[dict[str, Any]] = []
     if p is None:
@@ -282,7 +283,7 @@ def research_check(stats: dict[str, dict[str, Any]]) -> list[dict[str, Any]]:
         e = stats.get(wm.method_name("eps_random", eps))
         row: dict[str, Any] = {"method": m, "own_steps": s["own_steps"], "eps": eps, "met": False}
         for test in ("off_policy", "jacobian"):
-            k = f"online_{test}"
+            k = f"{predictor}_{test}"
             row[f"{test}_vs_passive"] = _ratio(s[k], p[k])
             row[f"{test}_eps_over_strategy"] = _ratio(e[k], s[k]) if e is not None else None
             ok = (
@@ -356,7 +357,7 @@ def write_report(
             f"| {_f(_ratio(p['no_change_on_policy'], p['online_on_policy']), 2)} "
             f"| {_f(_ratio(p['online_on_policy'], p['offline_on_policy']), 2)} |"
         )
-    lines += ["", "## Targets", ""] + target_lines(stats)
+    lines += ["", "## Targets", ""] + target_lines(stats) + ["", "## Reading", ""] + reading(stats)
     for s, st in stats.items():
         lines += [
             "",
@@ -382,21 +383,26 @@ def write_report(
                 f"| {_f(v['online_jacobian'])} | {_f(v['offline_jacobian'])} |"
             )
         lines += ["", f"![{s}: error against behaviour kept]({figures[s].relative_to(out)})", ""]
-        lines += [
-            "Research target per strategy configuration (own steps >= 0.8; error <= 0.5 x passive; "
-            ">= 1.5 x better than eps-random at eps = its active fraction):",
-            "",
-            "| method | own steps | eps | off-policy / passive | eps-random / it | Jacobian / passive "
-            "| eps-random / it | met |",
-            "|---|---|---|---|---|---|---|---|",
-        ]
-        for r in research_check(st):
-            lines.append(
-                f"| {r['method']} | {_f(r['own_steps'])} | {r['eps']:g} "
-                f"| {_f(r['off_policy_vs_passive'], 2)} | {_f(r['off_policy_eps_over_strategy'], 2)} "
-                f"| {_f(r['jacobian_vs_passive'], 2)} "
-                f"| {_f(r['jacobian_eps_over_strategy'], 2)} | {'**yes**' if r['met'] else 'no'} |"
-            )
+        for predictor, what in (
+            ("online", "the online model: the target"),
+            ("offline", "the offline fit on each method's data: what the data bought"),
+        ):
+            lines += [
+                f"Research target per strategy configuration, {what} (own steps >= 0.8; error <= 0.5 x "
+                "passive; >= 1.5 x better than eps-random at eps = its active fraction):",
+                "",
+                "| method | own steps | eps | off-policy / passive | eps-random's / its (>= 1.5?) "
+                "| Jacobian / passive | eps-random's / its (>= 1.5?) | met |",
+                "|---|---|---|---|---|---|---|---|",
+            ]
+            for r in research_check(st, predictor):
+                lines.append(
+                    f"| {r['method']} | {_f(r['own_steps'])} | {r['eps']:g} "
+                    f"| {_f(r['off_policy_vs_passive'], 2)} | {_f(r['off_policy_eps_over_strategy'], 2)} "
+                    f"| {_f(r['jacobian_vs_passive'], 2)} "
+                    f"| {_f(r['jacobian_eps_over_strategy'], 2)} | {'**yes**' if r['met'] else 'no'} |"
+                )
+            lines.append("")
     path = out / "report.md"
     write_text(path, "\n".join(lines) + "\n")
     return path
@@ -415,9 +421,39 @@ def target_lines(stats: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
             f"data {_f(b, 2)} (target <= 2: {'met' if b is not None and b <= 2 else 'missed'})."
         )
     for s, st in stats.items():
+        met_data = [r["method"] for r in research_check(st, "offline") if r["met"]]
         met = [r["method"] for r in research_check(st) if r["met"]]
         lines.append(
-            f"- Research target on {s}: "
-            + (f"met by {', '.join(met)}." if met else "no strategy configuration meets it (table below).")
+            f"- Research target on {s}, online model: "
+            + (f"met by {', '.join(met)}." if met else "no strategy configuration meets it.")
+            + " At the offline fit on each method's data: "
+            + (f"met by {', '.join(met_data)}." if met_data else "none meets it.")
         )
+    return lines
+
+
+def reading(stats: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    """Per setting: the best strategy keeping >= 80 % of the controller's steps against eps-random at its
+    behaviour and passive, online and at the offline fit (generated from the numbers)."""
+    lines = []
+    for s, st in stats.items():
+        rows = [r for r in research_check(st) if r["own_steps"] >= 0.8]
+        for test, name in (("off_policy", "off-policy MSE"), ("jacobian", "Jacobian error")):
+            ranked = [r for r in rows if r[f"{test}_vs_passive"] is not None]
+            if not ranked:
+                continue
+            best = min(ranked, key=lambda r: r[f"{test}_vs_passive"])
+            m, e = best["method"], wm.method_name("eps_random", best["eps"])
+            off = st[m][f"offline_{test}"], st["passive"][f"offline_{test}"]
+            eps_line = (
+                f"{e} (same behaviour) reaches {_f(st[e][f'online_{test}'])}"
+                if e in st
+                else "eps-random was not run at its behaviour"
+            )
+            lines.append(
+                f"- {s}, {name}: the best strategy keeping >= 80 % of the controller's steps is {m} "
+                f"({_f(best['own_steps'], 2)} kept): {_f(st[m][f'online_{test}'])} against passive's "
+                f"{_f(st['passive'][f'online_{test}'])} ({_f(best[f'{test}_vs_passive'], 2)} x); {eps_line}. "
+                f"At the offline fit on each one's data: {_f(off[0])} against passive's {_f(off[1])}."
+            )
     return lines
