@@ -19,6 +19,7 @@ CHAPTERS = {
     6: "turni_lab.experiments.chapter6",
     "robot": "turni_lab.experiments.robot",  # the world-model benchmark: TurniIR-v0, TurniLinear-v0 (19)
     "bootstrap": "turni_lab.experiments.bootstrap",  # issue 11: controller and model learnt together
+    "bodies": "turni_lab.experiments.bodies",  # issue 18: Gymnasium's continuous-control bodies
 }
 
 
@@ -32,7 +33,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "--chapter",
         type=_chapter,
         default=None,
-        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot) or bootstrap (learnt controllers); required",
+        help="4, 5, 6, robot (TurniIR-v0, Fig. 6.1's robot), bootstrap (learnt controllers) or bodies "
+        "(Gymnasium's continuous-control envs, the mujoco extra); required",
     )
     parser.add_argument("--out", default=None, help="output folder (PNGs, report.md, runs/; required)")
     parser.add_argument(
@@ -47,6 +49,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--seeds", type=int, default=None, help="runs per configuration. Default: 25 (thesis)."
     )
+    parser.add_argument("--first-seed", type=int, default=None, metavar="K",
+                        help="chapters 6 and robot: the seeds K .. K+N-1 (the chapter's runs and the "
+                        "basin map; robot: the reporting seeds; a held-out run is one flag). "
+                        "Default: 0.")  # fmt: skip
     parser.add_argument("--backend", default=None,
                         help="process (default), ray (a local Ray's services listen on all network "
                         "interfaces) or inline")  # fmt: skip
@@ -75,8 +81,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         "shows the cells already finished there, or says how to run it",
     )
     robot = parser.add_argument_group("--chapter robot (the world-model benchmark, issue 19)")
-    robot.add_argument("--first-seed", type=int, default=None,
-                       help="first reporting seed (a held-out run is one flag). Default: 0")  # fmt: skip
     robot.add_argument("--methods", default=None,
                        help="comma-separated methods, e.g. passive,far@rho=0.2,eps_random@0.1 "
                        "(default: all)")  # fmt: skip
@@ -88,11 +92,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     robot.add_argument("--eps", default=None, help="comma-separated extra eps values of eps-random in [0, 1]")
 
 
-ROBOT_OPTIONS = ("first_seed", "methods", "test_sets", "probes", "eps")
+ROBOT_OPTIONS = ("methods", "test_sets", "probes", "eps")
 OPTIONS = {"chapter": (object, ...), "out": (str, ...), "quick": (bool, False), "seeds": (int, 25),
-           "backend": (str, "process"), "workers": (int, None), "finished_only": (bool, False),
-           "sb3": (bool, False), "basins": (bool, False), "first_seed": (int, 0), "methods": (str, None),
-           "test_sets": (str, None), "probes": (int, None), "eps": (str, None)}  # fmt: skip
+           "first_seed": (int, 0), "backend": (str, "process"), "workers": (int, None),
+           "finished_only": (bool, False), "sb3": (bool, False), "basins": (bool, False),
+           "methods": (str, None), "test_sets": (str, None), "probes": (int, None),
+           "eps": (str, None)}  # fmt: skip
 
 
 def robot_options(args: argparse.Namespace) -> dict[str, object]:
@@ -125,12 +130,20 @@ def main(args: argparse.Namespace) -> int:
     args.chapter = _chapter(str(args.chapter))
     if args.chapter not in CHAPTERS:
         print(
-            f"turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, got {args.chapter}",
+            "turni figures: error: --chapter must be one of 4, 5, 6, robot, bootstrap, bodies, "
+            f"got {args.chapter}",
             file=sys.stderr,
         )
         return 2
     if args.seeds < 1:
         print(f"turni figures: error: --seeds must be >= 1, got {args.seeds}", file=sys.stderr)
+        return 2
+    if args.first_seed < 0:
+        print(f"turni figures: error: --first-seed must be >= 0, got {args.first_seed}", file=sys.stderr)
+        return 2
+    if args.first_seed and args.chapter not in (6, "robot"):
+        print(f"turni figures: error: --first-seed is for chapters 6 and robot, got --chapter {args.chapter}",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.backend not in ("process", "ray", "inline"):
         print(
@@ -198,7 +211,7 @@ def main(args: argparse.Namespace) -> int:
     else:
         kwargs.update(sb3=args.sb3, **robot_kwargs)
         if args.chapter == 6:
-            kwargs.update(basins=args.basins)
+            kwargs.update(basins=args.basins, first_seed=args.first_seed)
     try:
         report = module.main(args.out, **kwargs)
     except KeyboardInterrupt:
