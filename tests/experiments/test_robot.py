@@ -79,3 +79,20 @@ def test_quick_run_writes_the_benchmark_and_resumes(tmp_path: Path) -> None:
     again = _figures("--quick", "--backend", "inline", "--out", str(out))
     assert again.returncode == 0 and "reusing" in again.stderr
     assert json.loads((out / "benchmark.json").read_text()) == bench
+
+
+def test_pareto_figure_texts_do_not_overlap() -> None:
+    from turni_lab.experiments import wmbench as wm
+    from turni_lab.experiments.plotting import pyplot, text_overlaps
+
+    def entry(own: float, err: float, dist: float) -> dict[str, float]:
+        e = {k: err for k in wm.MEASURES if k.endswith(wm.TEST_SETS)}
+        return {**e, "own_steps": own, "distance_free_per_1000": dist, "contacts_per_1000": 0.0}
+
+    stats = {"passive": entry(1.0, 2e-3, 4.8), "far@rho=0.05": entry(0.85, 1.3e-3, 4.6),
+             "far": entry(0.94, 1.2e-3, 4.7), "eps_random@0.1": entry(0.9, 5e-4, 4.5),
+             "random": entry(0.0, 3e-4, 1.6), "middle": entry(0.0, 4e-3, 4.3)}  # fmt: skip
+    fig = robot.draw_pareto("TurniIR-v0", stats)
+    assert not text_overlaps(fig)
+    assert all(ax.get_xlabel() and ax.get_ylabel() and ax.get_title() for ax in fig.axes)
+    pyplot().close(fig)

@@ -82,7 +82,9 @@ def test_jacobian_error_is_zero_for_the_truth_and_one_for_zero() -> None:
     J = np.array([[0.4, 0.1], [-0.2, 0.3]])
     U = rng.uniform(-1, 1, (50, 12))
     free = np.ones(50, bool)
-    assert wm.jacobian_error(lambda V: V[:, :2] @ J.T + V[:, 2:4] ** 2, U, free, J) == pytest.approx(0, abs=1e-8)
+    assert wm.jacobian_error(lambda V: V[:, :2] @ J.T + V[:, 2:4] ** 2, U, free, J) == pytest.approx(
+        0, abs=1e-8
+    )
     assert wm.jacobian_error(wm.zero_predictor(10), U, free, J) == pytest.approx(1.0)
     assert np.isnan(wm.jacobian_error(wm.zero_predictor(10), U, np.zeros(50, bool), J))
 

@@ -196,9 +196,24 @@ def curves(stats: dict[str, dict[str, Any]]) -> dict[str, list[str]]:
 def pareto_figure(
     setting: str, stats: dict[str, dict[str, Any]], path: Path, errors: list[tuple[str, str]] | None = None
 ) -> Path:
-    """Error on each test set against own steps kept (and contact-free distance, on the robots)."""
+    """Error on each test set against own steps kept (and contact-free distance, on the robots), as a
+    PNG at ``path``."""
     from agents.storage import atomic_write
-    from turni_lab.experiments.plotting import new_figure, pyplot
+    from turni_lab.experiments.plotting import pyplot
+
+    fig = draw_pareto(setting, stats, errors)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
+        fig.savefig(fh, dpi=120, format="png")
+    pyplot().close(fig)
+    return path
+
+
+def draw_pareto(
+    setting: str, stats: dict[str, dict[str, Any]], errors: list[tuple[str, str]] | None = None
+) -> Any:
+    """The Pareto figure (matplotlib Figure) of :func:`pareto_figure`."""
+    from turni_lab.experiments.plotting import new_figure
 
     xs = [("own_steps", "own steps kept (fraction of the controller's commands)")]
     if stats.get("passive", {}).get("distance_free_per_1000") is not None:
@@ -251,11 +266,7 @@ def pareto_figure(
     fig.set_size_inches(4.0 * len(xs) + 1.7, 2.8 * len(errors))
     # fixed margins (tight_layout measures every log-axis label: seconds per figure on a loaded machine)
     fig.subplots_adjust(left=0.1, right=0.97 - legend_share, bottom=0.07, top=0.93, hspace=0.55, wspace=0.3)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_write(path) as fh:  # a killed run leaves no half-written PNG
-        fig.savefig(fh, dpi=120, format="png")
-    pyplot().close(fig)
-    return path
+    return fig
 
 
 # -- report ---------------------------------------------------------------------------------------------
