@@ -65,12 +65,13 @@ def recordings(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Path
         "run learnt": (d / "learnt.rrd", "run", {"world model", "strategy", "learnt controller"}),
     }
     if importlib_util_find("stable_baselines3"):
+        rl = ("--eval-freq", "0", "--no-progress", "--n-steps", "64", "--batch-size", "64")
         turni("train", "--env", "Turni-v0", "--env-kwargs", "task:forward", "--intrinsic", "shift",
-              "--strategy", "faradapt", "--steps", "128", "--n-steps", "64", "--batch-size", "64", "--eval-freq", "0",
-              "--no-progress", "--rerun-save", "train.rrd", "--out", "t", cwd=d)  # fmt: skip
+              "--strategy", "faradapt", "--steps", "128", *rl, "--rerun-save", "train.rrd", "--out", "t",
+              cwd=d)  # fmt: skip
         turni("enjoy", "--model", "t", "--steps", "40", "--rerun-save", "enjoy.rrd", cwd=d)
-        turni("train", "--env", "TurniLinear-v0", "--steps", "64", "--n-steps", "64", "--batch-size",
-              "64", "--eval-freq", "0", "--no-progress", "--rerun-save", "plain.rrd", "--out", "p", cwd=d)  # fmt: skip
+        turni("train", "--env", "TurniLinear-v0", "--steps", "64", *rl, "--rerun-save", "plain.rrd",
+              "--out", "p", cwd=d)  # fmt: skip
         out["train"] = (d / "train.rrd", "train", {"world model", "strategy", "threshold", "robot"})
         out["enjoy"] = (d / "enjoy.rrd", "enjoy", {"world model", "strategy", "threshold", "robot"})
         out["train, no world model"] = (d / "plain.rrd", "train", set())
