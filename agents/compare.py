@@ -21,7 +21,7 @@ from agents.loop import build_loop
 from agents.params import ModelParams, WorldParams
 from agents.storage import savez, task_key
 from agents.strategies import GATE, StrategyParams, split_gate
-from agents.summary import aggregate, rows, summarize
+from agents.summary import aggregate, pose_measures, rows, summarize
 
 TRACE_KEYS = ("det", "forward", "turn", "shift_norm", "active", "threshold", "error")
 
@@ -69,11 +69,14 @@ def make_task(
     traces: str | Path | None,
     label: str = "",
     learning_params: Any = None,
+    first_seed: int = 0,
+    gym_packages: list[str] | tuple[str, ...] = (),
 ) -> dict[str, Any]:
     """The JSON-able task of one pair (its key covers every parameter). ``strategy`` may end in
     ``+gate``: the task then runs the base strategy with ``StrategyParams.gate = True``.
     ``learning_params`` only for a learnt controller, so the keys of the fixed controllers' tasks stay
-    as they were."""
+    as they were. ``first_seed`` K runs the seeds K .. K + seeds - 1 (stored only when K != 0, so the
+    keys of the runs on seeds 0 .. N-1 stay as they were)."""
     from agents.learning import LEARNING_RULES
 
     base, gate = split_strategy(strategy)
@@ -81,9 +84,13 @@ def make_task(
         strategy_params = replace(strategy_params, gate=True)
     label = label or f"{strategy}/{learner}"
     strategy = base
-    extra = {}
+    extra: dict[str, Any] = {}
     if str(controller).strip().lower() in LEARNING_RULES:
         extra["learning_params"] = asdict(learning_params or LearningParams())
+    if int(first_seed) != 0:
+        extra["first_seed"] = int(first_seed)
+    if gym_packages:  # modules that register the env (a worker process imports them too)
+        extra["gym_packages"] = list(gym_packages)
     return {**extra,
         "env": env, "controller": controller, "strategy": strategy, "learner": learner,
         "seeds": int(seeds), "steps": int(steps), "label": label or f"{strategy}/{learner}",
@@ -102,7 +109,11 @@ def trace_file(task: dict[str, Any]) -> Path | None:
 
 def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Run one pair over its seeds; write its traces; return one row per seed."""
-    seeds = list(range(int(task["seeds"])))
+    from agents.world import import_gym_packages
+
+    import_gym_packages(task.get("gym_packages"))
+    first = int(task.get("first_seed", 0))
+    seeds = list(range(first, first + int(task["seeds"])))
     loop = build_loop(
         task["env"],
         make_any_controller(
@@ -125,10 +136,10 @@ def run_pair(task: dict[str, Any]) -> list[dict[str, Any]]:
         save_traces(
             path, trace, seeds, int(task.get("trace_block", 1)), key=task_key(task), extra={"det0": det0}
         )
-    out = rows(summary, seeds)
+    out = rows(summary, seeds, pose_measures(trace, getattr(loop.world, "arena_size", None)))
     for row, d in zip(out, det0, strict=True):
         row["det0"] = float(d)
-    if loop.model.linear:  # the learnt matrix W of eq. 6.3 (x = W y), per seed
+    if loop.model.linear and loop.model.inputs == "action":  # the learnt W of eq. 6.3 (x = W y), per seed
         for row, W in zip(out, loop.model.matrix(), strict=True):
             row["W"] = W.tolist()
     return out
@@ -158,7 +169,10 @@ def save_traces(
                                      "task_key": np.array(key)}  # fmt: skip
     arrays.update({k: np.asarray(v) for k, v in (extra or {}).items()})
     n = S // block
-    for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 else ()):
+    wheels = trace.forward is not None
+    for key in TRACE_KEYS + (("abs_forward", "abs_turn") if block > 1 and wheels else ()):
+        if getattr(trace, key.removeprefix("abs_")) is None:  # a body without wheel speeds
+            continue
         a = np.abs(getattr(trace, key[4:])) if key.startswith("abs_") else getattr(trace, key)
         if block > 1:
             a = a[: n * block].astype(np.float32).reshape(n, block, -1).mean(axis=1)
@@ -167,6 +181,9 @@ def save_traces(
             arrays[f"window_{key}"] = getattr(trace, key)[max(0, S - window) :]
     if trace.pose is not None:
         arrays["pose"] = trace.pose[::block]
+    if trace.done is not None:  # episode ends per block (count)
+        d = trace.done
+        arrays["done"] = d[: n * block].reshape(n, block, -1).sum(axis=1) if block > 1 else d
     savez(path, compress=False, **arrays)
 
 

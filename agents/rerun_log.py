@@ -292,13 +292,16 @@ def robot_setting(env_id: str, env_kwargs: dict[str, Any]) -> tuple[bool, float,
 
 def trace_columns(trace: Trace, replica: int, rows: slice) -> dict[str, np.ndarray]:
     """The schema's series of a loop trace's ``rows`` of ``replica``: entity path -> (n,) or (n, k)."""
-    cols: dict[str, np.ndarray] = {
-        path: getattr(trace, field)[rows, replica] for field, path in TRACE_SERIES.items()
+    cols: dict[str, np.ndarray] = {  # a measure this body does not have (None) has no entity
+        path: getattr(trace, field)[rows, replica]
+        for field, path in TRACE_SERIES.items()
+        if getattr(trace, field) is not None
     }
     cols["action/y"] = trace.y[rows, replica]
     if trace.sensors is not None:
         cols["robot/wheels"] = trace.sensors[rows, replica, :2]
-    elif trace.y.shape[-1] == 2:  # the two wheel speeds from forward = (x1 + x2)/2, turn = (x2 - x1)/2
+    elif trace.y.shape[-1] == 2 and "robot/forward" in cols and "robot/turn" in cols:
+        # the two wheel speeds from forward = (x1 + x2)/2, turn = (x2 - x1)/2
         f = cols["robot/forward"].astype(np.float64)
         t = cols["robot/turn"].astype(np.float64)
         cols["robot/wheels"] = np.stack([f - t, f + t], axis=1)
