@@ -249,6 +249,12 @@ def _leaves(tree: Any) -> list[Any]:
     return [x for v in tree.values() for x in _leaves(v)] if isinstance(tree, dict) else [tree]
 
 
+def world_dt(world: Any) -> float | None:
+    """A robot world's control period in s (Rerun's ``time`` line), None for worlds without one."""
+    envs = getattr(world, "envs", None) if world.has_pose else None
+    return float(envs[0].params.dt) if envs and hasattr(envs[0], "params") else None
+
+
 def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH).
 
@@ -440,7 +446,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
-                       dt=loop.world.envs[0].params.dt if loop.world.has_pose else None,
+                       dt=world_dt(loop.world),
                        background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t
