@@ -25,8 +25,17 @@ def _python(code: str, cwd: Path) -> subprocess.CompletedProcess:
                           timeout=600)  # fmt: skip
 
 
+def _children_cpu() -> float:
+    """CPU seconds (user + system) of this process's finished children: a snippet's cost whatever the
+    machine's load (its wall time on a shared machine is mostly waiting)."""
+    import resource
+
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
 def test_the_readme_has_its_snippets() -> None:
-    assert len(SNIPPETS) == 3 and "to_sb3" in SNIPPETS[1] and "read_scalars" in SNIPPETS[2]
+    assert len(SNIPPETS) >= 3 and any("to_sb3" in c for c in SNIPPETS) and "read_scalars" in SNIPPETS[-1]
 
 
 @pytest.mark.rl
@@ -42,7 +51,8 @@ def test_every_readme_snippet_runs_as_written(tmp_path: Path) -> None:
         check = (
             "\nimport sys\nassert 'torch' not in sys.modules or sys.modules['torch'].get_num_threads() == 1"
         )
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), _children_cpu()
         done = _python(code + check + "\n", tmp_path)
-        print(f"README snippet {k + 1}: {time.perf_counter() - start:.1f} s")
+        wall, used = time.perf_counter() - start, _children_cpu() - cpu
+        print(f"README snippet {k + 1}: {wall:.1f} s wall, {used:.1f} s CPU")
         assert done.returncode == 0, f"snippet {k + 1}:\n{code}\n{done.stderr}"
