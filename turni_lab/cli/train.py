@@ -39,7 +39,7 @@ from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, l
 HELP = "train a stable-baselines3 agent on a Turni env"
 CLASSES = (TrainParams, WorldModelParams, StrategyParams)
 # the world model's gamma (the partial shift ratio) is --model-gamma: --gamma is SB3's discount
-RENAME = {WorldModelParams: {"gamma": "model_gamma"}}
+RENAME: dict[type, dict[str, str]] = {WorldModelParams: {"gamma": "model_gamma"}}
 OLD_DISCOUNT = (
     "--discount is gone: --gamma is SB3's discount factor now (as in SB3 and rl-zoo3); the world model's "
     "partial shift ratio, which --gamma set before, is --model-gamma"
