@@ -16,6 +16,13 @@ agent-steps per point, fewer for small R), and the cost of Rerun logging (agents
 does, end to end with open and close) against the same run's compiled loop alone, in one process;
 and a 2,000-step TurniIR-v0 run (per-step loop) with the arena, robot, sensors and IR rays recorded.
 
+Any body (issue 18): the loop's overhead over the env alone, ``loop seconds / env-alone seconds`` for the
+same steps at R = 25 (goal <= 1.5: the world model costs at most half of what the physics costs), on
+TurniIR-v0 (pymunk) and Reacher-v5 (MuJoCo, the mujoco extra) with the ``(y, x) -> x`` MLP (10 hidden
+units), FARLIMIT/BACKMODEL, the Turni controller; the env alone is the same :mod:`agents.world` world
+stepped with the same controller's commands. And agent-steps/s against R of a 6-motor, 6-sensor linear
+world (:class:`SixMotorWorld`, one numpy step for all replicas) with the linear model.
+
 Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2 shift iterations,
 eq. 6.1 world, strategy mix): ~150 flops of scalar code (forward, backward, update and each shift
 iteration are 8-16 flops; the strategy and world ~30) -> ~50 ns at ~3 Gflop/s of scalar numba code;
@@ -290,6 +297,74 @@ def _rerun_cost_ir(steps: int, repeats: int = 3) -> dict[str, float]:
     }
 
 
+class SixMotorWorld:
+    """A 6-motor, 6-sensor linear body for the benchmark (the :class:`agents.world.World` protocol):
+    ``x = A y + 0.05 xi`` with a fixed well-conditioned A, all R replicas in one numpy step."""
+
+    has_pose = False
+    n_motors = n_obs = 6
+
+    def __init__(self, R: int) -> None:
+        self.R = R
+        self.A = np.eye(6) + 0.2 * np.eye(6, k=1)
+
+    def reset(self, seeds: list[int]) -> np.ndarray:
+        self.rng = np.random.default_rng(list(seeds))
+        return np.zeros((self.R, 6))
+
+    def step(self, y: np.ndarray) -> tuple[np.ndarray, None]:
+        return y @ self.A.T + 0.05 * self.rng.standard_normal((self.R, 6)), None
+
+
+def _bodies(quick: bool) -> dict[str, float]:
+    """The loop's overhead over the env alone at R = 25, and the n = 6 linear world's agent-steps/s."""
+    from agents.controllers import make_controller
+    from agents.loop import build_loop
+    from agents.params import ModelParams
+    from agents.world import make_world
+
+    R, steps = 25, 100 if quick else 1000
+    mlp = ModelParams(hidden=10, model_inputs="action+obs")
+    out: dict[str, float] = {}
+    envs = ["TurniIR-v0"]
+    try:
+        import mujoco  # noqa: F401
+
+        envs.append("Reacher-v5")
+    except ImportError:
+        out["loop/bodies/Reacher-v5/skipped_without_the_mujoco_extra"] = 1.0
+    for env in envs:
+        world = make_world(env, R)
+        controller = make_controller("turni", n_motors=world.n_motors)
+        commands = controller.sequence(0, steps)
+        build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp).run(20)  # warm
+        alone = loop_s = np.inf
+        for _ in range(1 if quick else 3):  # alternated: a slow moment of the machine hits both
+            world.reset(list(range(R)))
+            start = time.perf_counter()
+            for k in range(steps):
+                world.step(np.broadcast_to(commands[k], (R, world.n_motors)))
+            alone = min(alone, time.perf_counter() - start)
+            loop = build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp)
+            start = time.perf_counter()
+            loop.run(steps)
+            loop_s = min(loop_s, time.perf_counter() - start)
+        prefix = f"loop/bodies/{env}/R{R}"
+        out[f"{prefix}/env_alone_seconds_per_1000_steps"] = round(alone * 1000 / steps, 3)
+        out[f"{prefix}/loop_seconds_per_1000_steps"] = round(loop_s * 1000 / steps, 3)
+        out[f"{prefix}/loop_over_env_alone"] = round(loop_s / alone, 3)
+    for n_rep in (1, 10, 100, 1000) if not quick else (1, 100):
+        n_steps = max(200, min(5000, 200000 // n_rep)) if not quick else 200
+        best = np.inf
+        for _ in range(1 if quick else 2):
+            loop = build_loop(SixMotorWorld(n_rep), "turni", "farlimit", "backmodel", list(range(n_rep)))
+            start = time.perf_counter()
+            loop.run(n_steps)
+            best = min(best, time.perf_counter() - start)
+        out[f"loop/bodies/six_motor_linear/R{n_rep}/agent_steps_per_s"] = round(n_rep * n_steps / best, 1)
+    return out
+
+
 def run(quick: bool = False) -> dict[str, float]:
     seeds = 25
     R = seeds * len(PAIRS)
@@ -333,6 +408,7 @@ def run(quick: bool = False) -> dict[str, float]:
     out.update(_scaling(quick))
     out.update(_rerun_cost(20000 if quick else 200000))
     out.update(_rerun_cost_ir(500 if quick else 2000))
+    out.update(_bodies(quick))
     return out
 
 

@@ -15,8 +15,11 @@ path stays for policies, Turni-v0 and the MLP model.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import sys
 import warnings
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -147,6 +150,39 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
 
 
 _status: bool | None = None  # None: not checked yet in this process
+COMPILE_MESSAGE = (
+    "compiling (once) the numba kernels: cached on disk for later runs; ~20 s on a free core, "
+    "a minute or more on a busy machine..."
+)
+_said: list[bool] = []  # the message is said once per process (the CLI's notice shares it)
+
+
+@contextlib.contextmanager
+def compile_notice(write: Callable[[str], Any] | None = None, once: bool = True) -> Iterator[None]:
+    """Within the block, say :data:`COMPILE_MESSAGE` (stderr, or ``write``) when a numba kernel starts
+    to compile (numba's ``numba:compile`` events); a run that loads cached kernels says nothing.
+    once: at most once per process (the loop: :meth:`agents.loop.SensorimotorLoop.run` runs in it, so the
+    Python API says it as the CLI does); False: once per block (the CLI's own notice), which also counts
+    as said for the loop."""
+    from numba.core import event
+
+    said: list[bool] = []
+
+    class _Notice(event.Listener):
+        def on_start(self, ev: Any) -> None:
+            if not said:
+                said.append(True)
+                _said.append(True)
+                (write or (lambda m: print(m, file=sys.stderr, flush=True)))(COMPILE_MESSAGE)
+
+        def on_end(self, ev: Any) -> None:
+            pass
+
+    if once and _said:
+        yield
+        return
+    with event.install_listener("numba:compile", _Notice()):
+        yield
 
 
 def usable() -> bool:

@@ -131,6 +131,20 @@ class SensorimotorLoop:
         """
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads must be an integer >= 1, got {threads!r}")
+        from agents.fast import compile_notice
+
+        with compile_notice():  # "compiling (once) ..." when a kernel compiles in this process
+            return self._run(steps, trace, offset, progress, fast, int(threads))
+
+    def _run(
+        self,
+        steps: int,
+        trace: Trace | None,
+        offset: int,
+        progress: Callable[[int], None] | None,
+        fast: bool | None,
+        threads: int,
+    ) -> Trace:
         R, n = self.R, self.n_motors
         if trace is None:
             trace = self.empty_trace(steps)

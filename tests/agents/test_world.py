@@ -200,3 +200,21 @@ def test_a_next_step_vector_env_and_a_wrong_controller_shape_are_refused():
         ValueError, match=re.escape("returned commands of shape (1, 2), the world Pendulum-v1 needs (1, 1)")
     ):
         loop.run(1)
+
+
+def test_the_python_api_says_compiling_once(monkeypatch: pytest.MonkeyPatch):
+    import numba
+
+    from agents import fast
+
+    @numba.njit(cache=False)
+    def thrice(x):  # a fresh function: its first call compiles
+        return 3 * x
+
+    monkeypatch.setattr(fast, "_said", [])
+    said: list[str] = []
+    with fast.compile_notice(said.append):
+        assert thrice(2) == 6
+    with fast.compile_notice(said.append):  # once per process
+        assert thrice(2.5) == 7.5
+    assert said == [fast.COMPILE_MESSAGE] and "compiling (once)" in said[0]

@@ -8,31 +8,28 @@ them in well under a second and prints nothing. The message is driven by numba's
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Iterator
 from typing import Any
 
-MESSAGE = "compiling the numba kernels (once: they are cached for later runs, ~20 s)..."
+
+def __getattr__(name: str) -> Any:
+    """``MESSAGE``: the loop's own compile notice (imported on use: agents.fast loads numba)."""
+    if name == "MESSAGE":
+        from agents.fast import COMPILE_MESSAGE
+
+        return COMPILE_MESSAGE
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 @contextlib.contextmanager
 def first_compile(bar: Any = None) -> Iterator[None]:
-    """Within the block, print :data:`MESSAGE` at the first numba compile (via ``bar.write`` if given)."""
+    """Within the block, print the compile notice at the first numba compile (via ``bar.write`` if
+    given); the loop's own notice (:func:`agents.fast.compile_notice`) is the same one, said once per
+    process."""
     try:
-        from numba.core import event
+        from agents.fast import compile_notice
     except ImportError:  # numba absent: nothing compiles
         yield
         return
-    said: list[bool] = []
-
-    class _Notice(event.Listener):
-        def on_start(self, ev: Any) -> None:
-            if not said:
-                said.append(True)
-                (bar.write if bar is not None else lambda m: print(m, file=sys.stderr))(MESSAGE)
-
-        def on_end(self, ev: Any) -> None:
-            pass
-
-    with event.install_listener("numba:compile", _Notice()):
+    with compile_notice(bar.write if bar is not None else None, once=False):
         yield
