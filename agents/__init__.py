@@ -18,36 +18,48 @@ agents.world`` alone stays light.
 
 from __future__ import annotations
 
+import importlib
+import importlib.metadata
 from typing import Any
 
-_EXPORTS = {  # public name -> its module
+try:
+    __version__ = importlib.metadata.version("turni-loop")
+except importlib.metadata.PackageNotFoundError:  # pragma: no cover - run from a source tree
+    __version__ = "0+unknown"
+
+# the names a user builds a loop from (public name -> its module); each module is imported on first
+# access (``import agents`` stays light: no numba compile, no rerun)
+_EXPORTS = {
     "build_loop": "agents.loop",
     "SensorimotorLoop": "agents.loop",
     "World": "agents.world",
     "GymWorld": "agents.world",
     "make_world": "agents.world",
+    "ENVS": "agents.world",
     "Trace": "agents.types",
     "RunSummary": "agents.types",
     "summarize": "agents.summary",
     "ModelParams": "agents.params",
     "WorldParams": "agents.params",
     "StrategyParams": "agents.strategies",
+    "STRATEGIES": "agents.strategies",
     "ControllerParams": "agents.controllers",
+    "CONTROLLERS": "agents.controllers",
     "LearningParams": "agents.learning",
     "make_controller": "agents.controllers",
     "SineController": "agents.controllers",
     "PolicyController": "agents.controllers",
     "motor_det": "agents.model",
+    "RerunLog": "agents.rerun_log",
+    "read_scalars": "agents.rerun_log",
 }
-__all__ = sorted(_EXPORTS)
+__all__ = ["__version__", *sorted(_EXPORTS)]
 
 
 def __getattr__(name: str) -> Any:
-    if name not in _EXPORTS:
-        raise AttributeError(f"module 'agents' has no attribute {name!r}")
-    import importlib
-
-    return getattr(importlib.import_module(_EXPORTS[name]), name)
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'agents' has no attribute {name!r}")
 
 
 def __dir__() -> list[str]:

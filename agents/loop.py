@@ -194,7 +194,7 @@ class SensorimotorLoop:
                     model_input(y_prev, x_prev), x_target
                 )  # the pattern (u_{t-1}, x_t), step 2
                 if controller_learn is not None:
-                    controller_learn(model, x)  # its step on its last command, with the model after its step
+                    controller_learn(model, x, y_prev)  # its step on its last command (y_prev: sent)
                 y_K = self._command(k, t, x, yk_seq)  # step 3
                 vy = v[:, :n]  # the controller part
                 norm = (

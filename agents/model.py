@@ -26,6 +26,11 @@ n sensors that measure the motors' response (``motor_sensors``: the Turni robots
 m = n, det is the determinant of that square block, which is det W of eq. 6.3 for the 2x2 model. Else
 it is the product of J's singular values, ``sqrt(det(J^T J))`` (m > n) or ``sqrt(det(J J^T))`` (m < n):
 the factor by which the model stretches a motor volume, >= 0 (the sign, the basin, is not defined).
+
+``ModelParams.residual`` (``action+obs`` only): the net learns the change, ``x_hat_{t+1} = x_t +
+psi(y_t, x_t)``, the sensor inputs reaching the outputs through an identity skip path (sensors that
+persist: wheel speeds with a motor lag, IR readings). The net's target is ``x_{t+1} - x_t`` and its
+shift is the shift of its input; the skip path does not depend on y, so the det metric is unchanged.
 """
 
 from __future__ import annotations
@@ -193,6 +198,7 @@ class WorldModel:
         self.n_in = self.n_motors + (self.n_obs if self.inputs == "action+obs" else 0)
         self.spec = network_spec(params, self.n_in, n_obs)
         self.linear = params.hidden == 0
+        self.residual = bool(params.residual)
         learn = learn_params(params)
         self.groups: list[tuple[str, np.ndarray, Network, Learner]] = []  # (rule, replicas, net, learner)
         for rule in dict.fromkeys(self.rules):
@@ -224,6 +230,8 @@ class WorldModel:
             sub = u[sel]  # (R_g, N, n_in)
             for n in range(N):
                 out[sel, n] = net.forward(np.ascontiguousarray(sub[:, n]))
+        if self.residual:  # the skip path: x_hat = x_t + psi(u)
+            out += u[:, :, self.n_motors : self.n_motors + self.n_obs]
         return out
 
     def learn(self, y: np.ndarray, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -232,6 +240,8 @@ class WorldModel:
         y: (R, n_in) the model input u_{t-1} (the command y_{t-1} for ``action`` inputs), x: (R, n_obs).
         Returns the shift ``v (R, n_in)`` found before learning and the error ``E (R,)``.
         """
+        if self.residual:  # the net's target is the change x_t - x_{t-1}
+            x = x - y[:, self.n_motors : self.n_motors + self.n_obs]
         if len(self.groups) == 1:
             info = self.groups[0][3].learn(y, x)
             return info.v, info.error
