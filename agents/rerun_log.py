@@ -476,7 +476,7 @@ class RerunLog:
         measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
         predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
         for k in range(measured.shape[1]):
-            name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) else f"x{k}"
+            name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) and self.world else f"x{k}"  # our robots' names
             for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
                 self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
                                       columns=_scalar_column(rr, values))  # fmt: skip

@@ -26,7 +26,8 @@ def _python(code: str, cwd: Path) -> subprocess.CompletedProcess:
 
 
 def test_the_readme_has_its_snippets() -> None:
-    assert len(SNIPPETS) == 3 and "to_sb3" in SNIPPETS[1] and "read_scalars" in SNIPPETS[2]
+    assert len(SNIPPETS) == 4 and "to_sb3" in SNIPPETS[1] and "read_scalars" in SNIPPETS[3]
+    assert "build_loop(\"Pendulum-v1\"" in SNIPPETS[2]  # bring your own robot (issue 18)
 
 
 @pytest.mark.rl
