@@ -35,7 +35,8 @@ def _children_cpu() -> float:
 
 
 def test_the_readme_has_its_snippets() -> None:
-    assert len(SNIPPETS) >= 3 and any("to_sb3" in c for c in SNIPPETS) and "read_scalars" in SNIPPETS[-1]
+    assert len(SNIPPETS) >= 4 and any("to_sb3" in c for c in SNIPPETS) and "read_scalars" in SNIPPETS[-1]
+    assert any('build_loop("Pendulum-v1"' in c for c in SNIPPETS)  # bring your own robot (issue 18)
 
 
 @pytest.mark.rl
