@@ -100,14 +100,19 @@ def main(args: argparse.Namespace) -> int:
     log = None
     if args.rerun == "spawn" or args.rerun_save:
         from agents.rerun_log import RerunLog
+        from turni_lab.cli.run import spawn_or_save
 
-        mode = "spawn" if args.rerun == "spawn" else "save"
+        mode, target = ("save", args.rerun_save)
+        if args.rerun == "spawn":  # the display probed first; never a stranger's listener on the port
+            from agents.rerun_log import FALLBACK_FILE
+
+            mode, target = spawn_or_save(Path(args.rerun_save or FALLBACK_FILE))
         from agents.rerun_log import robot_setting
 
         world, arena, dt = robot_setting(run["train"]["env"], run.get("env_kwargs") or {})
-        log = RerunLog(mode, target=args.rerun_save, world=world, arena_size=arena, app_id="turni-enjoy",
+        log = RerunLog(mode, target=target, world=world, arena_size=arena, app_id="turni-enjoy",
                        dt=dt, rl=True)  # fmt: skip
-    live = log is not None and log.mode == "spawn"  # live: step by step; a file: in bulk afterwards
+    live = log is not None and log.mode != "save"  # live: step by step; a file: in bulk afterwards
     on_step = log.log_step if log is not None and live else None
     result = rollout(model, run, args.steps, seed=args.seed, on_step=on_step, world_model_state=wm_state)
     if log is not None:
