@@ -38,7 +38,7 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
     lines = [
         "# Chapter 6 reproduced: active learning in the sensorimotor loop (TurniLinear-v0)",
         "",
-        f"{seeds} seeds ({first_seed}-{first_seed + seeds - 1}) x {steps} steps per configuration"
+        f"{seeds} seeds x {steps} steps per configuration (seeds {first_seed}-{first_seed + seeds - 1})"
         f"{' (quick run: numbers are rough)' if quick else ''}; "
         f"{len({_key(v) for v in t.values()})} configurations ({wall:.0f} s in this invocation; finished "
         "configurations in runs/ are reused). Seed sets: the remedies were tuned on seeds 0-99 (the gate) "
