@@ -315,7 +315,7 @@ def fig_distributions(
     keys = (("mean_abs_y", 0.3, "mean |y|"), ("det", 0.5, "det of the world model"),
             ("autocorr", 0.0, "lag-1 autocorrelation of y"),
             ("coverage", 0.5, "coverage of the arena"))  # fmt: skip
-    fig, axes = new_figure(1, len(keys), width=2.6, height=0.16 * len(names) + 1.0)
+    fig, axes = new_figure(1, len(keys), width=3.4, height=0.16 * len(names) + 1.0)
     jitter = np.random.default_rng(0)
     labels = [f"{t[n]['env'].replace('-v0', '')}: {t[n]['title']}" for n in names]
     for ax, (key, target, words) in zip(axes[0], keys, strict=True):
