@@ -31,6 +31,8 @@ def motor_commands(action: Any) -> tuple[float, float]:
         action = np.asarray(action, dtype=np.float64)
     if action.shape != (2,):
         raise ValueError(f"action must have shape (2,) (left, right motor values), got shape {action.shape}")
+    if action.dtype.kind not in "fiub":  # complex: float() would drop the imaginary part silently
+        raise ValueError(f"action must be real numbers, got dtype {action.dtype}: {action.tolist()}")
     y1 = float(action[0])
     y2 = float(action[1])
     if not (math.isfinite(y1) and math.isfinite(y2)):
@@ -82,6 +84,12 @@ class TurniLinearParams(NoiseParams):
             and self.sensor_range > 0
         ):
             raise ValueError(f"sensor_range must be a finite number > 0 or None, got {self.sensor_range!r}")
+        a11, a12, a21, a22 = self.A
+        bound = max(abs(a11) + abs(a12), abs(a21) + abs(a22)) * MOTOR_LIMIT + self.noise_bound
+        if self.sensor_range is None and not bound < float(np.finfo(np.float32).max):
+            raise ValueError(
+                f"A must keep the sensor values float32 numbers (row sums of |A| < 3.4e38), got {self.A}"
+            )
 
     @property
     def obs_high(self) -> float:

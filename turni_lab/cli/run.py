@@ -128,17 +128,23 @@ def option(args: argparse.Namespace, config: dict[str, Any], name: str, default:
 
 def parameters(args: argparse.Namespace, config: dict[str, Any]) -> tuple[Any, Any, Any, Any]:
     """(StrategyParams, ModelParams, WorldParams, ControllerParams); ValueError on invalid values.
-    The sine controller's comma lists in one spelling (:func:`canonical_numbers`)."""
-    sp, mp, wp, cp = (dataclass_from_args(cls, args, config) for cls in _param_classes())
-    lists = {k: canonical_numbers(getattr(cp, k)) for k in ("amplitude", "period", "phase")}
-    return sp, mp, wp, dataclasses.replace(cp, **lists)
+    Numbers in text fields in one spelling (:func:`canonical`)."""
+    return tuple(canonical(dataclass_from_args(cls, args, config)) for cls in _param_classes())  # type: ignore[return-value]
+
+
+def canonical(params: Any) -> Any:
+    """``params`` with every text field that holds numbers in one spelling (:func:`canonical_numbers`:
+    ``--init 0.10`` is ``0.1``, ``--amplitude 1.0,1.0`` is ``1,1``), so equal values key and compare equal."""
+    texts = {f.name: getattr(params, f.name) for f in dataclasses.fields(params) if f.init}
+    texts = {k: canonical_numbers(v) for k, v in texts.items() if isinstance(v, str)}
+    return dataclasses.replace(params, **texts)
 
 
 def learning_parameters(args: argparse.Namespace, config: dict[str, Any]) -> Any:
     """The LearningParams of a learnt controller (--ctrl-* flags); ValueError on invalid values."""
     from agents.learning import LearningParams
 
-    return dataclass_from_args(LearningParams, args, config)
+    return canonical(dataclass_from_args(LearningParams, args, config))
 
 
 def positive_int(name: str, value: Any) -> int:
@@ -169,11 +175,15 @@ def main(args: argparse.Namespace) -> int:
                 )
             args.resume = config["resume"]
         sp, mp, wp, cp = parameters(args, config)
-        import_gym_packages(option(args, config, "gym_packages", None))
+        gym_packages = import_gym_packages(trusted_packages(args, config))
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         strategy, gate = split_gate(option(args, config, "strategy", "farlimit"))  # "+gate": the remedy
         if gate and getattr(args, "gate", None) is False:
             raise ValueError(f"--strategy {strategy}{GATE} and --no-gate contradict each other")
+        if gate and strategy == "passive":
+            raise ValueError(
+                f"--strategy passive{GATE}: +gate gates the active queries, and passive makes none"
+            )
         if gate:
             sp = dataclasses.replace(sp, gate=True)
         learner = check_rule(option(args, config, "learner", "backmodel"))
@@ -204,6 +214,8 @@ def main(args: argparse.Namespace) -> int:
         values["controller_params"] = None if args.resume else dataclasses.asdict(cp)
         values["learning_params"] = None if args.resume else dataclasses.asdict(lp)
         values["parameters"] = run_parameters(loop, values, args.resume)
+        if gym_packages:
+            values["parameters"]["gym_packages"] = ",".join(gym_packages)
         check_needs(args, loop, steps, values["parameters"])
         claim = None
         if args.out is not None:
@@ -219,6 +231,18 @@ def main(args: argparse.Namespace) -> int:
     finally:
         if claim is not None:
             claim.release()
+
+
+def trusted_packages(args: argparse.Namespace, config: dict[str, Any]) -> Any:
+    """``--gym-packages`` from the command line only: modules to import name code, and a ``--config``
+    file is not trusted to run code (ValueError when it names some the command line does not)."""
+    given = getattr(args, "gym_packages", None)
+    if given is None and config.get("gym_packages", config.get("gym-packages")):
+        raise ValueError(
+            f"config file {args.config!r}: gym_packages {config.get('gym_packages')!r} names modules to "
+            "import, which runs their code; give --gym-packages on the command line to trust them"
+        )
+    return given
 
 
 def check_controller_env(name: str, env: str) -> None:
@@ -249,6 +273,12 @@ def _leaves(tree: Any) -> list[Any]:
     return [x for v in tree.values() for x in _leaves(v)] if isinstance(tree, dict) else [tree]
 
 
+def world_dt(world: Any) -> float | None:
+    """A robot world's control period in s (Rerun's ``time`` line), None for worlds without one."""
+    envs = getattr(world, "envs", None) if world.has_pose else None
+    return float(envs[0].params.dt) if envs and hasattr(envs[0], "params") else None
+
+
 def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     """(mode, target) of the Rerun flags, checked before any work (URL form, viewer on PATH).
 
@@ -262,21 +292,29 @@ def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     if args.rerun_save is not None:
         return "save", args.rerun_save
     if args.rerun:
-        from agents.rerun_log import FALLBACK_FILE, VIEWER_PORT, display_problem, spawn_viewer
-        from turni_lab.cli.params import check_output
+        from agents.rerun_log import FALLBACK_FILE
 
-        fallback = Path(args.out or ".") / FALLBACK_FILE
-        check_output(fallback, "--rerun spawn (no viewer: the recording's file)", "file")
-        problem = display_problem()
-        if problem is None:
-            try:
-                return "connect", spawn_viewer(VIEWER_PORT if _port_free(VIEWER_PORT) else _free_port())
-            except RuntimeError as why:
-                problem = str(why)
-        print(f"rerun: no viewer ({problem}); saving the recording to {fallback} instead "
-              f"(open it with: rerun {fallback})", file=sys.stderr)  # fmt: skip
-        return "save", fallback
+        return spawn_or_save(Path(args.out or ".") / FALLBACK_FILE)
     return None
+
+
+def spawn_or_save(fallback: Path) -> tuple[str, Any]:
+    """``("connect", url)`` of a viewer started now, after the display is probed, on 127.0.0.1 (on a
+    free port when something else holds the viewer's port), or ``("save", fallback)`` with a message
+    when no viewer can open; ``fallback`` is checked writable first (UsageError)."""
+    from agents.rerun_log import VIEWER_PORT, display_problem, spawn_viewer
+    from turni_lab.cli.params import check_output
+
+    check_output(fallback, "--rerun spawn (no viewer: the recording's file)", "file")
+    problem = display_problem()
+    if problem is None:
+        try:
+            return "connect", spawn_viewer(VIEWER_PORT if _port_free(VIEWER_PORT) else _free_port())
+        except RuntimeError as why:
+            problem = str(why)
+    print(f"rerun: no viewer ({problem}); saving the recording to {fallback} instead "
+          f"(open it with: rerun {fallback})", file=sys.stderr)  # fmt: skip
+    return "save", fallback
 
 
 def _port_free(port: int) -> bool:
@@ -440,7 +478,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
-                       dt=loop.world.envs[0].params.dt if loop.world.has_pose else None,
+                       dt=world_dt(loop.world),
                        background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t
