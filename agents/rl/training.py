@@ -142,7 +142,11 @@ def load_trained_agent(
     """``-i``: the SB3 model of ``params.trained_agent`` on ``vec``, with its replay buffer
     (``replay_buffer.pkl`` beside the zip) for SAC/TD3 when there is one (rl-zoo3's continuation)."""
     zip_path = trained_agent_path(params.trained_agent)
-    keep = {k: v for k, v in kwargs.items() if k != "policy_kwargs"}  # the architecture is the zip's
+    fixed = ("policy_kwargs", "n_steps", "buffer_size")  # the zip's network and buffer sizes hold
+    dropped = sorted(k for k in kwargs if k in fixed)
+    if dropped:
+        warn(f"--trained-agent: {', '.join(dropped)} are the trained agent's; the values given are ignored")
+    keep = {k: v for k, v in kwargs.items() if k not in fixed}
     agent = algo_class(params.algo).load(zip_path, env=vec, device=params.device, seed=params.seed, **keep)
     buffer = zip_path.parent / REPLAY_BUFFER
     if params.algo not in ON_POLICY:
