@@ -152,6 +152,7 @@ def run_cell(task: dict[str, Any]) -> list[dict[str, Any]]:
         finite &= np.isfinite(tr.det).all(axis=0) & np.isfinite(tr.shift_norm).all(axis=0)
         lo = max(half - done, 0)  # the second half's rows of this chunk
         if lo < c:
+            assert tr.forward is not None and tr.turn is not None, "TurniLinear-v0 has wheel speeds"
             sums["forward"] += np.abs(tr.forward[lo:]).sum(axis=0)
             sums["turn"] += np.abs(tr.turn[lo:]).sum(axis=0)
             n_runs, n_act = active_runs(tr.active[lo:])
