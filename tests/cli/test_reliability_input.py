@@ -429,7 +429,7 @@ def test_sweep_resumes_a_value_equal_to_the_default_it_resolves_to(tmp_path):
         (["sweep", "--out", "o"], "the task is required: turni sweep TASK"),
         (["sweep", "parity", "--address", "10.0.0.5:6379", "--out", "o"], "--address is for --backend ray"),
         ([*COMPARE[:2], "passive+gate/backprop"], "passive makes none"),
-        ([*COMPARE[:2], "middle+gate+gate/backmodel"], "names +gate more than once"),
+        ([*COMPARE[:2], "middle+gate+gate/backmodel"], "the suffix '+gate' is given twice"),
     ],
 )
 def test_cosmetic_refusals(tmp_path, args, message):

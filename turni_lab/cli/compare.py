@@ -70,11 +70,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def check_runs(runs: str) -> str:
-    """ValueError for a pair whose +gate is doubled or has nothing to gate (passive never queries)."""
+    """ValueError for a pair whose +gate has nothing to gate (passive never queries); a doubled +gate
+    is refused by agents.strategies.split_gate."""
     for part in (p.strip() for p in runs.split(",")):
         strategy = part.split("/")[0].strip().lower()
-        if strategy.count("+gate") > 1:
-            raise ValueError(f"--runs: {part!r} names +gate more than once (e.g. middle+gate/backmodel)")
         if strategy.startswith("passive+gate"):
             raise ValueError(f"--runs: {part!r}: +gate gates the active queries, and passive makes none")
     return runs
