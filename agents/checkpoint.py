@@ -176,7 +176,7 @@ def _sine(c: dict[str, Any]) -> tuple[list[float], list[float], list[float]]:
     in [-1, 1], frequencies > 0. ValueError naming the field otherwise."""
     out = []
     for name in ("amplitude", "omega", "phase"):
-        v = c.get(name)
+        v: Any = c.get(name)
         ok = (
             isinstance(v, list)
             and len(v) == 2

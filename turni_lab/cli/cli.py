@@ -112,7 +112,7 @@ def _outputs(parser: argparse.ArgumentParser, args: argparse.Namespace) -> list[
     """Check every output path given on the command line; return the folders to make (for cleanup)."""
     paths = []
     for action in parser._actions:
-        value = getattr(args, action.dest, None)
+        value: typing.Any = getattr(args, action.dest, None)
         if value is None or action.dest not in OUTPUT_DIRS + OUTPUT_FILES:
             continue
         kind = "dir" if action.dest in OUTPUT_DIRS else "file"
