@@ -60,7 +60,7 @@ def test_run_takes_the_gate_suffix_like_compare(tmp_path: Path) -> None:
         (["run", "--strategy", "midle+gate"], "unknown strategy 'midle'"),
         (["run", "--strategy", "middle+gate", "--no-gate"],
          "--strategy middle+gate and --no-gate contradict each other"),
-        (["compare", "--runs", "middle+gate+gate/backmodel"], "names +gate more than once"),
+        (["compare", "--runs", "middle+gate+gate/backmodel"], "the suffix '+gate' is given twice"),
         (["run", "--gate", "true"], "--gate is a switch: write --gate or --no-gate, got --gate true"),
     ],
 )  # fmt: skip
