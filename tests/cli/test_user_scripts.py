@@ -23,8 +23,25 @@ def _script(name: str, *args: str, cwd: Path) -> str:
 
 def test_every_script_is_tested() -> None:
     assert sorted(p.name for p in (ROOT / "scripts").glob("*.py")) == [
-        "compare_strategies.py", "live_rerun.py", "train_sb3.py",
+        "bootstrap_bodies.py", "bootstrap_tuning.py", "compare_strategies.py", "live_rerun.py",
+        "train_sb3.py",
     ]  # fmt: skip
+
+
+def test_bootstrap_tuning_writes_one_row_per_configuration(tmp_path: Path) -> None:
+    import json
+
+    _script("bootstrap_tuning.py", "TurniLinear-v0", "200", "rows.jsonl", cwd=tmp_path)
+    rows = [json.loads(line) for line in (tmp_path / "rows.jsonl").read_text().splitlines()]
+    assert len(rows) == 2 * 3 * 3 and {r["model"] for r in rows} == {"own", "own-a", "world"}
+    assert all(0 <= r["active"] <= 1 and np.isfinite(r["det"]) for r in rows)
+
+
+def test_bootstrap_bodies_prints_its_table(tmp_path: Path) -> None:
+    pytest.importorskip("mujoco")
+    out = _script("bootstrap_bodies.py", "2", "60", "1", cwd=tmp_path)
+    lines = [line for line in out.splitlines() if line.startswith(("| Reacher-v5", "| Swimmer-v5"))]
+    assert len(lines) == 4 and all("| True |" in line for line in lines), out
 
 
 def test_compare_strategies(tmp_path: Path) -> None:
