@@ -38,10 +38,12 @@ def write_report(out: Path, t: dict[str, dict[str, Any]], rows: list[dict[str, A
     lines = [
         "# Chapter 6 reproduced: active learning in the sensorimotor loop (TurniLinear-v0)",
         "",
-        f"{seeds} seeds ({first_seed}-{first_seed + seeds - 1}) x {steps} steps per configuration"
+        f"{seeds} seeds x {steps} steps per configuration (seeds {first_seed}-{first_seed + seeds - 1})"
         f"{' (quick run: numbers are rough)' if quick else ''}; "
         f"{len({_key(v) for v in t.values()})} configurations ({wall:.0f} s in this invocation; finished "
-        "configurations in runs/ are reused). Measures are second-half "
+        "configurations in runs/ are reused). Seed sets: the remedies were tuned on seeds 0-99 (the gate) "
+        "and 1000-1099 (issue 20's review); issue 20's grid reports on 5000-5099 (`--first-seed` moves this "
+        "report's seeds). Measures are second-half "
         "averages per seed, then mean ± std over seeds; det = det W (1: W = A, 0: W = W_deg). Defaults "
         "unless a figure varies them: damping 0.001, alpha 0.1, rho 0.1, k 10 (pause 1), beta 0.01 "
         "(rho_0 = rho), "
