@@ -55,6 +55,7 @@ class Rollout:
     pose: np.ndarray
     episode_returns: list[float]
     strategy: bool = False  # the stack has a strategy (its active flag means something)
+    wheels: bool = True  # obs[:2] are two wheel speeds (turni's robots); else no robot/* series
 
     def columns(self) -> dict[str, np.ndarray]:
         """The rollout as the Rerun schema's series (agents.rerun_log.SCHEMA): entity path -> (S,) or
@@ -62,12 +63,11 @@ class Rollout:
         cols = {
             "model/det": self.det, "model/shift": self.shift, "model/error": self.error,
             "strategy/threshold": self.threshold,
-            "robot/forward": 0.5 * (self.obs[:, 0] + self.obs[:, 1]),
-            "robot/turn": 0.5 * (self.obs[:, 1] - self.obs[:, 0]),
-            "robot/wheels": self.obs[:, :2],
             "action/y": self.sent, "action/policy": self.action,
             "reward": self.reward, "reward/task": self.task_reward,
         }  # fmt: skip
+        if self.wheels:
+            cols.update(wheel_series(self.obs.T))
         if self.strategy:
             cols["strategy/active"] = self.active.astype(np.float64)
         return cols
@@ -80,13 +80,15 @@ class Rollout:
         from agents.types import Trace
 
         S = self.obs.shape[0]
-        tr = Trace.empty(S, 1, pose=bool(np.isfinite(self.pose).all()))
+        tr = Trace.empty(
+            S, 1, pose=bool(np.isfinite(self.pose).all()), motors=self.sent.shape[1], wheels=self.wheels
+        )
         tr.det[:, 0], tr.shift_norm[:, 0], tr.error[:, 0] = self.det, self.shift, self.error
         tr.active[:, 0], tr.threshold[:, 0] = self.active, self.threshold
-        assert tr.forward is not None and tr.turn is not None, "Trace.empty records wheel speeds"
-        tr.forward[:, 0] = 0.5 * (self.obs[:, 0] + self.obs[:, 1])
-        tr.turn[:, 0] = 0.5 * (self.obs[:, 1] - self.obs[:, 0])
-        tr.y[:, 0] = self.sent[:, :2]
+        if tr.forward is not None and tr.turn is not None:
+            tr.forward[:, 0] = 0.5 * (self.obs[:, 0] + self.obs[:, 1])
+            tr.turn[:, 0] = 0.5 * (self.obs[:, 1] - self.obs[:, 0])
+        tr.y[:, 0] = self.sent
         if tr.pose is not None:
             tr.pose[:, 0] = self.pose
         return tr
@@ -135,8 +137,9 @@ class Recorder:
     optionally hands each step to ``on_step`` (the live Rerun view). Used by :func:`drive` and by
     ``turni train --rerun`` (env 0 of the training VecEnv)."""
 
-    def __init__(self, on_step: StepCallback | None = None) -> None:
+    def __init__(self, on_step: StepCallback | None = None, wheels: bool = True) -> None:
         self.on_step = on_step
+        self.wheels = wheels  # obs[:2] are wheel speeds: log the robot/* series
         self.rows: dict[str, list[Any]] = {k: [] for k in _FIELDS}
         self.episode_returns: list[float] = []
         self._episode = 0.0
@@ -162,9 +165,9 @@ class Recorder:
         self.strategy = self.strategy or INFO_ACTIVE in info
         if self.on_step is not None:
             values = {
-                "robot/forward": 0.5 * (obs[0] + obs[1]), "robot/turn": 0.5 * (obs[1] - obs[0]),
-                "robot/wheels": obs[:2], "action/y": row["sent"], "action/policy": action,
+                "action/y": row["sent"], "action/policy": action,
                 "reward": row["reward"], "reward/task": row["task_reward"],
+                **(wheel_series(obs) if self.wheels else {}),
             }  # fmt: skip
             for key, path in _INFO_PATHS:
                 if key in info:
@@ -181,7 +184,26 @@ class Recorder:
         if not self.rows["obs"]:
             raise ValueError("the recorder has no steps")
         arrays = {k: np.asarray(v, dtype=bool if k == "active" else np.float64) for k, v in self.rows.items()}
-        return Rollout(**arrays, episode_returns=list(self.episode_returns), strategy=self.strategy)
+        return Rollout(
+            **arrays, episode_returns=list(self.episode_returns), strategy=self.strategy, wheels=self.wheels
+        )
+
+
+def wheel_series(obs: np.ndarray) -> dict[str, np.ndarray]:
+    """The robot/* series of turni's robots from obs[:2] (the two wheel speeds; obs (n_obs,) or
+    (n_obs, S)): forward (x1 + x2) / 2, turn (x2 - x1) / 2, the wheels themselves."""
+    return {
+        "robot/forward": 0.5 * (obs[0] + obs[1]),
+        "robot/turn": 0.5 * (obs[1] - obs[0]),
+        "robot/wheels": np.asarray(obs[:2]).T,
+    }
+
+
+def has_wheels(env_id: str) -> bool:
+    """True for turni's robots, whose first two observations are the measured wheel speeds."""
+    from agents.world import ENVS
+
+    return str(env_id) in ENVS
 
 
 _INFO_PATHS = ((INFO_DET, "model/det"), (INFO_SHIFT, "model/shift"), (INFO_ERROR, "model/error"),
@@ -218,7 +240,8 @@ def drive(
     obs, _ = env.reset(seed=seed)
     if world_model_state is not None:
         env.get_wrapper_attr("world_model").load_state_dict(world_model_state)
-    recorder = Recorder(on_step)
+    spec = getattr(env.unwrapped, "spec", None)
+    recorder = Recorder(on_step, wheels=spec is None or has_wheels(spec.id))
     for _ in range(steps):
         action = np.asarray(act(obs), dtype=env.action_space.dtype)
         obs, reward, terminated, truncated, info = env.step(action)

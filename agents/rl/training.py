@@ -216,9 +216,9 @@ def train(
     planned, chunk = planned_timesteps(params, agent)
     recorder = None
     if rerun is not None:
-        from agents.rl.playback import Recorder
+        from agents.rl.playback import Recorder, has_wheels
 
-        recorder = Recorder(rerun.log_step if rerun.mode != "save" else None)
+        recorder = Recorder(rerun.log_step if rerun.mode != "save" else None, wheels=has_wheels(params.env))
     curve = CurveCallback(planned, params.progress, recorder, ZERO_REWARD_HINT, warn)
     callbacks: list[Any] = [curve, WorldModelLogger()]
     eval_env = None
