@@ -347,7 +347,7 @@ def _problem_m(m: int, n: int, seed: int = 1) -> tuple[np.ndarray, ...]:
 def _world_xy(hidden: int, m: int, n: int) -> WorldModel:
     """A world model of (y, x) -> x (model_inputs action+obs) with weights far from tabula rasa."""
     return WorldModel(["backprop"] * R, ModelParams(hidden=hidden, init="0.8", model_inputs="action+obs"),
-                      replica_rngs(range(R)), n_obs=n)  # fmt: skip
+                      replica_rngs(range(R)), n_obs=n, n_motors=m)  # fmt: skip
 
 
 @pytest.mark.parametrize(("m", "n"), [(2, 2), (3, 5), (2, 10)])
@@ -358,8 +358,6 @@ def test_gradients_with_the_sensor_term_match_finite_differences(
 ) -> None:
     """L = M G' C + S (Sox's timing) or M G' C (delay 1, psi's x is not the controller's input):
     the exact and Der's gradients against central differences, for m != 2 motors too."""
-    if which.startswith("world") and m != 2:
-        pytest.skip("the loop's world model takes 2 motor values here")
     model: Any = (_own(m, n, which == "own") if which.startswith("own")
                   else _world_xy(0 if "linear" in which else 4, m, n))  # fmt: skip
     C, h, u, x, xm = _problem_m(m, n)
@@ -393,9 +391,8 @@ def test_gradients_with_the_sensor_term_match_finite_differences(
 def test_compiled_step_equals_the_numpy_step_any_size(m: int, n: int, ctrl_model: str, rule: str,
                                                       gradient: str, delay: int) -> None:  # fmt: skip
     """agents/learning_kernel.py (any m, n; the own model's step too) agrees with the numpy functions."""
-    if ctrl_model == "world" and m != 2:
-        pytest.skip("the loop's world model takes 2 motor values here")
-    world = _model(0, n)
+    world = _model(0, n) if m == 2 else WorldModel(["backprop"] * R, ModelParams(hidden=0, init="0.8"),
+                                                    replica_rngs(range(R)), n_obs=n, n_motors=m)  # fmt: skip
     C, h, u, x, xm = _problem_m(m, n)
     y_sent = np.random.default_rng(9).uniform(-1, 1, (R, m))
     p = LearningParams(ctrl_gradient=gradient, ctrl_eps=0.5, ctrl_eps_h=0.3, ctrl_clip=1.0, ctrl_delay=delay,
