@@ -209,6 +209,17 @@ BRAITENBERG_BRAKE = (0.0, 0.5, 1.0, 1.0, 0.5, 0.0, -0.5, -0.5)
 BRAITENBERG_REVERSE = -0.5  # the braked forward command stops here, so the turn is not lost to saturation
 
 
+def ir_readings(controller: str, obs: np.ndarray) -> np.ndarray:
+    """The eight IR readings ``obs[:, 2:10]`` (R, 8) of TurniIR-v0's observations (2 wheels, 8 IR), or a
+    ValueError naming ``controller`` for observations without them."""
+    if obs.ndim != 2 or obs.shape[1] < 10:
+        raise ValueError(
+            f"the {controller} controller needs TurniIR-v0's 10 sensor values (2 wheels, 8 IR), "
+            f"got observations of shape {obs.shape}"
+        )
+    return np.asarray(obs[:, 2:10], dtype=np.float64)
+
+
 class BraitenbergController:
     """An obstacle-avoiding wanderer on TurniIR-v0's IR values (a Braitenberg vehicle, linear map):
 
@@ -232,12 +243,7 @@ class BraitenbergController:
         self._brake = self.avoid * np.asarray(BRAITENBERG_BRAKE)
 
     def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
-        if obs.ndim != 2 or obs.shape[1] < 10:
-            raise ValueError(
-                f"the braitenberg controller needs TurniIR-v0's 10 sensor values (2 wheels, 8 IR), "
-                f"got observations of shape {obs.shape}"
-            )
-        s = np.asarray(obs[:, 2:10], dtype=np.float64)
+        s = ir_readings(self.name, obs)
         w = s @ self._turn
         f = np.maximum(self.cruise - s @ self._brake, BRAITENBERG_REVERSE)
         return np.clip(np.stack((f + w, f - w), axis=1), -1.0, 1.0)
@@ -342,11 +348,7 @@ class TurniAvoidController:
         self._brake = self.avoid * np.asarray(BRAITENBERG_BRAKE)
 
     def __call__(self, t: int, obs: np.ndarray) -> np.ndarray:
-        if obs.ndim != 2 or obs.shape[1] < 10:
-            raise ValueError(
-                f"the turni-avoid controller needs TurniIR-v0's 10 sensor values (2 wheels, 8 IR), "
-                f"got observations of shape {obs.shape}"
-            )
+        s = ir_readings(self.name, obs)
         turn = self.amplitude * math.sin(self.omega * t)
-        f = -(np.asarray(obs[:, 2:10], dtype=np.float64) @ self._brake)
+        f = -(s @ self._brake)
         return np.clip(np.stack((f + turn, f - turn), axis=1), -1.0, 1.0)
