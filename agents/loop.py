@@ -145,22 +145,38 @@ class SensorimotorLoop:
         fast: bool | None,
         threads: int,
     ) -> Trace:
-        R, n = self.R, self.n_motors
         if trace is None:
             trace = self.empty_trace(steps)
             offset = 0
         from agents import fast as fast_path
 
-        plain = self.model.inputs == "action"  # the fast path knows eq. 6.3's model only
+        chunk = fast_path.eligible(self)  # TurniLinear-v0: whole chunks compiled, the world too
+        stepwise = not chunk and fast_path.step_eligible(self)  # any other world: per step, compiled
         if fast is None:
-            fast = plain and fast_path.eligible(self) and fast_path.usable()
-        elif fast and not (plain and fast_path.eligible(self)):
-            raise ValueError("the fast path needs TurniLinear-v0, a sine controller and the linear model")
-        elif fast and not fast_path.usable():
+            fast = (chunk or stepwise) and fast_path.usable("chunk" if chunk else "step")
+        elif fast and not (chunk or stepwise):
+            raise ValueError(
+                "the fast path needs a controller that does not learn inside the step (not "
+                f"agents.learning's) and at most {fast_path.MAX_MOTORS} motors"
+            )
+        elif fast and not fast_path.usable("chunk" if chunk else "step"):
             raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
-        if fast:
+        if fast and chunk:
             fast_path.run_fast(self, steps, trace, offset, progress, int(threads))
             return trace
+        return self._steps(steps, trace, offset, progress, fast_path.StepAgent(self) if fast else None)
+
+    def _steps(
+        self,
+        steps: int,
+        trace: Trace,
+        offset: int,
+        progress: Callable[[int], None] | None,
+        agent: Callable[..., np.ndarray] | None = None,
+    ) -> Trace:
+        """The reference loop, one batched numpy step per time step; with ``agent``
+        (:class:`agents.fast.StepAgent`) steps 2-4 and det of every step t > 0 are its compiled ones."""
+        R, n = self.R, self.n_motors
         model, strategy, world = self.model, self.strategy, self.world
         sine = self.controller if isinstance(self.controller, SineController) else None
         yk_seq = sine.sequence(self.t, steps) if sine is not None else None
@@ -182,37 +198,40 @@ class SensorimotorLoop:
         for k in range(steps):
             t = self.t
             i = offset + k
-            thr[i] = strategy.threshold
-            if t == 0:
-                y_K = self._command(k, t, x, yk_seq)
-                y = np.clip(y_K, -1.0, 1.0)
-                shift[i] = 0.0
-                act[i] = False
-                err[i] = np.nan
+            if agent is not None and t > 0:  # steps 2-4 and det compiled (agents.fast), the same bits
+                y_K = yk_seq[k : k + 1] if yk_seq is not None else self._command(k, t, x, None)
+                y = agent(i, y_K, y_prev, x_prev, x_target, x, diverged, trace)
             else:
-                v, e = model.learn(
-                    model_input(y_prev, x_prev), x_target
-                )  # the pattern (u_{t-1}, x_t), step 2
-                if controller_learn is not None:
-                    controller_learn(model, x, y_prev)  # its step on its last command (y_prev: sent)
-                y_K = self._command(k, t, x, yk_seq)  # step 3
-                vy = v[:, :n]  # the controller part
-                norm = (
-                    np.sqrt(vy[:, 0] * vy[:, 0] + vy[:, 1] * vy[:, 1])
-                    if n == 2
-                    else np.sqrt((vy * vy).sum(1))
-                )
-                y, active = strategy.mix(y_K, y_prev + vy, norm)  # step 4
-                shift[i] = norm
-                act[i] = active
-                err[i] = e
-            if diverged.any():  # a replica whose world gave a non-finite value: finite commands go on
-                y = np.where(diverged[:, None], 0.0, y)
-            u = model_input(y, x)
-            det[i] = model.det(u)
-            ys[i] = y
+                thr[i] = strategy.threshold
+                if t == 0:
+                    y_K = self._command(k, t, x, yk_seq)
+                    y = np.clip(y_K, -1.0, 1.0)
+                    shift[i] = 0.0
+                    act[i] = False
+                    err[i] = np.nan
+                else:
+                    v, e = model.learn(
+                        model_input(y_prev, x_prev), x_target
+                    )  # the pattern (u_{t-1}, x_t), step 2
+                    if controller_learn is not None:
+                        controller_learn(model, x, y_prev)  # its step on its last command (y_prev: sent)
+                    y_K = self._command(k, t, x, yk_seq)  # step 3
+                    vy = v[:, :n]  # the controller part
+                    norm = (
+                        np.sqrt(vy[:, 0] * vy[:, 0] + vy[:, 1] * vy[:, 1])
+                        if n == 2
+                        else np.sqrt((vy * vy).sum(1))
+                    )
+                    y, active = strategy.mix(y_K, y_prev + vy, norm)  # step 4
+                    shift[i] = norm
+                    act[i] = active
+                    err[i] = e
+                if diverged.any():  # a replica whose world gave a non-finite value: finite commands go on
+                    y = np.where(diverged[:, None], 0.0, y)
+                det[i] = model.det(model_input(y, x))
+                ys[i] = y
             if predicted_tr is not None:
-                predicted_tr[i] = model.predict(u)
+                predicted_tr[i] = model.predict(model_input(y, x))
             obs, pose = world.step(y)
             if sensors_tr is not None:
                 sensors_tr[i] = obs

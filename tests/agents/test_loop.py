@@ -184,10 +184,15 @@ def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
     def broken():
         raise TypeError("learn_kernel() takes 12 arguments")  # e.g. a changed worldmodels kernel
 
-    monkeypatch.setattr(fast, "_status", None)
+    monkeypatch.setattr(fast, "_status", {})
     monkeypatch.setattr(fast, "_matches", broken)
-    with pytest.warns(UserWarning, match="agents.fast is disabled"):
+    with pytest.warns(UserWarning, match=r"agents.fast is disabled \(chunk kernel\)"):
         got = _batch([0]).run(100)
     _equal(got, _batch([0]).run(100, fast=False))
     with pytest.raises(RuntimeError, match="fast path is disabled"):
         _batch([0]).run(10, fast=True)
+    # the per-step kernel is checked apart; broken too, its bodies run the reference loop
+    body = fast.CheckWorld(1, 3, 3)
+    with pytest.warns(UserWarning, match=r"agents.fast is disabled \(step kernel\)"):
+        got = build_loop(body, "turni", "middle", "backmodel", [0]).run(50)
+    _equal(got, build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(50, fast=False))
