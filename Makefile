@@ -13,9 +13,11 @@ $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e '.[dev,rl,ray,mujoco]' $(TORCH)
-	@# compile the numba kernels once (cached on disk), so the first `make demo` does not wait ~20 s
+	@# compile the numba kernels once (cached on disk), so the first `make demo` does not wait ~30 s; the
+	@# second run compiles the per-step kernel of every other body (agents/fast.py)
 	$(VENV)/bin/turni compare --runs $(DEMO_RUNS) --seeds 1 --steps 50 --no-figures --no-progress \
 	  --out $(VENV)/warmup > /dev/null
+	$(VENV)/bin/turni run --env TurniIR-v0 --hidden 4 --model-inputs action+obs --steps 50 --no-progress > /dev/null
 	rm -rf $(VENV)/warmup
 	touch $(STAMP)
 

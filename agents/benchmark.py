@@ -21,7 +21,9 @@ same steps at R = 25 (goal <= 1.5: the world model costs at most half of what th
 TurniIR-v0 (pymunk) and Reacher-v5 (MuJoCo, the mujoco extra) with the ``(y, x) -> x`` MLP (10 hidden
 units), FARLIMIT/BACKMODEL, the Turni controller; the env alone is the same :mod:`agents.world` world
 stepped with the same controller's commands. And agent-steps/s against R of a 6-motor, 6-sensor linear
-world (:class:`SixMotorWorld`, one numpy step for all replicas) with the linear model.
+world (:class:`SixMotorWorld`, one numpy step for all replicas) with the linear model. Each with the
+compiled per-step path (``fast``, agents.fast.StepAgent, the default) and the reference loop
+(``reference``, ``fast=False``, the same trace bit for bit) as its peer in the same run.
 
 Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2 shift iterations,
 eq. 6.1 world, strategy mix): ~150 flops of scalar code (forward, backward, update and each shift
@@ -337,31 +339,41 @@ def _bodies(quick: bool) -> dict[str, float]:
         world = make_world(env, R)
         controller = make_controller("turni", n_motors=world.n_motors)
         commands = controller.sequence(0, steps)
-        build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp).run(20)  # warm
-        alone = loop_s = np.inf
-        for _ in range(1 if quick else 3):  # alternated: a slow moment of the machine hits both
+        for fast in (False, True):  # warm: the numba caches and the fast path's self-check
+            build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp).run(
+                20, fast=fast
+            )
+        alone = np.inf
+        loop_s = {False: np.inf, True: np.inf}
+        for _ in range(1 if quick else 3):  # alternated: a slow moment of the machine hits all three
             world.reset(list(range(R)))
             start = time.perf_counter()
             for k in range(steps):
                 world.step(np.broadcast_to(commands[k], (R, world.n_motors)))
             alone = min(alone, time.perf_counter() - start)
-            loop = build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp)
-            start = time.perf_counter()
-            loop.run(steps)
-            loop_s = min(loop_s, time.perf_counter() - start)
+            for fast in (False, True):
+                loop = build_loop(env, "turni", "farlimit", "backmodel", list(range(R)), model_params=mlp)
+                start = time.perf_counter()
+                loop.run(steps, fast=fast)
+                loop_s[fast] = min(loop_s[fast], time.perf_counter() - start)
         prefix = f"loop/bodies/{env}/R{R}"
         out[f"{prefix}/env_alone_seconds_per_1000_steps"] = round(alone * 1000 / steps, 3)
-        out[f"{prefix}/loop_seconds_per_1000_steps"] = round(loop_s * 1000 / steps, 3)
-        out[f"{prefix}/loop_over_env_alone"] = round(loop_s / alone, 3)
+        for fast, name in ((True, "fast"), (False, "reference")):
+            out[f"{prefix}/{name}/loop_seconds_per_1000_steps"] = round(loop_s[fast] * 1000 / steps, 3)
+            out[f"{prefix}/{name}/loop_over_env_alone"] = round(loop_s[fast] / alone, 3)
     for n_rep in (1, 10, 100, 1000) if not quick else (1, 100):
         n_steps = max(200, min(5000, 200000 // n_rep)) if not quick else 200
-        best = np.inf
+        best = {False: np.inf, True: np.inf}
         for _ in range(1 if quick else 2):
-            loop = build_loop(SixMotorWorld(n_rep), "turni", "farlimit", "backmodel", list(range(n_rep)))
-            start = time.perf_counter()
-            loop.run(n_steps)
-            best = min(best, time.perf_counter() - start)
-        out[f"loop/bodies/six_motor_linear/R{n_rep}/agent_steps_per_s"] = round(n_rep * n_steps / best, 1)
+            for fast in (False, True):
+                loop = build_loop(SixMotorWorld(n_rep), "turni", "farlimit", "backmodel", list(range(n_rep)))
+                start = time.perf_counter()
+                loop.run(n_steps, fast=fast)
+                best[fast] = min(best[fast], time.perf_counter() - start)
+        prefix = f"loop/bodies/six_motor_linear/R{n_rep}"
+        for fast, name in ((True, "fast"), (False, "reference")):
+            out[f"{prefix}/{name}/agent_steps_per_s"] = round(n_rep * n_steps / best[fast], 1)
+        out[f"{prefix}/fast_over_reference"] = round(best[False] / best[True], 2)
     return out
 
 

@@ -172,14 +172,17 @@ def check_state(state: Any, reference: Any, name: str = "") -> None:
 
 
 def _sine(c: dict[str, Any]) -> tuple[list[float], list[float], list[float]]:
-    """The recorded sine controller's (amplitude, omega, phase), each two finite numbers; amplitudes
-    in [-1, 1], frequencies > 0. ValueError naming the field otherwise."""
-    out = []
+    """The recorded sine controller's (amplitude, omega, phase), each n finite numbers (one per motor,
+    the same n for all three); amplitudes in [-1, 1], frequencies > 0. ValueError naming the field
+    otherwise (a count that does not fit the body is refused by the loop's build)."""
+    out: list[list[float]] = []
     for name in ("amplitude", "omega", "phase"):
         v: Any = c.get(name)
+        n = len(out[0]) if out else None  # the amplitudes' count fixes n
         ok = (
             isinstance(v, list)
-            and len(v) == 2
+            and len(v) >= 1
+            and (n is None or len(v) == n)
             and all(isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v)
         )
         if ok and name == "amplitude":
@@ -187,7 +190,10 @@ def _sine(c: dict[str, Any]) -> tuple[list[float], list[float], list[float]]:
         if ok and name == "omega":
             ok = all(0.0 < x <= MAX_ABS for x in v)
         if not ok:
-            raise ValueError(f"controller/{name}: expected two finite numbers in range, got {str(v)[:60]}")
+            count = "one or more" if n is None else f"{n} (one per motor, as the amplitudes)"
+            raise ValueError(
+                f"controller/{name}: expected {count} finite numbers in range, got {str(v)[:60]}"
+            )
         out.append([float(x) for x in v])
     return out[0], out[1], out[2]
 

@@ -1,16 +1,38 @@
-"""The fast path of the loop: one numba kernel per chunk of steps for TurniLinear-v0 + a sine controller.
+"""The compiled path of the loop (numba): what it covers, and why.
 
-The reference loop (:meth:`agents.loop.SensorimotorLoop.run`) pays ~55 µs of Python and numpy call
-overhead per step, whatever R is. For the thesis's world this kernel runs a whole chunk of steps per
-replica in compiled code instead: the learning step is ``worldmodels``' own numba kernel
-(``learn_kernel``, called with one pattern), the strategy is :mod:`agents.strategies`' mix written out
-per replica, and the world is eq. 6.1 on noise pulled from the env's own noise stream (so the values
-are the env's). Per step, one ``learn_kernel`` call learns all replicas of a rule group, then each replica's
-strategy and world step follow in the same compiled loop.
+The reference loop (:meth:`agents.loop.SensorimotorLoop._steps`) pays ~55 µs of Python and numpy call
+overhead per step, whatever R is (a dozen numpy calls for the pattern, the shift norm, the strategy mix
+and det, plus the learner's own numba call). Two compiled paths replace that part; both call
+``worldmodels``' own kernels (``learn_kernel`` with one pattern per replica, Learner.kernel_args() giving
+its leading arguments; ``jacobian_kernel`` for the MLP's det), never a second learner:
 
-Every operation is the reference path's, in the same order and in float64, so the two paths give
-bit-identical traces (tests/agents/test_loop.py checks it for every strategy and rule); the reference
-path stays for policies, Turni-v0 and the MLP model.
+* **The chunk kernel** (:func:`run_fast`, :func:`eligible`): TurniLinear-v0, a sine controller, the
+  linear model of y (eq. 6.3; the world has two motors). A whole chunk of steps per replica in compiled
+  code, the world too: eq. 6.1 on noise pulled from the env's own noise stream (so the values are the
+  env's). Per step, one ``learn_kernel`` call learns all replicas of a rule group, then each replica's
+  strategy and world step follow in the same compiled loop; ``threads`` > 1 runs parts of the replicas
+  in threads (the kernel releases the GIL).
+* **The per-step kernel** (:class:`StepAgent`, :func:`step_eligible`): every other body, whose world
+  steps in Python anyway (TurniIR-v0 and Turni-v0 in pymunk, any Gymnasium env through
+  :class:`agents.world.GymWorld`, MuJoCo's included, a user's World, TurniLinear-v0 with the MLP): any
+  n motors (up to :data:`MAX_MOTORS`) and m sensors, the linear model or the MLP, ``action`` or
+  ``action+obs`` inputs, the residual model, sine controllers, policies and other controllers that do
+  not learn. One call per rule group and step does steps 2-4 of the loop for all the group's replicas
+  (the pattern, ``learn_kernel``, the shift norm, the strategy mix, the diverged replicas' zero command)
+  and det at the new input (:func:`agents.model.motor_det_kernel`'s block or singular values); the
+  world's step, the episode ends and the traces of sensors, poses and contacts stay in
+  :meth:`~agents.loop.SensorimotorLoop._steps`, the reference loop's own code. Step t = 0 (nothing
+  learnt yet) is the reference step.
+
+Not compiled: the learnt controller (agents.learning; it takes its own step between the model's step
+and its command, with the model after its step): the reference loop runs.
+
+Every operation is the reference path's, in the same order and in float64 (the shift norm in numpy's
+summation order, :func:`_sum_squares`), so the paths give bit-identical traces (tests/agents/test_loop.py,
+tests/agents/test_fast_bodies.py: 1, 2, 3, 6 and 9 motors, every model, strategy and rule); the reference
+path stays as the specification. Why numba: the learners are numba kernels already (worldmodels), and a
+compiled caller calls them without Python in between; the per-step work is scalar code over tiny
+arrays (2-20 values per replica), which numpy pays per call and numba does not.
 """
 
 from __future__ import annotations
@@ -298,8 +320,10 @@ def _step_kernel(rule, W, M, tab, bv, prm, idx, linear, residual, with_obs, rows
 
 
 _status: dict[str, bool] = {}  # per kernel ("chunk", "step"): checked in this process
+# measured (2026-12-18, a fresh NUMBA_CACHE_DIR, load ~2.5 on 2 cores): the first TurniLinear-v0 run 49 s,
+# then the per-step kernel's first body (TurniIR-v0, MLP) 16 s more; from the cache 1 s
 COMPILE_MESSAGE = (
-    "compiling (once) the numba kernels: cached on disk for later runs; ~20 s on a free core, "
+    "compiling (once) the numba kernels: cached on disk for later runs; ~30 s on a free core, "
     "a minute or more on a busy machine..."
 )
 _said: list[bool] = []  # the message is said once per process (the CLI's notice shares it)
@@ -509,15 +533,14 @@ class StepAgent:
         self.groups = [
             (learner.kernel_args(), np.asarray(idx, dtype=np.int64)) for _, idx, _, learner in model.groups
         ]
-        self.flags = (bool(model.linear), bool(model.residual), model.inputs == "action+obs")
+        self.flags: tuple[bool, bool, bool] = (model.linear, model.residual, model.inputs == "action+obs")
         rows = model.motor_sensors
         # det's sensor block, as agents.model.motor_det takes it: J itself if square, none (the singular
         # values) if not and the world names no motor sensors
         self.rows = np.asarray(rows if rows is not None else (range(n) if m == n else ()), dtype=np.int64)
         s = self.strategy = loop.strategy
-        self.params = tuple(
-            np.ascontiguousarray(a) for a in (s.codes, s.rho, s.limit, s.pause, s.beta, s._w_active, s.gate)
-        )
+        c = np.ascontiguousarray
+        self.params = (c(s.codes), c(s.rho), c(s.limit), c(s.pause), c(s.beta), c(s._w_active), c(s.gate))
         s.counter, s.off = (np.ascontiguousarray(a, dtype=np.int64) for a in (s.counter, s.off))
         s._rho_adapt = np.ascontiguousarray(s._rho_adapt, dtype=np.float64)
 

@@ -21,7 +21,9 @@ compared by its norm ``|v_y|`` (docs/interpretation/robot.md).
 At t = 0 there is no previous pattern: nothing is learnt, the shift is 0 and ``y_0 = y_K,0``.
 A replica depends only on its own seed, rule and parameters, so its trace equals the same seed run
 alone (tests/agents/test_loop.py). Everything is preallocated; the per-step work is a fixed handful of
-numpy calls plus one numba call per learning-rule group (agents/benchmark.py measures it).
+numpy calls plus one numba call per learning-rule group (agents/benchmark.py measures it); by default
+steps 2-4 and det run compiled (:mod:`agents.fast`, the same bits), this file's numpy steps being
+their specification.
 """
 
 from __future__ import annotations
@@ -124,10 +126,12 @@ class SensorimotorLoop:
         """Run ``steps`` steps; write them into ``trace`` rows ``offset..`` (a new Trace if None).
 
         progress: called with the number of steps done (every 1000 steps, or per chunk).
-        fast: use the compiled path of :mod:`agents.fast` (None: wherever it applies); both paths give
-        bit-identical traces.
-        threads: the compiled path runs parts of the batch's replicas in this many threads (same trace
-        bit for bit; 1 inside a process pool's workers, which already use the cores).
+        fast: use the compiled path of :mod:`agents.fast` (None: wherever it applies: TurniLinear-v0's
+        chunk kernel, else the per-step kernel on any body, with any model, for every controller but the
+        learnt one); both paths give bit-identical traces.
+        threads: the chunk kernel runs parts of the batch's replicas in this many threads (same trace
+        bit for bit; 1 inside a process pool's workers, which already use the cores); the per-step
+        kernel runs in the calling thread.
         """
         if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or threads < 1:
             raise ValueError(f"threads must be an integer >= 1, got {threads!r}")

@@ -83,3 +83,18 @@ def test_resume_with_state_inputs_keeps_the_previous_sensor_values(tmp_path):
     got = b.run(200)
     for key, value in expected.arrays().items():
         np.testing.assert_array_equal(got.arrays()[key], value, err_msg=key)
+
+
+def test_the_recorded_sine_controller_takes_n_values_per_field():
+    """agents.checkpoint._sine: one value per motor for any n, the same n in the three fields."""
+    three = {"amplitude": [1.0, -0.5, 0.2], "omega": [0.1, 0.2, 0.3], "phase": [0.0, 1.0, 2.0]}
+    assert checkpoint._sine(three) == (three["amplitude"], three["omega"], three["phase"])
+    assert checkpoint._sine({"amplitude": [1.0], "omega": [0.1], "phase": [0.0]}) == ([1.0], [0.1], [0.0])
+    with pytest.raises(
+        ValueError, match=r"controller/phase: expected 3 \(one per motor, as the amplitudes\)"
+    ):
+        checkpoint._sine({**three, "phase": [0.0, 1.0]})
+    with pytest.raises(ValueError, match="controller/amplitude: expected one or more finite numbers"):
+        checkpoint._sine({**three, "amplitude": []})
+    with pytest.raises(ValueError, match="controller/omega: expected 3"):
+        checkpoint._sine({**three, "omega": [0.1, 0.0, 0.3]})

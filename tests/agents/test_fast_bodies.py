@@ -123,3 +123,21 @@ def test_the_default_takes_the_per_step_kernel_where_it_applies(monkeypatch: pyt
     assert calls == []
     with pytest.raises(ValueError, match="the fast path needs a controller that does not learn"):
         learning.run(5, fast=True)
+
+
+def test_the_python_api_says_compiling_once_when_the_per_step_kernel_compiles(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A first compile of the per-step kernel inside loop.run (a fresh dispatcher of its own code, no
+    disk cache: it compiles on its first call, ~10 s) says the notice on stderr, once per process."""
+    import numba
+
+    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)  # the rest is loaded
+    capsys.readouterr()
+    monkeypatch.setattr(fast, "_said", [])
+    fresh = numba.njit(nogil=True, error_model="numpy")(fast._step_kernel.py_func)
+    monkeypatch.setattr(fast, "_step_kernel", fresh)
+    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
+    assert fresh.signatures  # it did compile, in the run
+    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
+    assert capsys.readouterr().err.count("compiling (once)") == 1

@@ -96,6 +96,11 @@ CASES = [
     (["run", "--config", "typo.toml"], "unknown key 'etaa' (did you mean 'eta'?)"),
     (["compare", "--config", "runs_list.toml"], "runs must be a string"),
     (["compare", "--config", "out_int.toml"], "--out: expected a path, got 5"),
+    (["compare", "--env", "Pendulum-v1", "--controller", "sine", "--amplitude", "1,0.5", "--out", "o"],
+     "env Pendulum-v1 has 1 motor: --amplitude must be 1 values (one per motor) or one value for all, "
+     "got '1,0.5'"),
+    (["compare", "--env", "TurniIR-v0", "--controller", "sine", "--period", "10,20,30", "--out", "o"],
+     "env TurniIR-v0 has 2 motors: --period must be 2 values (one per motor)"),
     (["sweep", "parity", "--config", "typo.toml", "--out", "o"], "unknown key 'etaa' (did you mean 'eta'?)"),
     (["figures", "--chapter", "4", "--finished-only", "--out", "empty"], "--finished-only: no finished"),
     (["figures", "--chapter", "5", "--finished-only", "--out", "a/b"], "--finished-only: no finished"),

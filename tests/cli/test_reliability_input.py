@@ -217,7 +217,7 @@ def test_a_killed_pool_worker_is_one_line_that_says_what_was_kept(tmp_path):
     ("name", "message"),
     [
         ("ir.npz", "checkpoints of TurniIR-v0 runs are not supported"),
-        ("nan_omega.npz", "controller/omega: expected two finite numbers"),
+        ("nan_omega.npz", "controller/omega: expected 2 (one per motor, as the amplitudes) finite numbers"),
         ("int_w.npz", "model/g0/W: expected dtype float64, got int64"),
         ("huge_w.npz", "model/g0/W: values beyond"),
     ],

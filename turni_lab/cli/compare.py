@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from typing import Any
 
 from turni_lab.cli.params import check_output, provenance, write_config
 from turni_lab.cli.run import (
@@ -98,6 +99,34 @@ def check_needs(env, controller, cp, lp, pairs, seeds, steps, workers, backend, 
     config_toml(params, "compare")  # UsageError for a value TOML cannot hold
 
 
+def check_controller_motors(
+    env: str, controller: Any, world_params: Any = None, controller_params: Any = None
+) -> None:
+    """Before any work: ``controller`` can drive ``env``'s motors (a sine's per-motor lists have one value
+    per motor, a policy answers in the env's action bounds) and the world parameters apply to it
+    (``--sigma`` is the Turni envs' noise), checked on one replica of the env as the pool's workers
+    build it; ValueError naming the values and the motor count otherwise."""
+    from agents.controllers import per_motor
+    from agents.loop import bind_controller
+    from agents.world import make_world
+
+    name = getattr(controller, "name", "")
+    world = make_world(env, 1, world_params)
+    try:
+        if name == "sine" and controller_params is not None:  # name the flag whose list does not fit
+            n = int(world.n_motors)
+            for flag in ("amplitude", "period", "phase"):
+                try:
+                    per_motor(f"--{flag}", getattr(controller_params, flag), n)
+                except ValueError as err:
+                    raise ValueError(f"env {env} has {n} motor{'s' * (n != 1)}: {err}") from None
+        bind_controller(controller, world)
+    finally:
+        close = getattr(world, "close", None)
+        if callable(close):
+            close()
+
+
 def main(args: argparse.Namespace) -> int:
     from dataclasses import asdict
 
@@ -115,7 +144,9 @@ def main(args: argparse.Namespace) -> int:
         env = check_env_id(option(args, config, "env", TOP_LEVEL["env"]))
         controller = option(args, config, "controller", TOP_LEVEL["controller"])
         lp = learning_parameters(args, config)
-        check_controller_env(getattr(make_any_controller(controller, cp, lp), "name", ""), env)
+        built = make_any_controller(controller, cp, lp)
+        check_controller_env(getattr(built, "name", ""), env)
+        check_controller_motors(env, built, wp, cp)
         runs = option(args, config, "runs", DEFAULT_RUNS)
         if not isinstance(runs, str):
             raise ValueError(
