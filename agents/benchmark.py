@@ -361,6 +361,8 @@ def _bodies(quick: bool) -> dict[str, float]:
         for fast, name in ((True, "fast"), (False, "reference")):
             out[f"{prefix}/{name}/loop_seconds_per_1000_steps"] = round(loop_s[fast] * 1000 / steps, 3)
             out[f"{prefix}/{name}/loop_over_env_alone"] = round(loop_s[fast] / alone, 3)
+    for fast in (False, True):  # warm: det's compiled kernel for 6 motors, the fast path's self-check
+        build_loop(SixMotorWorld(2), "turni", "farlimit", "backmodel", [0, 1]).run(20, fast=fast)
     for n_rep in (1, 10, 100, 1000) if not quick else (1, 100):
         n_steps = max(200, min(5000, 200000 // n_rep)) if not quick else 200
         best = {False: np.inf, True: np.inf}

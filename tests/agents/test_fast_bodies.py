@@ -141,3 +141,22 @@ def test_the_python_api_says_compiling_once_when_the_per_step_kernel_compiles(
     assert fresh.signatures  # it did compile, in the run
     build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
     assert capsys.readouterr().err.count("compiling (once)") == 1
+
+
+class _Breaks(fast.CheckWorld):
+    """A CheckWorld whose replica 1 answers with NaN from step 40 on (a foreign env going bad)."""
+
+    def step(self, y: np.ndarray) -> tuple[np.ndarray, None]:
+        x, _ = super().step(y)
+        self.k = getattr(self, "k", 0) + 1
+        if self.k >= 40:
+            x[1] = np.nan
+        return x, None
+
+
+def test_a_replica_whose_world_goes_non_finite_is_marked_diverged_and_the_others_go_on() -> None:
+    a, b = _pair(lambda: _Breaks(3, 3, 3), model=MODELS["mlp-action+obs"], seeds=[0, 1, 2])
+    got = a.run(100, fast=True)
+    _equal(got, b.run(100, fast=False))
+    assert a.diverged.tolist() == [False, True, False]
+    assert np.all(got.y[41:, 1] == 0.0) and np.isfinite(got.det[:, [0, 2]]).all()
