@@ -22,7 +22,7 @@ TurniIR-v0 (pymunk) and Reacher-v5 (MuJoCo, the mujoco extra) with the ``(y, x) 
 units), FARLIMIT/BACKMODEL, the Turni controller; the env alone is the same :mod:`agents.world` world
 stepped with the same controller's commands. And agent-steps/s against R of a 6-motor, 6-sensor linear
 world (:class:`SixMotorWorld`, one numpy step for all replicas) with the linear model. Each with the
-compiled per-step path (``fast``, agents.fast.StepAgent, the default) and the reference loop
+compiled per-step path (``fast``, agents.fast_step.StepAgent, the default) and the reference loop
 (``reference``, ``fast=False``, the same trace bit for bit) as its peer in the same run.
 
 Physical limit of one agent-step (2x2 linear model, the BACKMODEL rule with ~1-2 shift iterations,

@@ -153,22 +153,23 @@ class SensorimotorLoop:
             trace = self.empty_trace(steps)
             offset = 0
         from agents import fast as fast_path
+        from agents import fast_step
 
         chunk = fast_path.eligible(self)  # TurniLinear-v0: whole chunks compiled, the world too
-        stepwise = not chunk and fast_path.step_eligible(self)  # any other world: per step, compiled
+        stepwise = not chunk and fast_step.step_eligible(self)  # any other world: per step, compiled
         if fast is None:
             fast = (chunk or stepwise) and fast_path.usable("chunk" if chunk else "step")
         elif fast and not (chunk or stepwise):
             raise ValueError(
                 "the fast path needs a controller that does not learn inside the step (not "
-                f"agents.learning's) and at most {fast_path.MAX_MOTORS} motors"
+                f"agents.learning's) and at most {fast_step.MAX_MOTORS} motors"
             )
         elif fast and not fast_path.usable("chunk" if chunk else "step"):
             raise RuntimeError("the fast path is disabled in this process (see the warning); use fast=False")
         if fast and chunk:
             fast_path.run_fast(self, steps, trace, offset, progress, int(threads))
             return trace
-        return self._steps(steps, trace, offset, progress, fast_path.StepAgent(self) if fast else None)
+        return self._steps(steps, trace, offset, progress, fast_step.StepAgent(self) if fast else None)
 
     def _steps(
         self,
@@ -179,7 +180,7 @@ class SensorimotorLoop:
         agent: Callable[..., np.ndarray] | None = None,
     ) -> Trace:
         """The reference loop, one batched numpy step per time step; with ``agent``
-        (:class:`agents.fast.StepAgent`) steps 2-4 and det of every step t > 0 are its compiled ones."""
+        (:class:`agents.fast_step.StepAgent`) steps 2-4 and det of every step t > 0 are its compiled ones."""
         R, n = self.R, self.n_motors
         model, strategy, world = self.model, self.strategy, self.world
         sine = self.controller if isinstance(self.controller, SineController) else None

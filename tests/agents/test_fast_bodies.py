@@ -1,4 +1,4 @@
-"""The compiled per-step path (agents.fast.StepAgent) on any body: bit-identical to the reference loop
+"""The compiled per-step path (agents.fast_step.StepAgent) on any body: bit-identical to the reference loop
 for 1, 2, 3 and 6 motors, the linear model, the ``action+obs`` MLP and the residual model, every strategy
 (with and without the gate) and every rule (backmodel-query included); on our robots and Gymnasium
 envs; deterministic; chosen by default where it applies."""
@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from agents import fast
+from agents import fast, fast_step
 from agents.controllers import make_controller
 from agents.learning import LearningController
 from agents.loop import build_loop
@@ -46,7 +46,7 @@ def _pair(env_of, controller="turni", model=None, seeds=None, **kw):  # noqa: AN
 @pytest.mark.parametrize("model", MODELS)
 @pytest.mark.parametrize(("n", "m"), [(1, 1), (2, 2), (3, 3), (6, 6), (3, 5)])
 def test_per_step_kernel_is_bit_identical_to_the_reference_loop(n: int, m: int, model: str) -> None:
-    a, b = _pair(lambda: fast.CheckWorld(R, n, m), make_controller("turni", n_motors=n), MODELS[model])
+    a, b = _pair(lambda: fast_step.CheckWorld(R, n, m), make_controller("turni", n_motors=n), MODELS[model])
     _equal(a.run(300, fast=True), b.run(300, fast=False))
     np.testing.assert_array_equal(a.model.weights(), b.model.weights())
     for name in ("counter", "off", "_rho_adapt"):
@@ -57,7 +57,9 @@ def test_per_step_kernel_is_bit_identical_to_the_reference_loop(n: int, m: int, 
 
 def test_nine_motors_take_numpys_pairwise_sum_of_the_shift_norm() -> None:
     """From 8 motors on, numpy sums |v|^2 pairwise (8 partial sums): the kernel does the same."""
-    a, b = _pair(lambda: fast.CheckWorld(4, 9, 9), make_controller("turni", n_motors=9), seeds=[0, 1, 2, 3])
+    a, b = _pair(
+        lambda: fast_step.CheckWorld(4, 9, 9), make_controller("turni", n_motors=9), seeds=[0, 1, 2, 3]
+    )
     _equal(a.run(200, fast=True), b.run(200, fast=False))
 
 
@@ -92,7 +94,7 @@ def test_mujoco_bodies(env: str) -> None:
 
 
 def test_same_seed_same_trace_and_a_replica_equals_its_seed_alone() -> None:
-    world = lambda: fast.CheckWorld(3, 3, 4)  # noqa: E731
+    world = lambda: fast_step.CheckWorld(3, 3, 4)  # noqa: E731
     model = MODELS["residual"]
     one, two = (
         build_loop(world(), "turni", "farlimit", "backmodel", [5, 6, 7], model_params=model) for _ in "ab"
@@ -106,13 +108,13 @@ def test_same_seed_same_trace_and_a_replica_equals_its_seed_alone() -> None:
 
 def test_the_default_takes_the_per_step_kernel_where_it_applies(monkeypatch: pytest.MonkeyPatch) -> None:
     calls: list[int] = []
-    call = fast.StepAgent.__call__
+    call = fast_step.StepAgent.__call__
 
     def counted(self, i, *args):  # noqa: ANN001, ANN202
         calls.append(i)
         return call(self, i, *args)
 
-    monkeypatch.setattr(fast.StepAgent, "__call__", counted)
+    monkeypatch.setattr(fast_step.StepAgent, "__call__", counted)
     build_loop("TurniIR-v0", "turni", "middle", "backmodel", [0], model_params=MODELS["residual"]).run(20)
     assert calls == list(range(1, 20))  # t = 0 (nothing learnt yet) is the reference step
     calls.clear()
@@ -132,18 +134,20 @@ def test_the_python_api_says_compiling_once_when_the_per_step_kernel_compiles(
     disk cache: it compiles on its first call, ~10 s) says the notice on stderr, once per process."""
     import numba
 
-    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)  # the rest is loaded
+    build_loop(fast_step.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(
+        5
+    )  # the rest is loaded
     capsys.readouterr()
     monkeypatch.setattr(fast, "_said", [])
-    fresh = numba.njit(nogil=True, error_model="numpy")(fast._step_kernel.py_func)
-    monkeypatch.setattr(fast, "_step_kernel", fresh)
-    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
+    fresh = numba.njit(nogil=True, error_model="numpy")(fast_step._step_kernel.py_func)
+    monkeypatch.setattr(fast_step, "_step_kernel", fresh)
+    build_loop(fast_step.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
     assert fresh.signatures  # it did compile, in the run
-    build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
+    build_loop(fast_step.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(5)
     assert capsys.readouterr().err.count("compiling (once)") == 1
 
 
-class _Breaks(fast.CheckWorld):
+class _Breaks(fast_step.CheckWorld):
     """A CheckWorld whose replica 1 answers with NaN from step 40 on (a foreign env going bad)."""
 
     def step(self, y: np.ndarray) -> tuple[np.ndarray, None]:

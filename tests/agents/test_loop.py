@@ -179,7 +179,7 @@ def test_threads_give_the_same_trace_and_state(interleaved):
 
 
 def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
-    from agents import fast
+    from agents import fast, fast_step
 
     def broken():
         raise TypeError("learn_kernel() takes 12 arguments")  # e.g. a changed worldmodels kernel
@@ -192,7 +192,10 @@ def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
     with pytest.raises(RuntimeError, match="fast path is disabled"):
         _batch([0]).run(10, fast=True)
     # the per-step kernel is checked apart; broken too, its bodies run the reference loop
-    body = fast.CheckWorld(1, 3, 3)
+    body = fast_step.CheckWorld(1, 3, 3)
     with pytest.warns(UserWarning, match=r"agents.fast is disabled \(step kernel\)"):
         got = build_loop(body, "turni", "middle", "backmodel", [0]).run(50)
-    _equal(got, build_loop(fast.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(50, fast=False))
+    _equal(
+        got,
+        build_loop(fast_step.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(50, fast=False),
+    )
