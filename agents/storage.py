@@ -199,6 +199,32 @@ def folder_owner(folder: str | Path) -> str | None:
     return None
 
 
+def busy(folder: str | Path, holder: str) -> str:
+    """The refusal of a folder another process writes (FolderClaim, :func:`folder_writer`)."""
+    return (
+        f"--out {str(folder)!r} is being written by {holder}: wait until it ends "
+        "(two writers would do the same work twice and mix their rows)"
+    )
+
+
+def folder_writer(folder: str | Path) -> str | None:
+    """Who holds ``folder``'s :class:`FolderClaim` now (``"turni train (pid 123)"``), None when no process
+    does: a shared ``flock`` tried and released at once, so a check can name a live writer before the
+    command takes the claim (a refusal of a folder that holds a run then says it is still being written)."""
+    import fcntl
+
+    try:
+        fh = (Path(folder) / LOCK_FILE).open("r")
+    except OSError:
+        return None
+    with fh:
+        try:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            return fh.read().strip() or "another process"
+    return None
+
+
 class FolderClaim:
     """The right to write one output folder: an exclusive ``flock`` on ``folder/.turni.lock`` for this
     process's lifetime (a second writer is refused at once; the kernel releases the lock when the process
@@ -223,10 +249,7 @@ class FolderClaim:
             self._fh.seek(0)
             holder = self._fh.read().strip() or "another process"
             self._fh.close()
-            raise ValueError(
-                f"--out {str(self.folder)!r} is being written by {holder}: wait until it ends "
-                "(two writers would do the same work twice and mix their rows)"
-            ) from None
+            raise ValueError(busy(self.folder, holder)) from None
         self._fh.seek(0)
         self._fh.truncate()
         self._fh.write(f"turni {command} (pid {os.getpid()})\n")

@@ -357,6 +357,44 @@ def test_a_folder_holding_a_run_is_refused_without_force(
     assert (trained / "run.json").read_text() == before
 
 
+def test_two_concurrent_trains_into_one_folder_the_second_is_refused(tmp_path: Path) -> None:
+    """Two real `turni train -f DIR` processes at once: the first takes the folder's lock (FolderClaim's
+    flock) before it writes anything, the second, started while the first trains, is refused with one
+    line naming the folder and the first's pid, and writes nothing there; the first runs on and ends
+    normally (SIGTERM: its run is kept)."""
+    import signal
+    import time
+
+    out = tmp_path / "run"
+    env = {**os.environ, "MPLBACKEND": "Agg", "PYTHONPATH": str(ROOT)}
+    args = ["train", "--env", "TurniLinear-v0", "--steps", "10000000", "--n-steps", "64", "--no-progress",
+            "-f", str(out)]  # fmt: skip
+    first = subprocess.Popen(TURNI + args, cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True)  # fmt: skip
+    try:
+        deadline = time.monotonic() + 120
+        lock = out / ".turni.lock"
+        while time.monotonic() < deadline and not (
+            lock.exists() and "turni train" in lock.read_text() and (out / "config.toml").exists()
+        ):
+            assert first.poll() is None, first.communicate()
+            time.sleep(0.1)
+        config = (out / "config.toml").read_text()
+        for force in ([], ["--force"]):  # --force overwrites a finished run, never one being written
+            second = _run(["train", "--env", "TurniLinear-v0", "--steps", "64", "--n-steps", "64",
+                           "--seed", "7", "-f", str(out), *force])  # fmt: skip
+            lines = [line for line in second.stderr.splitlines() if line.strip()]
+            assert second.returncode == 2 and len(lines) == 1, second.stderr
+            assert f"--out {str(out)!r} is being written by turni train (pid {first.pid})" in lines[0]
+            assert (out / "config.toml").read_text() == config  # the first's parameters, not seed 7
+        assert first.poll() is None  # the first trains on
+    finally:
+        first.send_signal(signal.SIGTERM)
+        _, err = first.communicate(timeout=120)
+    assert first.returncode == 130, err
+    assert json.loads((out / "run.json").read_text())["train"]["seed"] != 7
+
+
 def test_gamma_is_sb3s_discount_and_model_gamma_the_shift_ratio(tmp_path: Path) -> None:
     from turni_lab.cli import train
 

@@ -145,12 +145,18 @@ def free_folder(out: Path) -> Path:
     return out.with_name(f"{out.name}_{n}")
 
 
-def check_outputs(args: argparse.Namespace) -> None:
-    """--out must be a folder (or not exist yet) that holds no run (unless --force), --rerun-save a file
-    in an existing folder."""
+def check_outputs(args: argparse.Namespace, claimed: bool = False) -> None:
+    """--out must be a folder (or not exist yet) that no process is writing and that holds no run (unless
+    --force), --rerun-save a file in an existing folder. ``claimed``: this process holds the folder's
+    FolderClaim (no other writer to look for)."""
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ValueError(f"--out {args.out!r} is a file, expected a folder (existing or new)")
+    from agents.storage import busy, folder_writer
+
+    writer = None if claimed else folder_writer(out)
+    if writer is not None:  # a run still training there: refused even with --force
+        raise ValueError(busy(args.out, writer))
     held = [name for name in RUN_FILES if (out / name).exists()]
     if held and not getattr(args, "force", False):
         raise ValueError(
@@ -233,11 +239,38 @@ def _warn(message: str) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    """Check every input, take the run folder (an exclusive lock for this process: agents.storage's
+    FolderClaim, as every ``turni`` command's ``--out``), check it again under the lock (a run that
+    ended between the first check and the lock is not overwritten without --force), then train."""
+    from agents.storage import FolderClaim
+
     try:
-        params, model, strategy, env_kwargs, hyperparams, eval_kwargs = build(args)
+        built = build(args)
+        claim = FolderClaim(args.out, "train", force=args.force)
     except (ValueError, TypeError) as err:
         print(f"turni train: error: {err}", file=sys.stderr)
         return 2
+    try:
+        check_outputs(args, claimed=True)
+    except ValueError as err:
+        claim.release()
+        print(f"turni train: error: {err}", file=sys.stderr)
+        return 2
+    try:
+        return _train(args, *built)
+    finally:
+        claim.release()
+
+
+def _train(
+    args: argparse.Namespace,
+    params: TrainParams,
+    model: WorldModelParams,
+    strategy: StrategyParams,
+    env_kwargs: dict,
+    hyperparams: dict,
+    eval_kwargs: dict,
+) -> int:
     from agents.rl.training import train
     from turni_lab.cli.params import write_config
 
