@@ -157,7 +157,16 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     the loop streamed into a recording as ``turni run --rerun-save`` does it (open, then per chunk
     ``loop.run`` + ``log_trace``, then close), end to end, with the columns built in the calling thread
     (``streamed``) and in RerunLog's worker thread (``streamed_background``, overlapping the nogil
-    kernel's next chunk); and the whole trace logged after the run (``bulk``).
+    kernel's next chunk); the same in the packed layout (``streamed_packed``: ``turni run --rerun-save
+    --rerun-packed``, one entity for all series, with the worker thread as turni run has it); and the
+    whole trace logged after the run (``bulk``).
+    ``sdk_floor``: what rerun-sdk itself costs for these series, no loop and no RerunLog: the trace's
+    columns prepared beforehand (float64), then open, one bare ``send_columns`` per entity per
+    ``RERUN_CHUNK`` steps (``rr.TimeColumn`` of a numpy range; the ``Scalars`` column as one
+    ``rr.components.ScalarBatch`` with its offsets, the SDK's cheapest route), close, wall and
+    CPU against the loop alone; ``per_entity`` the schema's nine entities, ``packed`` one entity with
+    all eleven values per step. ``per_entity/over_loop`` above 0.2 means the target cannot be met in
+    that layout on this machine whatever RerunLog does.
     ``logging_over_loop`` = (streamed - alone) / alone, wall time; ``cpu_over_loop`` the
     same with the process's CPU time (all threads: the SDK's writer thread too), the cost on a machine
     without a free second core. Per phase of the streamed run: open, the log_trace calls, close.
@@ -166,7 +175,7 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     t_import = time.perf_counter()
     import rerun  # noqa: F401  (a fixed cost of the first recording in a process, reported apart)
 
-    from agents.rerun_log import RerunLog
+    from agents.rerun_log import RerunLog, trace_columns
 
     import_s = time.perf_counter() - t_import
     chunks = [(s, min(RERUN_CHUNK, steps - s)) for s in range(0, steps, RERUN_CHUNK)]
@@ -185,11 +194,14 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
             loop.run(n, trace=trace, offset=s, fast=True)
         return time.perf_counter() - w, time.process_time() - c
 
-    def streamed(tmp: str, background: bool = False) -> tuple[float, float, float, float, float]:
+    def streamed(
+        tmp: str, background: bool = False, packed: bool = False
+    ) -> tuple[float, float, float, float, float]:
         loop = _loop(1, PAIRS[3:4])
         trace = loop.empty_trace(steps)
         w, c = time.perf_counter(), time.process_time()
-        log = RerunLog("save", Path(tmp) / "streamed.rrd", background=background)
+        name = "packed.rrd" if packed else "streamed.rrd"
+        log = RerunLog("save", Path(tmp) / name, background=background, packed=packed)
         opened = time.perf_counter()
         send = 0.0
         for s, n in chunks:
@@ -201,6 +213,30 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         log.close()
         end = time.perf_counter()
         return end - w, time.process_time() - c, opened - w, send, end - t
+
+    reference = _loop(1, PAIRS[3:4]).run(steps, fast=True)
+    floor_columns = {p: np.ascontiguousarray(v, dtype=np.float64)
+                     for p, v in trace_columns(reference, 0, slice(0, steps)).items()}  # fmt: skip
+    floor_packed = np.concatenate([v.reshape(steps, -1) for v in floor_columns.values()], axis=1)
+
+    def sdk_floor(tmp: str, packed: bool) -> tuple[float, float]:
+        import rerun as rr
+
+        series = {"packed": floor_packed} if packed else floor_columns
+        w, c = time.perf_counter(), time.process_time()
+        rec = rr.RecordingStream("turni-floor")
+        rec.save(Path(tmp) / "floor.rrd")
+        for s, n in chunks:
+            index = [rr.TimeColumn("step", sequence=np.arange(s, s + n))]
+            for path, values in series.items():
+                part = values[s : s + n]
+                k = 1 if part.ndim == 1 else part.shape[1]
+                column = rr.ComponentColumn(rr.Scalars.descriptor_scalars(),
+                                            rr.components.ScalarBatch(part.reshape(-1)),
+                                            offsets=np.arange(0, n * k + 1, k, dtype=np.int32))  # fmt: skip
+                rec.send_columns(path, indexes=index, columns=[column])
+        rr.disconnect(recording=rec)
+        return time.perf_counter() - w, time.process_time() - c
 
     def bulk(tmp: str) -> tuple[float, float]:
         loop = _loop(1, PAIRS[3:4])
@@ -224,11 +260,15 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         for _ in range(repeats):
             for name, fn in (("alone", alone), ("alone_chunked", alone_chunked),
                              ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp)),
-                             ("background", lambda: streamed(tmp, background=True))):  # fmt: skip
+                             ("background", lambda: streamed(tmp, background=True)),
+                             ("packed", lambda: streamed(tmp, background=True, packed=True)),
+                             ("floor_entity", lambda: sdk_floor(tmp, packed=False)),
+                             ("floor_packed", lambda: sdk_floor(tmp, packed=True))):  # fmt: skip
                 result = fn()
                 keep(name, result)
                 cpu[name] = min(cpu.get(name, np.inf), result[1])
         size = (Path(tmp) / "streamed.rrd").stat().st_size
+        packed_size = (Path(tmp) / "packed.rrd").stat().st_size
     speedup_after = _second_core_speedup()
     loop_s = best["alone"][0]
     _, _, open_s, send_s, close_s = best["streamed"]
@@ -244,6 +284,9 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         f"{prefix}/streamed/close_seconds": round(close_s, 4),
         f"{prefix}/streamed/send_columns_over_loop": round(send_s / loop_s, 3),
         f"{prefix}/streamed/recording_megabytes": round(size / 1e6, 2),
+        f"{prefix}/streamed/logging_over_sdk_floor": round(
+            (best["streamed"][0] - loop_s) / best["floor_entity"][0], 3
+        ),
         f"{prefix}/streamed_background/seconds": round(best["background"][0], 4),
         f"{prefix}/streamed_background/logging_over_loop": round(
             (best["background"][0] - loop_s) / loop_s, 3
@@ -252,6 +295,18 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
             (cpu["background"] - cpu["alone"]) / cpu["alone"], 3
         ),
         f"{prefix}/streamed_background/close_seconds": round(best["background"][4], 4),
+        f"{prefix}/streamed_packed/seconds": round(best["packed"][0], 4),
+        f"{prefix}/streamed_packed/logging_over_loop": round((best["packed"][0] - loop_s) / loop_s, 3),
+        f"{prefix}/streamed_packed/cpu_over_loop": round((cpu["packed"] - cpu["alone"]) / cpu["alone"], 3),
+        f"{prefix}/streamed_packed/recording_megabytes": round(packed_size / 1e6, 2),
+        f"{prefix}/sdk_floor/per_entity/entities": len(floor_columns),
+        f"{prefix}/sdk_floor/per_entity/seconds": round(best["floor_entity"][0], 4),
+        f"{prefix}/sdk_floor/per_entity/over_loop": round(best["floor_entity"][0] / loop_s, 3),
+        f"{prefix}/sdk_floor/per_entity/cpu_over_loop": round(cpu["floor_entity"] / cpu["alone"], 3),
+        f"{prefix}/sdk_floor/packed/seconds": round(best["floor_packed"][0], 4),
+        f"{prefix}/sdk_floor/packed/over_loop": round(best["floor_packed"][0] / loop_s, 3),
+        f"{prefix}/sdk_floor/packed/cpu_over_loop": round(cpu["floor_packed"] / cpu["alone"], 3),
+        f"{prefix}/target_logging_over_loop": 0.2,
         f"{prefix}/bulk_after_run/logging_over_loop": round((best["bulk"][0] - loop_s) / loop_s, 3),
         f"{prefix}/bulk_after_run/cpu_over_loop": round((cpu["bulk"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/import_rerun_seconds": round(import_s, 4),

@@ -27,6 +27,15 @@ in seconds)::
 A quantity a recording has no value for (det without a world model) is left out, not logged as NaN.
 :func:`read_recording` / :func:`read_scalars` read a recording back by entity path.
 
+**The packed layout** (``RerunLog(packed=True)``, ``turni run --rerun-packed``), for long saved runs: the
+scalar series above (not the sensors) as the components of one ``Scalars`` batch per step in the one
+entity ``packed``, each named in its static legend (``model/det``, ``action/y[y1]``, ...);
+:func:`read_scalars` returns them under their own paths as for the default layout. It exists because the
+default layout's cost is set inside rerun-sdk: every entity pays a row id (16 bytes) and its time values
+per step, and the SDK's writer LZ4-compresses all of it, so the bare SDK (``turni bench``:
+``loop/rerun/.../sdk_floor/per_entity``, no loop, no RerunLog) already costs more than the <= 0.2 of the
+compiled loop the issue asked for, the packed one about 40 % of that (``sdk_floor/packed``).
+
 Styles (colours, names) are logged once with ``static=True``. Runs that are not watched live are logged
 in bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
 computes them (``turni run`` logs each 20,000-step chunk before computing the next); steps logged one at a
@@ -83,6 +92,7 @@ TRACE_SERIES: dict[str, str] = {
     "det": "model/det", "shift_norm": "model/shift", "error": "model/error", "active": "strategy/active",
     "threshold": "strategy/threshold", "forward": "robot/forward", "turn": "robot/turn",
 }  # fmt: skip
+PACKED = "packed"  # the one entity of the packed layout (RerunLog(packed=True), turni run --rerun-packed)
 LIVE_ROWS = 50  # steps of log_step buffered before they are sent (one send_columns per entity)
 FALLBACK_FILE = "turni-run.rrd"
 FLUSH_TIMEOUT = 5.0  # s to wait for a viewer in connect mode
@@ -241,26 +251,33 @@ def _view(paths: list[str], title: str) -> Any:
     return rrb.TimeSeriesView(origin="/", contents=[f"/{p}" for p in paths], name=title)
 
 
-def blueprint(world: bool = False, sensors: bool = False, rl: bool = False) -> Any:
+def blueprint(world: bool = False, sensors: bool = False, rl: bool = False, packed: bool = False) -> Any:
     """The default layout: det, the speeds, wheel speeds and commands, shift with threshold, the active
     flag, the error (and the rewards and policy actions for ``rl``); the arena with the robot's trajectory
-    and heading for the robots."""
+    and heading for the robots. ``packed``: one view of the entity :data:`PACKED` in place of the
+    per-quantity views."""
     import rerun.blueprint as rrb
 
-    plots = rrb.Vertical(
-        _view(["model/det"], "model: det W"),
-        _view(["robot/forward", "robot/turn"], "forward and turning speed"),
-        _view(["robot/wheels", "action/y"], "wheel speeds x and commands y"),
-        _view(["model/shift", "strategy/threshold"], "shift |v| and threshold"),
-        _view(["strategy/active"], "active learning"),
-        _view(["model/error"], "prediction error E"),
-        *(
-            [_view(["reward", "reward/task"], "reward"), _view(["action/policy"], "policy's action")]
-            if rl
-            else []
-        ),
-        *([rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted")] if sensors else []),
+    views = (
+        [_view([PACKED], "all series (packed: one entity, named in the legend)")]
+        if packed
+        else [
+            _view(["model/det"], "model: det W"),
+            _view(["robot/forward", "robot/turn"], "forward and turning speed"),
+            _view(["robot/wheels", "action/y"], "wheel speeds x and commands y"),
+            _view(["model/shift", "strategy/threshold"], "shift |v| and threshold"),
+            _view(["strategy/active"], "active learning"),
+            _view(["model/error"], "prediction error E"),
+            *(
+                [_view(["reward", "reward/task"], "reward"), _view(["action/policy"], "policy's action")]
+                if rl
+                else []
+            ),
+        ]
     )
+    if sensors:
+        views.append(rrb.TimeSeriesView(origin="/sensors", name="sensors: measured and predicted"))
+    plots = rrb.Vertical(*views)
     if not world:
         return rrb.Blueprint(plots, collapse_panels=True)
     history = rrb.VisibleTimeRange("step", start=rrb.TimeRangeBoundary.infinite(),
@@ -317,6 +334,13 @@ class RerunLog:
     the default). world: log the arena (``arena_size`` in m, ``geometry`` its obstacles) and the robot.
     dt: the control period in s of a robot (the ``time`` timeline beside ``step``); None: ``step`` only.
     rl: the reward and policy views in the blueprint (``turni train/enjoy``).
+    packed: the layout for long saved runs (docs/recordings.md, "Packed layout"): the scalar series of
+    :meth:`log_columns` as the components of one ``Scalars`` batch per step in the one entity
+    :data:`PACKED`, named ``path`` (``path[name]`` for each of a quantity's k components) in its static
+    ``SeriesLines:names``, in the order of the first call, which fixes them; :func:`read_recording` gives
+    them back under their own paths. One row id and time value per step instead of one per step and
+    quantity (``turni bench``: ``sdk_floor/packed`` against ``sdk_floor/per_entity``). The sensor series,
+    the pose and the rays keep their entities.
     background: :meth:`log_trace` hands its rows to one worker thread and returns at once, so building
     the columns overlaps the caller's next chunk where that releases the GIL (the compiled fast path's
     kernel does); the caller must not write those rows again before :meth:`close` (a loop writing
@@ -337,6 +361,7 @@ class RerunLog:
         background: bool = False,
         dt: float | None = None,
         rl: bool = False,
+        packed: bool = False,
     ) -> None:
         import rerun as rr
 
@@ -349,7 +374,9 @@ class RerunLog:
         self.world = world
         self.dt = dt
         self.path: Path | None = None
-        bp = blueprint(world, sensors, rl)
+        self.packed = packed
+        self._layout: list[tuple[str, int]] | None = None  # packed: (path, k) of each series, in order
+        bp = blueprint(world, sensors, rl, packed)
         if mode == "spawn":
             try:
                 self.rec.connect_grpc(spawn_viewer(), default_blueprint=bp)
@@ -420,10 +447,14 @@ class RerunLog:
         if n == 0:
             return
         times = self._times(first, n)
-        for path, values in columns.items():
-            values = np.asarray(values, dtype=np.float64)
+        arrays = {path: np.asarray(values, dtype=np.float64) for path, values in columns.items()}
+        for path, values in arrays.items():
             if values.shape[0] != n:
                 raise ValueError(f"series {path!r} has {values.shape[0]} rows, expected {n}")
+        if self.packed:
+            self._send_packed(times, arrays, n)
+            arrays = {}
+        for path, values in arrays.items():
             if not np.isfinite(values).any() and path not in self._styled:
                 continue  # e.g. det of a stack without a world model: not in the recording at all
             self._style(path, 1 if values.ndim == 1 else values.shape[1])
@@ -436,6 +467,38 @@ class RerunLog:
                                   columns=rr.Arrows2D.columns(origins=xy, vectors=heading))  # fmt: skip
             dots = rr.Points2D.columns(positions=xy, radii=np.full(n, 0.003))
             self.rec.send_columns("world/trajectory", indexes=times, columns=dots)
+
+    def _send_packed(self, times: list[Any], arrays: dict[str, np.ndarray], n: int) -> None:
+        """The packed layout: all series of one :meth:`log_columns` call in one ``send_columns`` of the
+        entity :data:`PACKED`. The first call fixes the series (those with a finite value) and logs their
+        names and colours; later a missing series is NaN, and a new one with a value is an error."""
+        blocks = {path: values.reshape(n, -1) for path, values in arrays.items()}
+        if self._layout is None:
+            self._layout = [(p, b.shape[1]) for p, b in blocks.items() if np.isfinite(b).any()]
+            names, colours = [], []
+            for path, k in self._layout:
+                colour = SCHEMA[path][0] if path in SCHEMA else (100, 100, 100)
+                names += [path] if k == 1 else [f"{path}[{c}]" for c in component_names(path, k)]
+                colours += [colour] * k
+            style = self.rr.SeriesLines(colors=colours, names=names, widths=[1.5] * len(names))
+            self.rec.log(PACKED, style, static=True)
+        layout = dict(self._layout)
+        for path, block in blocks.items():
+            if path not in layout and np.isfinite(block).any():
+                raise ValueError(
+                    f"packed recording: series {path!r} has values but was not in the first chunk, which "
+                    f"fixes the series ({', '.join(layout)}); record without packed"
+                )
+            if path in layout and block.shape[1] != layout[path]:
+                raise ValueError(f"packed recording: series {path!r} has {block.shape[1]} components, "
+                                 f"expected {layout[path]} as in the first chunk")  # fmt: skip
+        values = np.full((n, sum(layout.values())), np.nan)
+        column = 0
+        for path, k in self._layout:
+            if path in blocks:
+                values[:, column : column + k] = blocks[path]
+            column += k
+        self.rec.send_columns(PACKED, indexes=times, columns=_scalar_column(self.rr, values))
 
     def log_trace(self, trace: Trace, replica: int = 0, start: int = 0, steps: slice | None = None) -> None:
         """Bulk-log ``trace`` rows (all, or ``steps``) of ``replica``; row i is step ``start + i``.
@@ -567,16 +630,21 @@ def read_recording(path: str | Path) -> dict[str, dict[str, Any]]:
     """Read a saved recording back with the SDK's reader (``rerun.chunk.RrdReader``): entity path (no
     leading ``/``) -> ``{"components": set of column names, "timelines": set, "static": bool}``, and for
     scalar series also ``"step"`` (S,) sorted, ``"time"`` (S,) seconds or None, ``"values"`` (S,) or (S, k)
-    (NaN where a step holds fewer than k values)."""
+    (NaN where a step holds fewer than k values). A packed recording's series (the entity :data:`PACKED`)
+    are also given under their own paths, as the per-quantity layout has them (with ``"packed": True``);
+    the ``PACKED`` entry keeps all columns and its ``"names"``."""
     import pyarrow.compute as pc
     from rerun.chunk import RrdReader
 
     out: dict[str, dict[str, Any]] = {}
     parts: dict[str, list[tuple[np.ndarray, np.ndarray | None, np.ndarray]]] = {}
+    packed_names: list[str] = []
     for chunk in RrdReader(str(path)).stream().to_chunks():
         batch = chunk.to_record_batch()
         names = set(batch.schema.names)
         entity = str(chunk.entity_path).lstrip("/")
+        if entity == PACKED and "SeriesLines:names" in names:
+            packed_names = list(batch.column("SeriesLines:names").to_pylist()[-1])
         info = out.setdefault(entity, {"components": set(), "timelines": set(), "static": True})
         info["components"] |= {n for n in names if ":" in n}
         info["timelines"] |= names & {"step", "time"}
@@ -607,13 +675,31 @@ def read_recording(path: str | Path) -> dict[str, dict[str, Any]]:
         order = np.argsort(steps, kind="stable")
         out[entity].update(step=steps[order], time=None if times is None else times[order],
                            values=values[order, 0] if k == 1 else values[order])  # fmt: skip
+    if PACKED in parts and packed_names:
+        _unpack(out, packed_names)
     return out
+
+
+def _unpack(out: dict[str, dict[str, Any]], names: list[str]) -> None:
+    """The packed entity's columns under their own paths: ``path`` or ``path[name]`` (consecutive)."""
+    packed = out[PACKED]
+    packed["names"] = names
+    values = packed["values"].reshape(len(packed["step"]), -1)
+    paths = [name.split("[", 1)[0] for name in names]
+    for path in dict.fromkeys(paths):
+        cols = [j for j, p in enumerate(paths) if p == path]
+        series = values[:, cols[0]] if len(cols) == 1 and path == names[cols[0]] else values[:, cols]
+        out[path] = {
+            "components": {"Scalars:scalars"}, "timelines": set(packed["timelines"]), "static": False,
+            "step": packed["step"], "time": packed["time"], "values": series, "packed": True,
+        }  # fmt: skip
 
 
 def read_scalars(path: str | Path) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Read a saved recording back: entity path -> (steps, values), sorted by step; values (S,) for a
     quantity with one value per step, (S, k) for one of k components (``action/y``: one per motor)."""
-    return {e: (d["step"], d["values"]) for e, d in read_recording(path).items() if "values" in d}
+    return {e: (d["step"], d["values"]) for e, d in read_recording(path).items()
+            if "values" in d and e != PACKED}  # fmt: skip
 
 
 # -- the learnt controller (issue 11): C and W as matrix views, the gains as series --------------------------

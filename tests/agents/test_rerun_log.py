@@ -118,6 +118,49 @@ def test_one_entity_per_quantity_and_each_view_shows_its_own(tmp_path, run):
         assert paths and set(paths) <= set(SCHEMA), view.name
 
 
+@pytest.mark.parametrize("background", [False, True])
+def test_packed_layout_reads_back_as_the_per_entity_one(tmp_path, run, background):
+    """The packed layout (turni run --rerun-packed), streamed in chunks: one scalar entity /packed in the
+    file, named series in its legend, and read_scalars gives every series at every step equal to the
+    per-entity recording of the same trace."""
+    from rerun.chunk import RrdReader
+
+    from agents.rerun_log import PACKED
+
+    for packed in (False, True):
+        log = RerunLog("save", tmp_path / f"{packed}.rrd", packed=packed, background=background)
+        for start in range(0, 3000, 700):
+            log.log_trace(run, steps=slice(start, min(start + 700, 3000)))
+        log.close()
+    entities = {str(c.entity_path) for c in RrdReader(str(tmp_path / "True.rrd")).stream().to_chunks()}
+    assert entities == {"/__properties", f"/{PACKED}"}
+    per_entity, packed = read_scalars(tmp_path / "False.rrd"), read_scalars(tmp_path / "True.rrd")
+    assert set(packed) == set(per_entity) == {*TRACE_SERIES.values(), "action/y", "robot/wheels"}
+    for path, (steps, values) in per_entity.items():
+        np.testing.assert_array_equal(packed[path][0], steps, err_msg=path)
+        np.testing.assert_array_equal(packed[path][1], values, err_msg=path)
+    names = read_recording(tmp_path / "True.rrd")[PACKED]["names"]
+    assert names[:2] == ["model/det", "model/shift"]
+    assert "action/y[y1]" in names and "robot/wheels[right]" in names
+
+
+def test_packed_layout_is_fixed_by_its_first_chunk(tmp_path):
+    """A series missing from a later chunk reads back NaN there; one with values that the first chunk did
+    not have is refused, naming it (its names are static)."""
+    log = RerunLog("save", tmp_path / "p.rrd", packed=True)
+    log.log_columns(0, {"model/det": np.array([1.0, 2.0]), "action/y": np.ones((2, 2))})
+    log.log_columns(2, {"action/y": np.zeros((1, 2)), "reward": np.array([np.nan])})  # all-NaN: left out
+    with pytest.raises(ValueError, match="series 'reward' has values but was not in the first chunk"):
+        log.log_columns(3, {"model/det": np.array([3.0]), "reward": np.array([1.0])})
+    with pytest.raises(ValueError, match="series 'action/y' has 3 components, expected 2"):
+        log.log_columns(3, {"action/y": np.ones((1, 3))})
+    log.close()
+    data = read_scalars(tmp_path / "p.rrd")
+    assert set(data) == {"model/det", "action/y"}
+    np.testing.assert_array_equal(data["model/det"][1], [1.0, 2.0, np.nan])
+    np.testing.assert_array_equal(data["action/y"][1], [[1.0, 1.0], [1.0, 1.0], [0.0, 0.0]])
+
+
 def test_turni_v0_logs_the_robot(tmp_path):
     from rerun.chunk import RrdReader
 

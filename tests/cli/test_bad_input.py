@@ -90,6 +90,7 @@ CASES = [
     (["run", "--env", "Turni-v0", "--hidden", "4", "--steps", "200000", "--checkpoint", "c.npz"],
      "--checkpoint: checkpoints of Turni-v0 runs are not supported"),
     (["run", "--rerun-connect", "notaurl"], "--rerun-connect: expected a URL like rerun+http://"),
+    (["run", "--rerun-packed"], "--rerun-packed: the layout of a recording, expected with --rerun-save"),
     (["run", "--rerun-connect", "rerun+http://127.0.0.1:9/proxy"], "--rerun-connect: no viewer answers at"),
     (["run", "--config", "."], "--config: expected a TOML file, got the folder '.'"),
     (["run", "--config", "eta_str.toml"], "config key 'eta': expected a finite number, got 'fast'"),

@@ -82,7 +82,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "(backmodel-query: BACKPROP's step, BACKMODEL's shift only as the query). "
                         "Default: backmodel.")  # fmt: skip
     parser.add_argument("--seed", type=int, default=None, help="seed of the run. Default: 0.")
-    rerun = parser.add_argument_group("Rerun").add_mutually_exclusive_group()
+    rerun_group = parser.add_argument_group("Rerun")
+    rerun = rerun_group.add_mutually_exclusive_group()
     rerun.add_argument("--rerun", choices=["spawn"], default=None,
                        help="open a Rerun viewer and stream the run live "
                        "(no display: saves turni-run.rrd)")  # fmt: skip
@@ -90,6 +91,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     rerun.add_argument("--rerun-connect", metavar="URL", default=None,
                        help="stream live to a running viewer, "
                        "e.g. rerun+http://127.0.0.1:9876/proxy")  # fmt: skip
+    rerun_group.add_argument("--rerun-packed", action="store_true",
+                             help="the recording's series in one entity /packed, for long saved runs "
+                             "(~2.4x fewer bytes, ~half the logging cost; read_scalars gives them by path): "
+                             "docs/recordings.md")  # fmt: skip
     parser.add_argument("--out", metavar="DIR", default=None, help="write trace.npz and summary.json here")
     parser.add_argument("--checkpoint", metavar="FILE.npz", default=None, help="save the agent at the end")
     parser.add_argument("--resume", metavar="FILE.npz", default=None,
@@ -295,6 +300,11 @@ def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
         from agents.rerun_log import FALLBACK_FILE
 
         return spawn_or_save(Path(args.out or ".") / FALLBACK_FILE)
+    if getattr(args, "rerun_packed", False):
+        raise ValueError(
+            "--rerun-packed: the layout of a recording, expected with --rerun-save FILE.rrd "
+            "(or --rerun spawn, --rerun-connect URL), got no recording"
+        )
     return None
 
 
@@ -478,7 +488,7 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
-                       dt=world_dt(loop.world),
+                       dt=world_dt(loop.world), packed=getattr(args, "rerun_packed", False),
                        background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
     steps = values["steps"]
     start = loop.t
