@@ -34,7 +34,7 @@ entity ``packed``, each named in its static legend (``model/det``, ``action/y[y1
 default layout's cost is set inside rerun-sdk: every entity pays a row id (16 bytes) and its time values
 per step, and the SDK's writer LZ4-compresses all of it, so the bare SDK (``turni bench``:
 ``loop/rerun/.../sdk_floor/per_entity``, no loop, no RerunLog) already costs more than the <= 0.2 of the
-compiled loop the issue asked for, the packed one about 40 % of that (``sdk_floor/packed``).
+compiled loop the issue asked for, the packed one less than half of that (``sdk_floor/packed``).
 
 Styles (colours, names) are logged once with ``static=True``. Runs that are not watched live are logged
 in bulk with ``send_columns``, one call per entity per chunk of steps, streamed chunk by chunk as the loop
