@@ -471,10 +471,14 @@ class RerunLog:
     def _send_packed(self, times: list[Any], arrays: dict[str, np.ndarray], n: int) -> None:
         """The packed layout: all series of one :meth:`log_columns` call in one ``send_columns`` of the
         entity :data:`PACKED`. The first call fixes the series (those with a finite value) and logs their
-        names and colours; later a missing series is NaN, and a new one with a value is an error."""
+        names and colours (a call with no finite value is not logged and fixes nothing); later a missing
+        series is NaN, and a new one with a value is an error."""
         blocks = {path: values.reshape(n, -1) for path, values in arrays.items()}
         if self._layout is None:
             self._layout = [(p, b.shape[1]) for p, b in blocks.items() if np.isfinite(b).any()]
+            if not self._layout:  # nothing with a value yet: the first chunk that has one fixes the series
+                self._layout = None
+                return
             names, colours = [], []
             for path, k in self._layout:
                 colour = SCHEMA[path][0] if path in SCHEMA else (100, 100, 100)

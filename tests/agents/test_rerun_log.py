@@ -148,6 +148,7 @@ def test_packed_layout_is_fixed_by_its_first_chunk(tmp_path):
     """A series missing from a later chunk reads back NaN there; one with values that the first chunk did
     not have is refused, naming it (its names are static)."""
     log = RerunLog("save", tmp_path / "p.rrd", packed=True)
+    log.log_columns(0, {"model/det": np.array([np.nan, np.nan])})  # no value yet: fixes nothing
     log.log_columns(0, {"model/det": np.array([1.0, 2.0]), "action/y": np.ones((2, 2))})
     log.log_columns(2, {"action/y": np.zeros((1, 2)), "reward": np.array([np.nan])})  # all-NaN: left out
     with pytest.raises(ValueError, match="series 'reward' has values but was not in the first chunk"):
