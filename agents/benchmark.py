@@ -161,7 +161,15 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     (``streamed``) and in RerunLog's worker thread (``streamed_background``, overlapping the nogil
     kernel's next chunk); the same in the packed layout (``streamed_packed``: ``turni run --rerun-save
     --rerun-packed``, one entity for all series, with the worker thread as turni run has it); and the
-    whole trace logged after the run (``bulk``).
+    whole trace logged after the run (``bulk``). ``streamed_process``: the same with the recording
+    written by RerunLog's writer process (``process=True``, ``turni run --rerun-save``'s default), the
+    child's start (a fresh interpreter importing rerun) inside the time; ``streamed_process_warm`` with
+    the child started and its recording open before the clock starts (the start is a fixed cost per
+    run, like ``import_rerun_seconds``); ``streamed_process_packed`` the packed layout so.
+    ``caller_cpu_over_loop``: the loop process's own CPU added (what a free second core hides the rest
+    of); ``writer_cpu_over_loop`` the child's CPU once its recording is open (its own
+    ``process_time``), ``total_cpu_over_loop`` both; ``writer_start_cpu_seconds`` the child's CPU
+    before (interpreter, imports, opening the file: a fixed cost per run).
     ``sdk_floor``: what rerun-sdk itself costs for these series, no loop and no RerunLog: the trace's
     columns prepared beforehand (float64), then open, one bare ``send_columns`` per entity per
     ``RERUN_CHUNK`` steps (``rr.TimeColumn`` of a numpy range; the ``Scalars`` column as one
@@ -197,13 +205,17 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         return time.perf_counter() - w, time.process_time() - c
 
     def streamed(
-        tmp: str, background: bool = False, packed: bool = False
-    ) -> tuple[float, float, float, float, float]:
+        tmp: str, background: bool = False, packed: bool = False, process: bool = False, warm: bool = False
+    ) -> tuple[float, float, float, float, float, float, float]:
         loop = _loop(1, PAIRS[3:4])
         trace = loop.empty_trace(steps)
-        w, c = time.perf_counter(), time.process_time()
         name = "packed.rrd" if packed else "streamed.rrd"
-        log = RerunLog("save", Path(tmp) / name, background=background, packed=packed)
+        if warm:  # the writer process started and its recording open before the clock starts
+            log = RerunLog("save", Path(tmp) / name, packed=packed, process=True)
+            log._writer.wait_ready()  # type: ignore[union-attr]
+        w, c = time.perf_counter(), time.process_time()
+        if not warm:
+            log = RerunLog("save", Path(tmp) / name, background=background, packed=packed, process=process)
         opened = time.perf_counter()
         send = 0.0
         for s, n in chunks:
@@ -214,7 +226,9 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         t = time.perf_counter()
         log.close()
         end = time.perf_counter()
-        return end - w, time.process_time() - c, opened - w, send, end - t
+        child = log._writer.cpu_seconds if log._writer is not None else None  # the writer process's
+        work, start = (child[1] - child[0], child[0]) if child else (0.0, 0.0)  # CPU s: once open, before
+        return end - w, time.process_time() - c, opened - w, send, end - t, work, start
 
     reference = _loop(1, PAIRS[3:4]).run(steps, fast=True)
     floor_columns = {p: np.ascontiguousarray(v, dtype=np.float64)
@@ -255,6 +269,9 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
             best[name] = result
 
     cpu: dict[str, float] = {}
+    child_cpu: dict[str, float] = {}
+    total_cpu: dict[str, float] = {}
+    start_cpu: dict[str, float] = {}
     speedup_before = _second_core_speedup()
     with tempfile.TemporaryDirectory() as tmp:
         alone()  # the fast path's once-per-process self-check and caches, outside the figures
@@ -264,16 +281,23 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
                              ("streamed", lambda: streamed(tmp)), ("bulk", lambda: bulk(tmp)),
                              ("background", lambda: streamed(tmp, background=True)),
                              ("packed", lambda: streamed(tmp, background=True, packed=True)),
+                             ("process", lambda: streamed(tmp, process=True)),
+                             ("process_warm", lambda: streamed(tmp, warm=True)),
+                             ("process_packed", lambda: streamed(tmp, packed=True, process=True)),
                              ("floor_entity", lambda: sdk_floor(tmp, packed=False)),
                              ("floor_packed", lambda: sdk_floor(tmp, packed=True))):  # fmt: skip
-                result = fn()
+                result: tuple[float, ...] = fn()
                 keep(name, result)
                 cpu[name] = min(cpu.get(name, np.inf), result[1])
+                if name.startswith("process"):  # the writer process's CPU (parent + child: the total)
+                    child_cpu[name] = min(child_cpu.get(name, np.inf), result[5])
+                    start_cpu[name] = min(start_cpu.get(name, np.inf), result[6])
+                    total_cpu[name] = min(total_cpu.get(name, np.inf), result[1] + result[5])
         size = (Path(tmp) / "streamed.rrd").stat().st_size
         packed_size = (Path(tmp) / "packed.rrd").stat().st_size
     speedup_after = _second_core_speedup()
     loop_s = best["alone"][0]
-    _, _, open_s, send_s, close_s = best["streamed"]
+    _, _, open_s, send_s, close_s, _, _ = best["streamed"]
     prefix = f"loop/rerun/TurniLinear/R1/{steps}steps"
     return {
         f"{prefix}/loop_seconds": round(loop_s, 4),
@@ -301,6 +325,24 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
         f"{prefix}/streamed_packed/logging_over_loop": round((best["packed"][0] - loop_s) / loop_s, 3),
         f"{prefix}/streamed_packed/cpu_over_loop": round((cpu["packed"] - cpu["alone"]) / cpu["alone"], 3),
         f"{prefix}/streamed_packed/recording_megabytes": round(packed_size / 1e6, 2),
+        **{
+            f"{prefix}/{key}/{figure}": value
+            for name, key in (
+                ("process", "streamed_process"),
+                ("process_warm", "streamed_process_warm"),
+                ("process_packed", "streamed_process_packed"),
+            )
+            for figure, value in (
+                ("seconds", round(best[name][0], 4)),
+                ("logging_over_loop", round((best[name][0] - loop_s) / loop_s, 3)),
+                ("caller_cpu_over_loop", round((cpu[name] - cpu["alone"]) / cpu["alone"], 3)),
+                ("writer_cpu_over_loop", round(child_cpu[name] / cpu["alone"], 3)),
+                ("total_cpu_over_loop", round((total_cpu[name] - cpu["alone"]) / cpu["alone"], 3)),
+                ("writer_start_cpu_seconds", round(start_cpu[name], 4)),
+                ("log_trace_over_loop", round(best[name][3] / loop_s, 3)),
+                ("close_seconds", round(best[name][4], 4)),
+            )
+        },  # fmt: skip
         f"{prefix}/sdk_floor/per_entity/entities": len(floor_columns),
         f"{prefix}/sdk_floor/per_entity/seconds": round(best["floor_entity"][0], 4),
         f"{prefix}/sdk_floor/per_entity/over_loop": round(best["floor_entity"][0] / loop_s, 3),

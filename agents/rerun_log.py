@@ -327,6 +327,24 @@ def trace_columns(trace: Trace, replica: int, rows: slice) -> dict[str, np.ndarr
     return cols
 
 
+def trace_rows(trace: Trace, replica: int, start: int, steps: slice | None) -> dict[str, Any] | None:
+    """What :meth:`RerunLog.log_trace` logs of a trace's ``steps`` (all: None) of ``replica``, row i being
+    step ``start + i``: ``first`` step, the schema's ``columns``, ``pose``, ``sensors`` and ``predicted``
+    (None where the trace has none); None for no rows."""
+    rows = steps or slice(0, trace.steps)
+    if len(range(*rows.indices(trace.steps))) == 0:
+        return None
+    sensors = predicted = None
+    if trace.sensors is not None:
+        assert trace.predicted is not None, "a trace records sensors and predicted together (Trace.empty)"
+        sensors, predicted = trace.sensors[rows, replica], trace.predicted[rows, replica]
+    return {
+        "first": start + (rows.start or 0), "columns": trace_columns(trace, replica, rows),
+        "pose": trace.pose[rows, replica] if trace.pose is not None else None,
+        "sensors": sensors, "predicted": predicted,
+    }  # fmt: skip
+
+
 class RerunLog:
     """One recording of one replica of a loop run (or of one env of an RL run).
 
@@ -346,6 +364,14 @@ class RerunLog:
     kernel does); the caller must not write those rows again before :meth:`close` (a loop writing
     its next rows is fine). Chunks are sent in call order; a worker's error is raised by the next
     call or by ``close``.
+    process: (``save`` mode only) the recording stream and its file belong to one writer process
+    (:class:`_WriterProcess`, started with ``spawn``); each call hands its columns over (pickled, a
+    few MB per 20,000-step chunk) and returns, so the SDK's row ids and LZ4 compression leave the
+    caller's process. The same recording as without it, entity for entity; an error in the writer is
+    raised by the next call or by ``close`` (a RuntimeError naming it, with the writer's traceback);
+    ``close`` waits until the writer has ended the file and exited. The writer ignores SIGINT (Ctrl-C
+    is the caller's to handle: it ends the run and calls ``close``), and ends the file and exits by
+    itself when the caller's process is gone.
     """
 
     def __init__(
@@ -362,18 +388,37 @@ class RerunLog:
         dt: float | None = None,
         rl: bool = False,
         packed: bool = False,
+        process: bool = False,
     ) -> None:
-        import rerun as rr
-
         if mode not in MODES:
             raise ValueError(f"rerun mode must be one of {', '.join(MODES)}, got {mode!r}")
         if dt is not None and not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 (seconds per step), got {dt!r}")
+        self._writer: _WriterProcess | None = None
+        self.path: Path | None = None
+        self._worker: Any = None
+        self._pending: list[Any] = []
+        self._live: list[tuple[int, dict[str, Any], Any]] = []
+        if process:
+            if mode != "save" or background:
+                raise ValueError(
+                    f"process=True writes a saved recording in its own process: expected mode 'save' without "
+                    f"background, got mode {mode!r}, background={background!r}"
+                )
+            self.world, self.dt, self.packed, self.mode = world, dt, packed, mode
+            self.path = Path(target or FALLBACK_FILE)
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            self._writer = _WriterProcess(dict(
+                mode=mode, target=str(self.path), world=world, arena_size=arena_size, app_id=app_id,
+                recording_id=recording_id, sensors=sensors, geometry=geometry, dt=dt, rl=rl, packed=packed,
+            ))  # fmt: skip
+            return
+        import rerun as rr
+
         self.rr = rr
         self.rec = rr.RecordingStream(app_id, recording_id=recording_id)
         self.world = world
         self.dt = dt
-        self.path: Path | None = None
         self.packed = packed
         self._layout: list[tuple[str, int]] | None = None  # packed: (path, k) of each series, in order
         bp = blueprint(world, sensors, rl, packed)
@@ -399,9 +444,6 @@ class RerunLog:
         self.mode = mode
         self._styled: set[str] = set()
         self._arena(arena_size, geometry)
-        self._worker: Any = None
-        self._pending: list[Any] = []
-        self._live: list[tuple[int, dict[str, Any], Any]] = []
         if background:
             from concurrent.futures import ThreadPoolExecutor
 
@@ -442,6 +484,9 @@ class RerunLog:
     def log_columns(self, first: int, columns: dict[str, np.ndarray], pose: np.ndarray | None = None) -> None:
         """Log n consecutive steps from ``first``: ``columns`` maps an entity path to (n,) or (n, k)
         values (a series with no finite value is left out); ``pose`` (n, 3) x, y, theta of the robot."""
+        if self._writer is not None:
+            self._writer.send("log_columns", first, columns, pose)
+            return
         rr = self.rr
         n = next(iter(columns.values())).shape[0] if columns else (0 if pose is None else len(pose))
         if n == 0:
@@ -511,6 +556,11 @@ class RerunLog:
         writes a chunk in its own thread while the caller computes the next one (with ``background``,
         the columns are built in a worker thread too).
         """
+        if self._writer is not None:
+            rows = trace_rows(trace, replica, start, steps)
+            if rows is not None:
+                self._writer.send("log_rows", rows)
+            return
         if self._worker is None:
             self._log_rows(trace, replica, start, steps)
             return
@@ -523,37 +573,37 @@ class RerunLog:
             self._pending.pop(0).result()
 
     def _log_rows(self, trace: Trace, replica: int, start: int, steps: slice | None) -> None:
-        rows = steps or slice(0, trace.steps)
-        n = len(range(*rows.indices(trace.steps)))
-        if n == 0:
-            return
-        first = start + (rows.start or 0)
-        pose = trace.pose[rows, replica] if trace.pose is not None else None
-        self.log_columns(first, trace_columns(trace, replica, rows), pose)
-        if trace.sensors is not None:
-            self._log_sensors(trace, replica, rows, self._times(first, n))
+        rows = trace_rows(trace, replica, start, steps)
+        if rows is not None:
+            self.log_rows(rows)
 
-    def _log_sensors(self, trace: Trace, replica: int, rows: slice, times: list) -> None:
+    def log_rows(self, rows: dict[str, Any]) -> None:
+        """Log what :func:`trace_rows` took from a trace (the writer process gets these)."""
+        first, columns, pose = rows["first"], rows["columns"], rows["pose"]
+        self.log_columns(first, columns, pose)
+        if rows["sensors"] is not None:
+            n = rows["sensors"].shape[0]
+            self._log_sensors(rows["sensors"], rows["predicted"], pose, self._times(first, n))
+
+    def _log_sensors(self, measured: np.ndarray, predicted: np.ndarray, pose: np.ndarray | None,
+                     times: list) -> None:  # fmt: skip
         """Measured and predicted sensor series; TurniIR-v0's IR rays in the arena (one column of eight
         strips per step)."""
         rr = self.rr
-        assert trace.sensors is not None and trace.predicted is not None, (
-            "a trace records sensors and predicted together (Trace.empty)"
-        )
-        measured = np.asarray(trace.sensors[rows, replica], dtype=np.float64)
-        predicted = np.asarray(trace.predicted[rows, replica], dtype=np.float64)
+        measured = np.asarray(measured, dtype=np.float64)
+        predicted = np.asarray(predicted, dtype=np.float64)
         for k in range(measured.shape[1]):
             name = SENSOR_NAMES[k] if k < len(SENSOR_NAMES) and self.world else f"x{k}"  # our robots' names
             for kind, values in (("measured", measured[:, k]), ("predicted", predicted[:, k])):
                 self.rec.send_columns(f"sensors/{kind}/{name}", indexes=times,
                                       columns=_scalar_column(rr, values))  # fmt: skip
-        if not (self.world and trace.pose is not None and measured.shape[1] == 10):
+        if not (self.world and pose is not None and measured.shape[1] == 10):
             return
         from turni_env.ir import IRArray
         from turni_env.turni import BODY_RADIUS
 
         ir = IRArray(BODY_RADIUS, 0.05, 0.01)
-        pose = np.asarray(trace.pose[rows, replica], dtype=np.float64)
+        pose = np.asarray(pose, dtype=np.float64)
         rays = ir.rays_at(pose)  # (n, 8, 2, 2)
         n, k = rays.shape[:2]
         red = (80 + 175 * np.clip(measured[:, 2:], 0.0, 1.0)).astype(np.uint8).reshape(-1)
@@ -598,6 +648,9 @@ class RerunLog:
         With ``background``, first waits for the chunks still being built (their error is raised)."""
         if self._live:
             self._flush_live()
+        if self._writer is not None:
+            self._writer.close()
+            return
         if self._worker is not None:
             self._worker.shutdown(wait=True)
             self._worker = None
@@ -615,6 +668,166 @@ class RerunLog:
                 print(f"rerun: could not stream to the viewer ({err}); is it running? "
                       "--rerun-save FILE.rrd records without one.", file=sys.stderr)  # fmt: skip
         self.rr.disconnect(recording=self.rec)
+
+
+WRITER_POLL = 0.5  # s between the writer process's checks that its caller's process is still there
+
+
+class _WriterProcess:
+    """The process that owns a saved recording (``RerunLog(process=True)``): a :class:`RerunLog` in save
+    mode in a child started with ``spawn`` (a fork would copy the SDK's threads mid-work), fed through
+    a ``multiprocessing`` queue. :meth:`send` pickles a call in the caller's thread (a copy: the caller
+    may change its arrays afterwards) and returns, the queue's feeder thread writes it to the pipe; the
+    child runs the calls in order. Its first error is sent back and raised here by the next
+    :meth:`send` or by :meth:`close`; the calls after it are dropped. The child ignores SIGINT, ends
+    the recording when :meth:`close` asks or when the caller's process is gone (checked every
+    :data:`WRITER_POLL` s), and exits; :meth:`close` waits for that (a finalizer does it for a
+    caller that never closes)."""
+
+    def __init__(self, kwargs: dict[str, Any]) -> None:
+        import multiprocessing
+        import weakref
+
+        context = multiprocessing.get_context("spawn")
+        self._queue: Any = context.Queue()
+        self._replies, child_end = context.Pipe(duplex=False)
+        self.process = context.Process(target=_writer_main, args=(self._queue, child_end, kwargs),
+                                       name="rerun-writer")  # fmt: skip
+        import signal
+        import threading
+
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        try:  # the child starts with SIGINT ignored (Python then installs no handler of its own)
+            self.process.start()
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+        child_end.close()
+        self._ready = False
+        self._failure: tuple[str, str] | None = None
+        self._raised = False
+        self.cpu_seconds: tuple[float, float] | None = None  # the child's CPU s: once open, at its end
+        self._finalizer = weakref.finalize(self, _stop_writer, self._queue, self.process)
+
+    def _poll(self, block: bool = False) -> None:
+        """Read the child's replies (``ready``, its first error, its CPU seconds at the end)."""
+        while not self._replies.closed:
+            if not (block or self._replies.poll()):
+                return
+            try:
+                reply = self._replies.recv()
+            except EOFError:  # the child is gone
+                self._replies.close()
+                return
+            block = False
+            if reply[0] == "ready":
+                self._ready = True
+            elif reply[0] == "closed":
+                self.cpu_seconds = reply[1], reply[2]
+            elif self._failure is None:
+                self._failure = reply[1], reply[2]
+
+    def wait_ready(self) -> None:
+        """Block until the child holds an open recording (or has failed to open it)."""
+        self._poll(block=not self._ready)
+        self._raise()
+
+    def _raise(self) -> None:
+        if self._failure is not None and not self._raised:
+            self._raised = True
+            summary, trace = self._failure
+            raise RuntimeError(f"the rerun writer process failed: {summary}; the calls after it were not "
+                               f"logged (the writer's traceback:\n{trace})")  # fmt: skip
+
+    def send(self, name: str, *args: Any) -> None:
+        """Hand ``RerunLog.<name>(*args)`` to the child (an error of an earlier call is raised first)."""
+        from multiprocessing.reduction import ForkingPickler
+
+        self._poll()
+        self._raise()
+        self._queue.put(bytes(ForkingPickler.dumps((name, args))))
+
+    def close(self) -> None:
+        """Ask the child to end the recording, wait until it has exited, raise its error if not yet."""
+        if not self._finalizer.alive:
+            return
+        self._finalizer.detach()
+        try:
+            _stop_writer(self._queue, self.process)
+        except BaseException:  # interrupted while waiting: end the child, keep what it wrote
+            self.process.terminate()
+            self.process.join()
+            raise
+        self._poll()
+        self._raise()
+        if self.process.exitcode != 0:
+            raise RuntimeError(f"the rerun writer process exited with status {self.process.exitcode} "
+                               "before ending the recording")  # fmt: skip
+
+
+def _stop_writer(queue: Any, process: Any) -> None:
+    queue.put(None)
+    queue.close()
+    queue.join_thread()  # everything sent is in the pipe
+    process.join()
+
+
+def _writer_main(queue: Any, replies: Any, kwargs: dict[str, Any]) -> None:
+    """The writer process: a save-mode RerunLog running the calls read from ``queue`` until ``None``
+    or until its parent is gone; replies ``("ready",)`` once the recording is open,
+    ``("error", summary, traceback)`` for each error and ``("closed", cpu_open, cpu_end)`` (its
+    ``process_time`` once the recording was open, and at the end) last."""
+    import multiprocessing
+    import pickle
+    import queue as queues
+    import signal
+    import time
+    import traceback
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the caller's: it stops the run and closes
+    started = time.process_time()
+    parent = multiprocessing.parent_process()
+    log: RerunLog | None = None
+
+    def fail(err: BaseException) -> None:
+        replies.send(("error", f"{type(err).__name__}: {err}", traceback.format_exc()))
+
+    try:
+        log = RerunLog(**kwargs)
+        replies.send(("ready",))
+        started = time.process_time()
+    except Exception as err:
+        fail(err)
+    failed = log is None
+    while True:
+        try:
+            item = queue.get(timeout=WRITER_POLL)
+        except queues.Empty:
+            if parent is not None and not parent.is_alive():
+                break  # the caller is gone without closing: end the file with what came
+            continue
+        if item is None:
+            break
+        if failed:
+            continue
+        try:
+            name, args = pickle.loads(item)
+            if name == "log_controller":
+                log_controller(log, *args)  # type: ignore[arg-type]
+            else:
+                getattr(log, name)(*args)
+        except Exception as err:
+            failed = True
+            fail(err)
+    if log is not None:
+        try:
+            log.close()
+        except Exception as err:
+            if not failed:
+                fail(err)
+    replies.send(("closed", started, time.process_time()))
+    replies.close()
 
 
 def _scalar_column(rr: Any, values: np.ndarray) -> list[Any]:
@@ -736,9 +949,15 @@ def controller_blueprint(world: bool = False) -> Any:
 def log_controller(log: RerunLog, record: Any, replica: int = 0, since: int = 0) -> int:
     """Log a learnt controller's record (agents.learning.ControllerRecord) of ``replica``: C and W as
     tensors at each recorded step >= ``since``, the gains and E as series; the controller blueprint is
-    sent the first time (``since == 0``). Returns the next ``since`` (for chunked live logging)."""
-    rr = log.rr
+    sent the first time (``since == 0``). Returns the next ``since`` (for chunked live logging).
+    A writer process (``RerunLog(process=True)``) gets the record's new rows."""
     sel = np.flatnonzero(np.asarray(record.steps) >= since)
+    if log._writer is not None:
+        if since == 0 or sel.size:
+            rows = type(record)(*(np.asarray(field)[sel] for field in record))
+            log._writer.send("log_controller", rows, replica, since)
+        return int(np.asarray(record.steps)[sel[-1]]) + 1 if sel.size else since
+    rr = log.rr
     if since == 0:
         log.rec.send_blueprint(controller_blueprint(log.world))
         for path, (name, colour) in CONTROLLER_SERIES.items():

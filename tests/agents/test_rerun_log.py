@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -222,3 +223,142 @@ def test_turni_ir_rays_are_logged_at_every_step_as_the_sensor_model_draws_them(t
 def test_invalid_mode():
     with pytest.raises(ValueError, match="rerun mode must be one of spawn, save, connect, got 'live'"):
         RerunLog("live")
+
+
+def _same_recording(a, b):
+    """Two recordings read back hold the same entities, components, timelines, steps, times and values."""
+    first, second = read_recording(a), read_recording(b)
+    assert set(first) == set(second)
+    for entity, info in first.items():
+        other = second[entity]
+        for key in ("components", "timelines", "static"):
+            assert info[key] == other[key], (entity, key)
+        for key in ("step", "time", "values"):
+            if info.get(key) is None:
+                assert other.get(key) is None, (entity, key)
+            else:
+                np.testing.assert_array_equal(info[key], other[key], err_msg=f"{entity} {key}")
+    return first
+
+
+@pytest.mark.parametrize("packed", [False, True])
+def test_writer_process_makes_the_recording_the_inline_writer_makes(tmp_path, packed):
+    """Turni-v0 streamed chunk by chunk (pose, contact, the time line), once inline and once through the
+    writer process: entity for entity the same recording, and its series are the trace's."""
+    loop = build_loop("Turni-v0", turni(), ["farlimit"], ["backmodel"], [0])
+    trace = loop.empty_trace(900)
+    for done in range(0, 900, 400):
+        loop.run(min(400, 900 - done), trace=trace, offset=done)
+    for name, process in (("inline.rrd", False), ("process.rrd", True)):
+        log = RerunLog("save", tmp_path / name, world=True, arena_size=loop.world.arena_size, dt=0.1,
+                       packed=packed, process=process)  # fmt: skip
+        for done in range(0, 900, 400):
+            log.log_trace(trace, steps=slice(done, min(done + 400, 900)))
+        log.log_step(900, {"model/det": 0.5, "robot/forward": 0.25})
+        log.close()
+        if process:
+            assert not log._writer.process.is_alive() and log._writer.process.exitcode == 0
+    data = _same_recording(tmp_path / "inline.rrd", tmp_path / "process.rrd")
+    np.testing.assert_array_equal(data["model/det"]["values"][:900], trace.det[:, 0].astype(np.float64))
+    assert data["model/det"]["step"].tolist() == list(range(901))
+
+
+def test_writer_process_error_is_raised_by_the_next_call_and_the_process_ends(tmp_path):
+    log = RerunLog("save", tmp_path / "bad.rrd", process=True)
+    log.log_columns(0, {"model/det": np.arange(5.0)})
+    log.log_columns(5, {"model/det": np.zeros(5), "robot/turn": np.zeros(4)})  # fails in the writer
+    message = r"rerun writer process failed: ValueError: series 'robot/turn' has 4 rows, expected 5"
+    with pytest.raises(RuntimeError, match=message):
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            log.log_columns(10, {"model/det": np.ones(1)})  # dropped: after the error
+            time.sleep(0.02)
+    log.close()  # raised once; close ends the file
+    assert not log._writer.process.is_alive() and log._writer.process.exitcode == 0
+    assert read_scalars(tmp_path / "bad.rrd")["model/det"][0].tolist() == [0, 1, 2, 3, 4]
+
+
+def test_writer_process_error_is_raised_by_close(tmp_path):
+    log = RerunLog("save", tmp_path / "bad.rrd", process=True)
+    log.log_columns(0, {"model/det": np.zeros(5), "robot/turn": np.zeros(4)})
+    with pytest.raises(RuntimeError, match="series 'robot/turn' has 4 rows, expected 5"):
+        log.close()
+    assert not log._writer.process.is_alive()
+
+
+def test_writer_process_ends_after_an_exception_in_the_caller(tmp_path, run):
+    import gc
+
+    with pytest.raises(KeyError):
+        log = RerunLog("save", tmp_path / "a.rrd", process=True)
+        try:
+            log.log_trace(run, steps=slice(0, 100))
+            raise KeyError("the caller fails")
+        finally:
+            log.close()
+    assert not log._writer.process.is_alive()
+    np.testing.assert_array_equal(read_scalars(tmp_path / "a.rrd")["model/det"][0], np.arange(100))
+    unclosed = RerunLog("save", tmp_path / "b.rrd", process=True)  # never closed: its finalizer ends it
+    unclosed.log_trace(run, steps=slice(0, 100))
+    process = unclosed._writer.process
+    del unclosed
+    gc.collect()
+    assert not process.is_alive() and process.exitcode == 0
+    np.testing.assert_array_equal(read_scalars(tmp_path / "b.rrd")["model/det"][0], np.arange(100))
+
+
+def test_ctrl_c_keeps_what_the_writer_process_was_given(tmp_path):
+    """Ctrl-C goes to the whole process group: the writer ignores it, the caller's close ends the file."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    script = (
+        "import sys, time, numpy as np\n"
+        "from agents.rerun_log import RerunLog\n"
+        "log = RerunLog('save', sys.argv[1], process=True)\n"
+        "try:\n"
+        "    log.log_columns(0, {'model/det': np.arange(100.0)})\n"
+        "    log._writer.wait_ready()\n"
+        "    print(log._writer.process.pid, flush=True)\n"
+        "    time.sleep(60)\n"
+        "finally:\n"
+        "    log.close()\n"
+    )
+    path = tmp_path / "interrupted.rrd"
+    proc = subprocess.Popen([sys.executable, "-c", script, str(path)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+    child = int(proc.stdout.readline())
+    time.sleep(0.3)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert "KeyboardInterrupt" in err and "rerun writer" not in err
+    assert not Path(f"/proc/{child}").exists()
+    np.testing.assert_array_equal(read_scalars(path)["model/det"][1], np.arange(100.0))
+
+
+def test_writer_process_is_for_saved_recordings(tmp_path):
+    with pytest.raises(ValueError, match="expected mode 'save' without background, got mode 'connect'"):
+        RerunLog("connect", "rerun+http://127.0.0.1:9876/proxy", process=True)
+
+
+def test_turni_run_writer_process_records_what_the_thread_records(tmp_path):
+    """turni run --rerun-save with a learnt controller (C, W tensors and gains beside the series), 2,500
+    steps: --rerun-writer process and thread write the same recording; --rerun-writer
+    without --rerun-save is refused."""
+    import subprocess
+    import sys
+
+    def turni_run(*args):
+        command = [sys.executable, "-m", "turni_lab.cli.cli", "run", "--env", "TurniLinear-v0",
+                   "--controller", "homeokinesis", "--steps", "2500", "--seed", "2"]  # fmt: skip
+        return subprocess.run([*command, "--no-progress", *args], capture_output=True, text=True, timeout=240)
+
+    for writer in ("thread", "process"):
+        res = turni_run("--rerun-save", str(tmp_path / f"{writer}.rrd"), "--rerun-writer", writer)
+        assert res.returncode == 0, res.stderr
+    data = _same_recording(tmp_path / "thread.rrd", tmp_path / "process.rrd")
+    assert {"controller/C", "model/W", "controller/loop_gain", "model/det"} <= set(data)
+    refused = turni_run("--rerun-writer", "process")
+    assert refused.returncode == 2 and "--rerun-writer: who writes a saved recording" in refused.stderr

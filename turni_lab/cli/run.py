@@ -24,6 +24,7 @@ from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, l
 HELP = "run one controller/model/strategy configuration, optionally live in Rerun"
 TOP_LEVEL = {"env": "TurniLinear-v0", "controller": "turni", "steps": 20000, "gym_packages": None}
 LIVE_CHUNK = 250  # steps per live Rerun update
+WRITERS = ("thread", "process")  # --rerun-writer; the first is the default (RerunLog background / process)
 
 
 def _param_classes() -> list[type]:
@@ -95,6 +96,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              help="the recording's series in one entity /packed, for long saved runs "
                              "(~2.4x fewer bytes, ~half the logging cost; read_scalars gives them by path): "
                              "docs/recordings.md")  # fmt: skip
+    rerun_group.add_argument("--rerun-writer", choices=WRITERS, default=None,
+                             help="who writes a --rerun-save recording: a worker thread of this process, or "
+                             "a writer process of its own (the SDK's encoding and compression leave the "
+                             f"loop's process; a second free core hides them). "
+                             f"Default: {WRITERS[0]}")  # fmt: skip
     parser.add_argument("--out", metavar="DIR", default=None, help="write trace.npz and summary.json here")
     parser.add_argument("--checkpoint", metavar="FILE.npz", default=None, help="save the agent at the end")
     parser.add_argument("--resume", metavar="FILE.npz", default=None,
@@ -297,9 +303,15 @@ def rerun_target(args: argparse.Namespace) -> tuple[str, Any] | None:
     if args.rerun_save is not None:
         return "save", args.rerun_save
     if args.rerun:
+        if getattr(args, "rerun_writer", None) is not None:
+            raise ValueError("--rerun-writer: who writes a saved recording, expected with --rerun-save "
+                             "FILE.rrd, got --rerun spawn")  # fmt: skip
         from agents.rerun_log import FALLBACK_FILE
 
         return spawn_or_save(Path(args.out or ".") / FALLBACK_FILE)
+    if getattr(args, "rerun_writer", None) is not None:
+        raise ValueError("--rerun-writer: who writes a saved recording, expected with --rerun-save FILE.rrd, "
+                         "got no --rerun-save")  # fmt: skip
     if getattr(args, "rerun_packed", False):
         raise ValueError(
             "--rerun-packed: the layout of a recording, expected with --rerun-save FILE.rrd "
@@ -483,13 +495,15 @@ def _run(args: argparse.Namespace, loop: Any, values: dict[str, Any], rerun: tup
     if rerun is not None:
         from agents.rerun_log import RerunLog
 
+        writer = getattr(args, "rerun_writer", None) or WRITERS[0]
         loop.record_sensors = loop.world.n_obs > 2  # TurniIR-v0: measured vs predicted sensors, IR rays
         log = RerunLog(rerun[0], rerun[1], world=loop.world.has_pose,
                        arena_size=getattr(loop.world, "arena_size", 1.0),
                        sensors=loop.record_sensors,
                        geometry=getattr(loop.world, "geometry", None),
                        dt=world_dt(loop.world), packed=getattr(args, "rerun_packed", False),
-                       background=rerun[0] == "save")  # fmt: skip  # columns built beside the next chunk
+                       background=rerun[0] == "save" and writer == "thread",  # beside the next chunk
+                       process=rerun[0] == "save" and writer == "process")  # fmt: skip
     steps = values["steps"]
     start = loop.t
     label = f"{values['strategy']}/{values['learner']}"
