@@ -48,6 +48,12 @@ background, where it overlaps the loop's next chunk if a second core is free. Co
 at about half its Python cost). An explicit :class:`rerun.RecordingStream` is used, never the global one,
 so tests can save and read back a recording.
 
+**The writer process** (``RerunLog(process=True)``, ``turni run --rerun-save FILE --rerun-writer
+process``): the same recording, written by a child process that owns the stream and the file, so the
+SDK's per-row work (row ids, LZ4) leaves the loop's process; the caller only pickles each chunk's
+columns. It pays off where a second core is free; without one it costs more CPU in all than the
+thread (``turni bench``: ``streamed_process...``, docs/recordings.md), so it is a switch, not the default.
+
 Modes: ``spawn`` (open a viewer), ``save`` (write an ``.rrd`` file, no viewer), ``connect`` (stream to
 a running viewer at a gRPC URL, checked by :func:`check_url` before any work).
 
