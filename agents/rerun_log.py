@@ -688,33 +688,43 @@ class _WriterProcess:
     :meth:`send` or by :meth:`close`; the calls after it are dropped. The child ignores SIGINT, ends
     the recording when :meth:`close` asks or when the caller's process is gone (checked every
     :data:`WRITER_POLL` s), and exits; :meth:`close` waits for that (a finalizer does it for a
-    caller that never closes)."""
+    caller that never closes, at the latest when the interpreter exits)."""
 
     def __init__(self, kwargs: dict[str, Any]) -> None:
+        import atexit
         import multiprocessing
+        import multiprocessing.util  # its exit hook (ending daemon children) registered before ours
         import weakref
 
         context = multiprocessing.get_context("spawn")
         self._queue: Any = context.Queue()
         self._replies, child_end = context.Pipe(duplex=False)
         self.process = context.Process(target=_writer_main, args=(self._queue, child_end, kwargs),
-                                       name="rerun-writer")  # fmt: skip
+                                       name="rerun-writer", daemon=True)  # fmt: skip
         import signal
         import threading
 
         main = threading.current_thread() is threading.main_thread()
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+        # spawn runs the caller's main script again in the child unless it was run with -m; the child
+        # needs nothing of it (its function and data are this module's), so a script without an
+        # `if __name__ == "__main__"` guard must not start a second run: its path is hidden meanwhile
+        script = sys.modules.get("__main__")
+        hidden = script.__dict__.pop("__file__", None) if script is not None and not script.__spec__ else None
         try:  # the child starts with SIGINT ignored (Python then installs no handler of its own)
             self.process.start()
         finally:
             if main:
                 signal.signal(signal.SIGINT, previous)
+            if hidden is not None:
+                script.__file__ = hidden  # type: ignore[union-attr]
         child_end.close()
         self._ready = False
         self._failure: tuple[str, str] | None = None
         self._raised = False
         self.cpu_seconds: tuple[float, float] | None = None  # the child's CPU s: once open, at its end
         self._finalizer = weakref.finalize(self, _stop_writer, self._queue, self.process)
+        atexit.register(self._finalizer)  # at exit: runs before multiprocessing's hook would end the child
 
     def _poll(self, block: bool = False) -> None:
         """Read the child's replies (``ready``, its first error, its CPU seconds at the end)."""
@@ -759,6 +769,9 @@ class _WriterProcess:
         if not self._finalizer.alive:
             return
         self._finalizer.detach()
+        import atexit
+
+        atexit.unregister(self._finalizer)
         try:
             _stop_writer(self._queue, self.process)
         except BaseException:  # interrupted while waiting: end the child, keep what it wrote

@@ -362,3 +362,24 @@ def test_turni_run_writer_process_records_what_the_thread_records(tmp_path):
     assert {"controller/C", "model/W", "controller/loop_gain", "model/det"} <= set(data)
     refused = turni_run("--rerun-writer", "process")
     assert refused.returncode == 2 and "--rerun-writer: who writes a saved recording" in refused.stderr
+
+
+def test_a_script_without_main_guard_that_never_closes_keeps_its_recording(tmp_path):
+    """A plain script (no ``if __name__ == "__main__"``) is not run again by the spawned writer, and a log
+    it never closes is ended at the interpreter's exit, its child gone."""
+    import subprocess
+    import sys
+
+    script = tmp_path / "plain.py"
+    script.write_text(
+        "import sys\nimport numpy as np\nfrom agents.rerun_log import RerunLog\n"
+        "log = RerunLog('save', sys.argv[1], process=True)\n"
+        "log.log_columns(0, {'model/det': np.arange(50.0)})\n"
+        "print(log._writer.process.pid, flush=True)\n"
+    )
+    path = tmp_path / "plain.rrd"
+    res = subprocess.run([sys.executable, script, path], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0 and res.stderr == "", res.stderr
+    assert len(res.stdout.split()) == 1  # the script ran once
+    assert not Path(f"/proc/{int(res.stdout)}").exists()
+    np.testing.assert_array_equal(read_scalars(path)["model/det"][1], np.arange(50.0))
