@@ -343,25 +343,22 @@ def test_writer_process_is_for_saved_recordings(tmp_path):
         RerunLog("connect", "rerun+http://127.0.0.1:9876/proxy", process=True)
 
 
-def test_turni_run_writer_process_records_what_the_thread_records(tmp_path):
+def test_turni_run_writer_process_records_what_the_thread_records(tmp_path, capsys):
     """turni run --rerun-save with a learnt controller (C, W tensors and gains beside the series), 2,500
-    steps: --rerun-writer process and thread write the same recording; --rerun-writer
-    without --rerun-save is refused."""
-    import subprocess
-    import sys
+    steps, in this process: --rerun-writer process and thread write the same recording; --rerun-writer
+    without --rerun-save is refused before any work."""
+    from turni_lab.cli.cli import main
 
-    def turni_run(*args):
-        command = [sys.executable, "-m", "turni_lab.cli.cli", "run", "--env", "TurniLinear-v0",
-                   "--controller", "homeokinesis", "--steps", "2500", "--seed", "2"]  # fmt: skip
-        return subprocess.run([*command, "--no-progress", *args], capture_output=True, text=True, timeout=240)
-
+    command = ["run", "--env", "TurniLinear-v0", "--controller", "homeokinesis", "--steps", "2500",
+               "--seed", "2", "--no-progress"]  # fmt: skip
     for writer in ("thread", "process"):
-        res = turni_run("--rerun-save", str(tmp_path / f"{writer}.rrd"), "--rerun-writer", writer)
-        assert res.returncode == 0, res.stderr
+        rrd = str(tmp_path / f"{writer}.rrd")
+        assert main([*command, "--rerun-save", rrd, "--rerun-writer", writer]) == 0
     data = _same_recording(tmp_path / "thread.rrd", tmp_path / "process.rrd")
     assert {"controller/C", "model/W", "controller/loop_gain", "model/det"} <= set(data)
-    refused = turni_run("--rerun-writer", "process")
-    assert refused.returncode == 2 and "--rerun-writer: who writes a saved recording" in refused.stderr
+    capsys.readouterr()
+    assert main([*command, "--rerun-writer", "process"]) == 2
+    assert "--rerun-writer: who writes a saved recording" in capsys.readouterr().err
 
 
 def test_a_script_without_main_guard_that_never_closes_keeps_its_recording(tmp_path):
