@@ -162,7 +162,7 @@ def _rerun_cost(steps: int, repeats: int = 7) -> dict[str, float]:
     kernel's next chunk); the same in the packed layout (``streamed_packed``: ``turni run --rerun-save
     --rerun-packed``, one entity for all series, with the worker thread as turni run has it); and the
     whole trace logged after the run (``bulk``). ``streamed_process``: the same with the recording
-    written by RerunLog's writer process (``process=True``, ``turni run --rerun-save``'s default), the
+    written by RerunLog's writer process (``process=True``, ``turni run --rerun-writer process``), the
     child's start (a fresh interpreter importing rerun) inside the time; ``streamed_process_warm`` with
     the child started and its recording open before the clock starts (the start is a fixed cost per
     run, like ``import_rerun_seconds``); ``streamed_process_packed`` the packed layout so.
