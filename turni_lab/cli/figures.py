@@ -70,7 +70,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         action="store_true",
         default=None,
         help="chapter 6: also compare the strategies with PPO curiosity and random actions "
-        "(experiments.rl_compare, the rl extra; ~6 min per env) into OUT/sb3, the report's last section",
+        "(experiments.rl_compare, the rl extra; ~6 min per env) into OUT/sb3, the report's last section; "
+        "robot: PPO on each curiosity reward (ppo, ppo@error) as methods of the benchmark",
     )
     parser.add_argument(
         "--basins",
@@ -110,8 +111,6 @@ def robot_options(args: argparse.Namespace) -> dict[str, object]:
     def items(text: str | None) -> list[str] | None:
         return None if text is None else [t.strip() for t in str(text).split(",") if t.strip()]
 
-    if args.sb3:
-        raise UsageError("--sb3: PPO is not on the robot benchmark's instrument yet (issue 19 left it out)")
     eps = items(args.eps)
     try:
         eps_values = None if eps is None else [float(e) for e in eps]

@@ -4,11 +4,13 @@ the behaviour given up? Built on the instrument of :mod:`turni_lab.experiments.w
 Phases, each a set of resumable tasks on the process pool (``OUT/runs/results.jsonl``):
 
 1. **tuning** (passive runs only, seeds :data:`wmbench.TUNE_SEEDS`): the world model's learning rate,
-   damping and class (``residual``: predict the change with an identity skip path) from a small grid,
-   chosen by the passive online model's on-policy MSE, then frozen for every method and reporting seed;
+   damping, initial weight scale and class (``residual``: predict the change with an identity skip
+   path) from a grid (:func:`wmbench.tuning_grid`), chosen by the passive online model's on-policy MSE,
+   then frozen for every method and reporting seed;
 2. **methods** on the reporting seeds ``first_seed ..``: passive, every strategy's parameter swept, the
-   eps-random sweep and random, on each setting (:data:`wmbench.SETTINGS`); also passive with the
-   thesis's model (eta 0.1, damping 0.001, no skip path: issue 10's run) for the learner's diagnosis;
+   eps-random sweep, random and (``sb3``) PPO on each curiosity reward, on each setting
+   (:data:`wmbench.SETTINGS`; Reacher-v5 with the mujoco extra); also passive with the thesis's model
+   (eta 0.1, damping 0.001, init 0.1, no skip path: issue 10's run) for the learner's diagnosis;
 3. **matched**: eps-random with eps set to each strategy's measured active fraction.
 
 Writes ``OUT/benchmark.json`` (``{setting: {method: {on_policy_mse, off_policy_mse, jacobian_error,
@@ -28,7 +30,7 @@ from agents.storage import write_text
 from turni_lab.experiments import wmbench as wm
 
 QUICK_NOTE = " --quick (a smoke run: the numbers test nothing)"
-FULL = {"steps": 3000, "n_probe": 500, "max_seeds": 5, "offline_iter": wm.OFFLINE_ITER, "grid": 12}
+FULL = {"steps": 3000, "n_probe": 500, "max_seeds": 5, "offline_iter": wm.OFFLINE_ITER, "grid": None}
 QUICK = {"steps": 200, "n_probe": 40, "max_seeds": 1, "offline_iter": 30, "grid": 2}
 QUICK_SETTINGS = ("TurniIR-v0", "TurniLinear-v0")
 QUICK_METHODS = ("passive", "far", "eps_random@0.1")
@@ -102,21 +104,19 @@ def main(
     size = QUICK if quick else FULL
     seeds = min(int(seeds), size["max_seeds"])
     check_options(methods, test_sets, probes, eps, first_seed, seeds)
-    if sb3:
-        from turni_lab.cli.params import UsageError
-
-        raise UsageError("--sb3: PPO is not on the robot benchmark's instrument yet (issue 19 left it out)")
     os.environ.setdefault("MPLBACKEND", "Agg")
     out = Path(out_dir)
     steps, n_probe, iters = size["steps"], int(probes or size["n_probe"]), size["offline_iter"]
     settings = list(settings or (QUICK_SETTINGS if quick else wm.SETTINGS))
+    missing = [s for s in settings if not wm.available(s)]  # the MuJoCo bodies without the mujoco extra
+    settings = [s for s in settings if s not in missing]
     report_seeds = list(range(first_seed, first_seed + seeds))
     tune_seeds = list(wm.TUNE_SEEDS[:1] if quick else wm.TUNE_SEEDS)
     if quick and methods is None:
-        methods = list(QUICK_METHODS)
+        methods = list(QUICK_METHODS) + (["ppo"] if sb3 else [])
     extra = [wm.method_name("eps_random", e) for e in eps or []]
     method_list = {
-        s: list(dict.fromkeys(wm.methods_of(methods, s in wm.SHORT_LIST) + extra)) for s in settings
+        s: list(dict.fromkeys(wm.methods_of(methods, s in wm.SHORT_LIST, sb3) + extra)) for s in settings
     }
     start = time.perf_counter()
 
@@ -125,7 +125,7 @@ def main(
 
     def job(s: str, method: str, model: dict[str, Any], phase: str) -> dict[str, Any]:
         seeds_of = tune_seeds if phase == "tuning" else report_seeds
-        return wm.task(s, method, seeds_of, steps, n_probe, model, phase, iters)
+        return wm.task(s, method, seeds_of, steps, n_probe, model, phase, 0 if phase == "tuning" else iters)
 
     tuned = sorted(set(wm.TUNE_SETTING[s] for s in settings))
     grid = [(s, m) for s in tuned for m in wm.tuning_grid(s)[: size["grid"]]]
@@ -162,6 +162,8 @@ def main(
         "n_probe": n_probe,
         "quick": quick,
         "wall": wall,
+        "missing": missing,
+        "workers": workers,
     }
     return write_report(out, stats, thesis, chosen, figures, info)
 
@@ -335,7 +337,16 @@ def write_report(
         "of that motor Jacobian at the loop's own input: it belongs to the Jacobian test taken on-policy. "
         "Predictors: **online** (the loop's model after the run), **offline** (the same architecture fitted "
         f"offline on the run's own data, full-batch L-BFGS, <= {wm.OFFLINE_ITER} iterations), **ridge** "
-        "(linear least squares with a bias on the run's data), **zero**, **no change** (x_hat_{t+1} = x_t).",
+        "(linear least squares with a bias on the run's data), **zero**, **no change** (x_hat_{t+1} = x_t); "
+        "a diagnostic, **ridge + history**: the ridge fit that also sees the step before (u_t, u_{t-1}), "
+        "a model class the loop does not feed (its model sees u_t only): the ceiling of a richer model. "
+        "Methods: passive (the controller alone), the strategies (parameter swept), eps-random (the "
+        "controller's command replaced by a uniform one on an eps fraction of the steps), random, and "
+        "with --sb3 PPO (SB3, MlpPolicy, rollouts of "
+        f"{wm.PPO_N_STEPS}) whose only reward is a curiosity of agents.rl (ppo: the shift ||v||, "
+        "ppo@error: the error E, of the curiosity wrapper's own model: the setting's MLP with the tuned "
+        "eta, damping and init, no skip path); PPO's first transitions then train the benchmark's online "
+        "model in order, so every method's online model learns the same way from its own data.",
         "",
         "## The learner, tuned on passive runs only",
         "",
@@ -345,18 +356,22 @@ def write_report(
             f"{s}, passive, seeds {', '.join(map(str, tune))}: online on-policy MSE per model "
             "(chosen: the first row; frozen for every method and seed)",
             "",
-            "| eta | damping | residual (Δx, skip path) | on-policy MSE |",
-            "|---|---|---|---|",
+            "| eta | damping | init scale | residual (Δx, skip path) | on-policy MSE |",
+            "|---|---|---|---|---|",
         ]
-        lines += [f"| {m['eta']:g} | {m['damping']:g} | {m['residual']} | {v:.3g} |" for m, v in table]
+        lines += [
+            f"| {m['eta']:g} | {m['damping']:g} | {m.get('init', '0.1')} | {m['residual']} | {v:.3g} |"
+            for m, v in table
+        ]
         lines.append("")
     lines += [
         "On the reporting seeds, passive: the thesis's model (eta 0.1, damping 0.001, no skip path) "
         "against the tuned one, with the baselines (on-policy MSE):",
         "",
         "| setting | no change | thesis model, online | tuned model, online | offline fit | ridge "
-        "| no change / tuned online | tuned online / offline |",
-        "|---|---|---|---|---|---|---|---|",
+        "| ridge + history | no change / tuned online | no change / offline | no change / ridge + history "
+        "| tuned online / offline |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for s, st in stats.items():
         p, t = st.get("passive"), thesis.get(s)
@@ -365,9 +380,14 @@ def write_report(
         lines.append(
             f"| {s} | {_f(p['no_change_on_policy'])} | {_f(t['online_on_policy'] if t else None)} "
             f"| {_f(p['online_on_policy'])} | {_f(p['offline_on_policy'])} | {_f(p['ridge_on_policy'])} "
+            f"| {_f(p.get('ridge_history_on_policy'))} "
             f"| {_f(_ratio(p['no_change_on_policy'], p['online_on_policy']), 2)} "
+            f"| {_f(_ratio(p['no_change_on_policy'], p['offline_on_policy']), 2)} "
+            f"| {_f(_ratio(p['no_change_on_policy'], p.get('ridge_history_on_policy')), 2)} "
             f"| {_f(_ratio(p['online_on_policy'], p['offline_on_policy']), 2)} |"
         )
+    if info.get("missing"):
+        lines += ["", f"Not run (the mujoco extra is not installed): {', '.join(info['missing'])}."]
     lines += ["", "## Targets", ""] + target_lines(stats) + ["", "## Reading", ""] + reading(stats)
     for s, st in stats.items():
         lines += [
