@@ -96,3 +96,18 @@ def test_pareto_figure_texts_do_not_overlap() -> None:
     assert not text_overlaps(fig)
     assert all(ax.get_xlabel() and ax.get_ylabel() and ax.get_title() for ax in fig.axes)
     pyplot().close(fig)
+
+
+def test_quick_sb3_puts_ppo_on_the_instrument(tmp_path: Path) -> None:
+    pytest.importorskip("stable_baselines3")
+    out = tmp_path / "robot"
+    res = _figures(
+        "--quick", "--sb3", "--methods", "passive,ppo@error", "--backend", "inline", "--out", str(out)
+    )
+    assert res.returncode == 0, res.stderr
+    bench = json.loads((out / "benchmark.json").read_text())
+    for env in ("TurniIR-v0", "TurniLinear-v0"):
+        ppo = bench[env]["ppo@error"]
+        assert ppo["own_steps"] == 0.0 and ppo["on_policy_mse"] > 0 and ppo["offline_fit_mse"] > 0, env
+    assert bench["TurniIR-v0"]["ppo@error"]["contacts_per_1000"] is not None
+    assert "ppo@error" in (out / "report.md").read_text()

@@ -171,3 +171,81 @@ def test_turni_avoid_turns_only_in_the_open_and_backs_away_from_the_front() -> N
     assert y[0] < 0 and y[1] < 0  # backs off
     with pytest.raises(ValueError, match="needs TurniIR-v0's 10 sensor values"):
         c(0, np.zeros((1, 2), np.float32))
+
+
+def test_the_skip_path_takes_the_sensors_after_n_motors() -> None:
+    rng = np.random.default_rng(3)
+    U = rng.uniform(-1, 1, (300, 3 + 4))  # 3 motors, 4 sensors (no 2-motor slice)
+    T = U[:, 3:] + 0.1 * U[:, :1]  # the sensors persist, the first motor nudges them
+    f = wm.offline_fit(U, T, 3, True, 0, iters=80, n_motors=3)
+    np.testing.assert_allclose(f(U[:20]), T[:20], atol=2e-3)
+    message = "residual: inputs must be 2 commands and 4 sensors, got 7"
+    with pytest.raises(ValueError, match=re.escape(message)):
+        wm.offline_fit(U, T, 3, True, 0, iters=5)
+
+
+def test_eps_random_draws_commands_for_n_motors() -> None:
+    from agents.controllers import make_controller
+
+    a = wm.EpsRandom(make_controller("turni", n_motors=6), 0.5, [0, 1], 100, n_motors=6)
+    y = np.array([a(t, np.zeros((2, 17))) for t in range(100)])
+    assert y.shape == (100, 2, 6) and np.all(np.abs(y) <= 1.0)
+    assert len(np.unique(y[a.replaced])) > 100  # uniform draws on every motor, not the sine's values
+
+
+def test_history_inputs_pair_each_input_with_the_step_before_inside_an_episode() -> None:
+    U = np.arange(12.0).reshape(6, 2)
+    valid = np.array([True, True, True, False, True, True])  # step 3 starts a new episode
+    H, ok = wm.history_inputs(U, valid)
+    np.testing.assert_array_equal(H[2], [4, 5, 2, 3])
+    np.testing.assert_array_equal(ok, [False, True, True, False, False, True])
+
+
+def test_ppo_method_names_and_bad_rewards() -> None:
+    assert wm.parse_method("ppo") == ("ppo", 0.0) and wm.method_name("ppo", 0.0) == "ppo"
+    assert wm.method_name(*wm.parse_method("ppo@error")) == "ppo@error"
+    assert wm.methods_of(None, ppo=True)[-2:] == ["ppo", "ppo@error"]
+    with pytest.raises(ValueError, match=re.escape("PPO's reward is one of shift, error, got 'gain'")):
+        wm.parse_method("ppo@gain")
+
+
+def test_ppo_on_the_curiosity_reward_records_its_transitions_and_trains_the_online_model() -> None:
+    pytest.importorskip("stable_baselines3")
+    task = wm.task("TurniIR-v0", "ppo", [0], 300, 12, {"eta": 0.03, "damping": 0.0, "residual": True},
+                   "x", offline_iter=5)  # fmt: skip
+    (row,) = wm.run_config(task)
+    assert row["own_steps"] == 0.0 and row["finite"]
+    assert row["contacts_per_1000"] is not None and row["distance_free_per_1000"] > 0
+    for p in wm.PREDICTORS:
+        for t in wm.TEST_SETS:
+            assert np.isfinite(row[f"{p}_{t}"]), (p, t)
+    # the recorder: consecutive transitions chain (x_{t+1} is the next x_t) in the loop's command units
+    import gymnasium as gym
+
+    import turni_env  # noqa: F401
+
+    rec = wm.recorder(gym.make("TurniIR-v0"), 20)
+    rec.reset(seed=0)
+    for _ in range(25):
+        rec.step(rec.action_space.sample())
+    X, XN, Y = np.array(rec.x), np.array(rec.x_next), np.array(rec.y)
+    assert X.shape == (20, 10) and np.all(np.abs(Y) <= 1.0)
+    np.testing.assert_array_equal(XN[:-1], X[1:])
+
+
+def test_reacher_test_sets_and_runs_handle_episodes() -> None:
+    pytest.importorskip("mujoco")
+    wm.test_sets.cache_clear()
+    sets = wm.test_sets("Reacher-v5", 0, 60)
+    on = sets["on_policy"]
+    assert on.y.shape == (60, 2) and on.x.shape == (60, 10) and wm.true_jacobian("Reacher-v5") is None
+    # 50-step episodes: the first transition (t = WARMUP = 50) starts episode 2, with no step before
+    np.testing.assert_array_equal(on.y_prev[0], 0.0)
+    np.testing.assert_array_equal(on.x_prev[0], on.x[0])
+    np.testing.assert_array_equal(on.x[1:10], on.x_next[:9])  # inside the episode, transitions chain
+    task = wm.task("Reacher-v5", "eps_random@0.3", [0], 120, 12, {"eta": 0.01, "damping": 0.0,
+                   "residual": True}, "x", offline_iter=5)  # fmt: skip
+    (row,) = wm.run_config(task)
+    assert row["online_jacobian"] != row["online_jacobian"]  # NaN: the truth is unknown
+    assert row["contacts_per_1000"] is None and np.isfinite(row["offline_on_policy"])
+    assert 0.55 < row["own_steps"] < 0.85

@@ -238,6 +238,9 @@ def draw_pareto(
                         color=COLOURS[kind],
                         label=kind.replace("_", "-"),
                     )
+            for m in (m for m in stats if m.split("@")[0] == "ppo" and stats[m][key] is not None):
+                marker = "D" if m == "ppo" else "v"
+                ax.plot(stats[m][xk], stats[m][key], marker, ms=5, color="tab:brown", label=m, zorder=4)
             if "passive" in stats and stats["passive"][key] is not None:
                 p = stats["passive"]
                 ax.plot(p[xk], p[key], "*", ms=10, color="tab:blue", label="passive", zorder=5)
@@ -356,11 +359,13 @@ def write_report(
             f"{s}, passive, seeds {', '.join(map(str, tune))}: online on-policy MSE per model "
             "(chosen: the first row; frozen for every method and seed)",
             "",
-            "| eta | damping | init scale | residual (Δx, skip path) | on-policy MSE |",
-            "|---|---|---|---|---|",
+            "| eta | damping | init scale | hidden units (0: linear) | residual (Δx, skip path) "
+            "| on-policy MSE |",
+            "|---|---|---|---|---|---|",
         ]
         lines += [
-            f"| {m['eta']:g} | {m['damping']:g} | {m.get('init', '0.1')} | {m['residual']} | {v:.3g} |"
+            f"| {m['eta']:g} | {m['damping']:g} | {m.get('init', '0.1')} "
+            f"| {m.get('hidden', wm.SETTINGS[s].hidden)} | {m['residual']} | {v:.3g} |"
             for m, v in table
         ]
         lines.append("")

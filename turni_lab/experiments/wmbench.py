@@ -57,7 +57,7 @@ class Setting(NamedTuple):
     n_motors: int = 2
 
 
-SHORT_LIST = ("TurniIR-v0/turni-avoid",)  # settings run with the short method list (the time budget)
+SHORT_LIST = ("TurniIR-v0/turni-avoid", "Reacher-v5")  # settings with the short method list (time budget)
 SETTINGS: dict[str, Setting] = {
     "TurniIR-v0": Setting("TurniIR-v0", "braitenberg", 8, "action+obs", 10),
     "TurniIR-v0/turni-avoid": Setting("TurniIR-v0", "turni-avoid", 8, "action+obs", 10),
@@ -633,12 +633,17 @@ THESIS_MODEL = {"eta": 0.1, "damping": 0.001, "residual": False, "init": "0.1"} 
 
 
 def tuning_grid(setting: str) -> list[dict[str, Any]]:
-    """The tuning grid of ``setting`` (residual only for the action+obs models), the thesis's init first."""
-    residual = (False, True) if SETTINGS[setting].model_inputs == "action+obs" else (False,)
+    """The tuning grid of ``setting``: eta x damping x init x the model class, the thesis's init first.
+    Classes of an action+obs setting: its MLP, the MLP with the skip path (residual) and the linear
+    model with the skip path (hidden 0: x_hat = x_t + W u_t); an action setting: its linear model."""
+    s = SETTINGS[setting]
+    classes = [(s.hidden, False)]
+    if s.model_inputs == "action+obs":
+        classes += [(s.hidden, True), (0, True)]
     return [
-        {"eta": e, "damping": d, "residual": r, "init": i}
+        {"eta": e, "damping": d, "residual": r, "init": i, "hidden": h}
         for i in TUNE_INIT
-        for r in residual
+        for h, r in classes
         for d in TUNE_DAMPING
         for e in TUNE_ETA
     ]
