@@ -24,7 +24,7 @@ def _script(name: str, *args: str, cwd: Path) -> str:
 def test_every_script_is_tested() -> None:
     assert sorted(p.name for p in (ROOT / "scripts").glob("*.py")) == [
         "bootstrap_bodies.py", "bootstrap_tuning.py", "compare_strategies.py", "live_rerun.py",
-        "train_sb3.py",
+        "train_sb3.py", "wmbench_learner.py",
     ]  # fmt: skip
 
 
@@ -69,3 +69,11 @@ def test_train_sb3_with_the_curiosity_wrapper(tmp_path: Path) -> None:
     out = _script("train_sb3.py", "--steps", "1024", "--curiosity", cwd=tmp_path).splitlines()
     assert out[0] == "trained 1024 env steps"  # 4 envs x 256 steps: one rollout
     assert out[1].startswith("episode return ") and "final position" in out[1]
+
+
+def test_wmbench_learner_prints_every_learner_beside_the_ceilings(tmp_path: Path) -> None:
+    out = _script("wmbench_learner.py", "150", "1", cwd=tmp_path)
+    rows = [line.split(" | ") for line in out.splitlines() if line.startswith("| ") and "---" not in line][1:]
+    assert len(rows) == 10 and rows[0][0] == "| no change" and rows[0][2].strip(" |") == "1.00"
+    assert all(float(r[1]) > 0 and float(r[2].strip(" |")) > 0 for r in rows), out
+    assert "seeds 100, 150 steps" in out  # a tuning seed, never a reporting one
