@@ -249,3 +249,17 @@ def test_reacher_test_sets_and_runs_handle_episodes() -> None:
     assert row["online_jacobian"] != row["online_jacobian"]  # NaN: the truth is unknown
     assert row["contacts_per_1000"] is None and np.isfinite(row["offline_on_policy"])
     assert 0.55 < row["own_steps"] < 0.85
+
+
+def test_choose_model_ranks_a_diverged_model_last() -> None:
+    a, b, c = ({"eta": e, "damping": 0.0, "residual": True} for e in (0.1, 0.01, 0.03))
+    rows = [
+        {"model": a, "online_on_policy": None},  # JSON's null: a NaN read back from results.jsonl
+        {"model": a, "online_on_policy": 1e-4},
+        {"model": b, "online_on_policy": 0.5},
+        {"model": b, "online_on_policy": 0.2},
+        {"model": c, "online_on_policy": float("nan")},
+    ]
+    chosen, table = wm.choose_model(rows)
+    assert chosen == b and table[0] == (b, pytest.approx(0.35))
+    assert [v for _, v in table[1:]] == [float("inf")] * 2

@@ -696,10 +696,10 @@ def choose_model(rows: list[dict[str, Any]]) -> tuple[dict[str, Any], list[tuple
     models: dict[str, dict[str, Any]] = {}
     for r in rows:
         key = repr(sorted(r["model"].items()))
-        by.setdefault(key, []).append(r["online_on_policy"])
+        v = r["online_on_policy"]  # None (JSON's NaN) or NaN: a diverged model
+        by.setdefault(key, []).append(math.inf if v is None or not np.isfinite(v) else float(v))
         models[key] = r["model"]
-    mean = {k: float(np.mean(v)) for k, v in by.items()}
-    mean = {k: v if np.isfinite(v) else math.inf for k, v in mean.items()}  # a diverged model ranks last
+    mean = {k: float(np.mean(v)) for k, v in by.items()}  # inf: a diverged model ranks last
     table = sorted(((models[k], mean[k]) for k in by), key=lambda mv: mv[1])
     return table[0][0], table
 
