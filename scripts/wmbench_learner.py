@@ -46,7 +46,7 @@ def replay(
     total = np.zeros_like(net.W)
     for t in range(steps):
         if schedule is not None:  # through the learner's public state (the packed parameter table)
-            state = dict(learner.state_dict())
+            state: dict[str, Any] = dict(learner.state_dict())
             state["params"] = np.array(state["params"])
             state["params"][:, P_ETA] = model["eta"] / (1.0 + t / schedule)
             learner.load_state_dict(state)
@@ -83,7 +83,7 @@ def main(steps: int, seeds: list[int]) -> None:
 
     score("no change", lambda r, V: sets[r].x)
     score("MLP + skip, eta 0.02 (the loop's learner)", lambda r, V: run.online[r](V))
-    variants = [  # (name, model, replay options)
+    variants: list[tuple[str, dict[str, Any], dict[str, Any]]] = [  # (name, model, replay options)
         ("  eta 0.05 / (1 + t / 1000)", {**MLP, "eta": 0.05}, {"schedule": 1000.0}),
         ("  eta 0.03, weights averaged over the second half", {**MLP, "eta": 0.03}, {"average": True}),
         ("  with the step before as input", MLP, {"history": True}),

@@ -4,6 +4,7 @@ against finite differences of the real env, the predictors, eps-random, the meth
 from __future__ import annotations
 
 import re
+from typing import Any
 
 import numpy as np
 import pytest
@@ -253,7 +254,7 @@ def test_reacher_test_sets_and_runs_handle_episodes() -> None:
 
 def test_choose_model_ranks_a_diverged_model_last() -> None:
     a, b, c = ({"eta": e, "damping": 0.0, "residual": True} for e in (0.1, 0.01, 0.03))
-    rows = [
+    rows: list[dict[str, Any]] = [
         {"model": a, "online_on_policy": None},  # JSON's null: a NaN read back from results.jsonl
         {"model": a, "online_on_policy": 1e-4},
         {"model": b, "online_on_policy": 0.5},

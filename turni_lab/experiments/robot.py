@@ -30,8 +30,10 @@ from agents.storage import write_text
 from turni_lab.experiments import wmbench as wm
 
 QUICK_NOTE = " --quick (a smoke run: the numbers test nothing)"
-FULL = {"steps": 3000, "n_probe": 500, "max_seeds": 5, "offline_iter": wm.OFFLINE_ITER, "grid": None}
-QUICK = {"steps": 200, "n_probe": 40, "max_seeds": 1, "offline_iter": 30, "grid": 2}
+FULL: dict[str, Any] = {
+    "steps": 3000, "n_probe": 500, "max_seeds": 5, "offline_iter": wm.OFFLINE_ITER, "grid": None
+}  # fmt: skip
+QUICK: dict[str, Any] = {"steps": 200, "n_probe": 40, "max_seeds": 1, "offline_iter": 30, "grid": 2}
 QUICK_SETTINGS = ("TurniIR-v0", "TurniLinear-v0")
 QUICK_METHODS = ("passive", "far", "eps_random@0.1")
 

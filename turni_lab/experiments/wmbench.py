@@ -482,7 +482,7 @@ def ppo_run(s: Setting, intrinsic: str, seeds: list[int], steps: int, mp: Any) -
     from agents.rl.wrappers import BackwardModellingCuriosity, CuriosityParams
 
     set_threads(1)
-    kwargs = WorldParams().env_kwargs() if s.env in ("TurniIR-v0", "TurniLinear-v0") else {}
+    kwargs: dict[str, Any] = WorldParams().env_kwargs() if s.env in ("TurniIR-v0", "TurniLinear-v0") else {}
     reward_model = WorldModelParams(
         hidden=mp.hidden, init=mp.init, eta=mp.eta, damping=mp.damping, inputs=s.model_inputs
     )
@@ -494,7 +494,7 @@ def ppo_run(s: Setting, intrinsic: str, seeds: list[int], steps: int, mp: Any) -
             rec, CuriosityParams(intrinsic, task_reward=False), reward_model, seed=seed
         )
         agent = PPO(
-            "MlpPolicy", DummyVecEnv([lambda env=env: env]), n_steps=PPO_N_STEPS, batch_size=64,
+            "MlpPolicy", DummyVecEnv([_returns(env)]), n_steps=PPO_N_STEPS, batch_size=64,
             seed=seed, device="cpu", verbose=0,
         )  # fmt: skip
         agent.learn(total_timesteps=steps)
@@ -503,7 +503,9 @@ def ppo_run(s: Setting, intrinsic: str, seeds: list[int], steps: int, mp: Any) -
         model = WorldModel(["backmodel"], mp, replica_rngs([seed]), n_obs=X.shape[1], n_motors=Y.shape[1])
         for t in range(steps):  # the loop's pattern order: (u_t, x_{t+1})
             model.learn(model.model_input(Y[t : t + 1], X[t : t + 1]), XN[t : t + 1])
-        Ys.append(Y), Xs.append(X), XNs.append(XN)
+        Ys.append(Y)
+        Xs.append(X)
+        XNs.append(XN)
         own.append(0.0)
         online.append(lambda V, model=model: model.predict(V[None])[0])
         finite.append(bool(model.finite()[0]))
@@ -514,6 +516,11 @@ def ppo_run(s: Setting, intrinsic: str, seeds: list[int], steps: int, mp: Any) -
         stack(Ys), stack(Xs), stack(XNs), np.ones((steps, len(seeds)), bool), np.array(own), online,
         np.array(finite), beh,
     )  # fmt: skip
+
+
+def _returns(env: Any) -> Any:
+    """A thunk returning env (SB3's DummyVecEnv takes env factories)."""
+    return lambda: env
 
 
 def recorder(env: Any, steps: int) -> Any:
@@ -539,7 +546,8 @@ def recorder(env: Any, steps: int) -> Any:
         def step(self, action: Any) -> Any:
             obs, r, term, trunc, info = self.env.step(action)
             if len(self.y) < steps and self._obs is not None:
-                low, high = self.action_space.low, self.action_space.high
+                space: Any = self.action_space
+                low, high = space.low, space.high
                 a = np.clip(np.asarray(action, np.float64), low, high)
                 self.y.append(2.0 * (a - low) / (high - low) - 1.0)  # the loop's command units
                 self.x.append(self._obs)
