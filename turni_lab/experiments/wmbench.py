@@ -634,7 +634,9 @@ def behaviour(xy: np.ndarray | None, contact: np.ndarray | None) -> dict[str, fl
 TUNE_SEEDS = (100, 101, 102)  # the model's learning rate, damping, init and class: chosen here, passive only
 TUNE_SETTING = {"TurniIR-v0": "TurniIR-v0", "TurniIR-v0/turni-avoid": "TurniIR-v0",
                 "TurniLinear-v0": "TurniLinear-v0", "Reacher-v5": "Reacher-v5"}  # fmt: skip  # where tuned
-TUNE_ETA = (0.01, 0.02, 0.03, 0.1)
+# eta 0.1 and the MLP without the skip path ranked 9th-33rd on every setting in the full grid (2026-12-18,
+# 48 configurations a robot setting, seeds 100-102; docs/interpretation/robot.md): left out for the time
+TUNE_ETA = (0.01, 0.02, 0.03)
 TUNE_DAMPING = (0.0, 0.001)  # 0.001: the thesis's (§6.2.1), the loop's default
 TUNE_INIT = ("0.1", "0.003")  # the initial weights' scale: the thesis's 0.1 and a small one
 THESIS_MODEL = {"eta": 0.1, "damping": 0.001, "residual": False, "init": "0.1"}  # issue 10's run
@@ -642,12 +644,10 @@ THESIS_MODEL = {"eta": 0.1, "damping": 0.001, "residual": False, "init": "0.1"} 
 
 def tuning_grid(setting: str) -> list[dict[str, Any]]:
     """The tuning grid of ``setting``: eta x damping x init x the model class, the thesis's init first.
-    Classes of an action+obs setting: its MLP, the MLP with the skip path (residual) and the linear
-    model with the skip path (hidden 0: x_hat = x_t + W u_t); an action setting: its linear model."""
+    Classes of an action+obs setting: its MLP with the skip path (residual) and the linear model with
+    the skip path (hidden 0: x_hat = x_t + W u_t); an action setting: its linear model."""
     s = SETTINGS[setting]
-    classes = [(s.hidden, False)]
-    if s.model_inputs == "action+obs":
-        classes += [(s.hidden, True), (0, True)]
+    classes = [(s.hidden, True), (0, True)] if s.model_inputs == "action+obs" else [(s.hidden, False)]
     return [
         {"eta": e, "damping": d, "residual": r, "init": i, "hidden": h}
         for i in TUNE_INIT
