@@ -121,6 +121,7 @@ def test_matched_eps_is_the_active_fraction_on_the_grid() -> None:
     stats = {"far": {"own_steps": 0.913}, "middle": {"own_steps": 0.0}, "farlimit": {"own_steps": 0.9}}
     assert wm.matched_eps(stats, done={0.1}) == [0.08]  # middle keeps < 50 %; farlimit's 0.1 is run
     assert wm.matched(0.913) == 0.08 and wm.matched(1.0) == 0.0
+    assert wm.matched(0.99) == 0.02  # a strategy active on 1 % of the steps is not compared with passive
 
 
 def test_tiny_run_rows_have_every_predictor_on_every_test_set() -> None:

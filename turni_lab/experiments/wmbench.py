@@ -726,8 +726,10 @@ def matched_eps(stats: dict[str, dict[str, float]], done: set[float]) -> list[fl
 
 
 def matched(own_steps: float) -> float:
-    """The eps of eps-random at the behaviour of a method keeping ``own_steps``."""
-    return round(round((1.0 - own_steps) / MATCH_STEP) * MATCH_STEP, 4)
+    """The eps of eps-random at the behaviour of a method keeping ``own_steps``: its active fraction on
+    the MATCH_STEP grid, and at least one step of it for a method active at all (eps 0 is passive)."""
+    k = round((1.0 - own_steps) / MATCH_STEP)
+    return round(max(k, 1 if own_steps < 1.0 else 0) * MATCH_STEP, 4)
 
 
 MEASURES = (
