@@ -249,6 +249,9 @@ def test_reacher_test_sets_and_runs_handle_episodes() -> None:
                    "residual": True}, "x", offline_iter=5)  # fmt: skip
     (row,) = wm.run_config(task)
     assert row["online_jacobian"] != row["online_jacobian"]  # NaN: the truth is unknown
+    assert row["no_change_jacobian"] != row["no_change_jacobian"]
+    stats = wm.summarise([{**row, "method": "passive", "setting": "Reacher-v5", "no_change_jacobian": 1.0}])
+    assert stats["passive"]["no_change_jacobian"] is None  # rows of an older run: no truth, no error
     assert row["contacts_per_1000"] is None and np.isfinite(row["offline_on_policy"])
     assert 0.55 < row["own_steps"] < 0.85
 

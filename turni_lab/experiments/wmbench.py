@@ -199,10 +199,15 @@ def test_sets(setting: str, seed: int, n: int) -> dict[str, TestSet]:
     return out
 
 
+def jacobian_known(setting: str) -> bool:
+    """Whether :func:`true_jacobian` knows the setting's motor Jacobian."""
+    return SETTINGS[setting].env in ("TurniIR-v0", "TurniLinear-v0")
+
+
 def true_jacobian(setting: str) -> np.ndarray | None:
     """The true motor Jacobian d x_wheels,t+1 / d y_t (2, 2) where it is known (module docstring)."""
     s = SETTINGS[setting]
-    if s.env not in ("TurniIR-v0", "TurniLinear-v0"):
+    if not jacobian_known(setting):
         return None  # a foreign body: its truth is not known here
     world = _world(s.env)
     if s.env == "TurniLinear-v0":
@@ -314,12 +319,13 @@ def zero_predictor(n_obs: int) -> Any:
     return lambda V: np.zeros((len(V), n_obs))
 
 
-def no_change_predictor(sets: dict[str, TestSet], model_inputs: str) -> dict[str, float]:
-    """no_change needs x_t, which the action-only model has no input for: evaluated on the test sets."""
+def no_change_predictor(sets: dict[str, TestSet], model_inputs: str, known: bool = True) -> dict[str, float]:
+    """no_change needs x_t, which the action-only model has no input for: evaluated on the test sets.
+    Its Jacobian d x_t / d y_t = 0 has relative error 1 where the truth is ``known`` (else NaN)."""
     return {
         "on_policy": float(np.mean((sets["on_policy"].x - sets["on_policy"].x_next) ** 2)),
         "off_policy": float(np.mean((sets["off_policy"].x - sets["off_policy"].x_next) ** 2)),
-        "jacobian": 1.0,  # d x_t / d y_t = 0: the relative error of a zero Jacobian
+        "jacobian": 1.0 if known else float("nan"),
     }
 
 
@@ -601,7 +607,7 @@ def run_config(task: dict[str, Any]) -> list[dict[str, Any]]:
         for p, f in preds.items():
             for test, v in evaluate(f, sets, s.model_inputs, J).items():
                 row[f"{p}_{test}"] = v
-        for test, v in no_change_predictor(sets, s.model_inputs).items():
+        for test, v in no_change_predictor(sets, s.model_inputs, J is not None).items():
             row[f"no_change_{test}"] = v
         H, hok = history_inputs(U, ok)  # a diagnostic: the ceiling of a model that also sees u_{t-1}
         hist = ridge_fit(H[hok], run.XN[hok, r])
@@ -740,13 +746,15 @@ MEASURES = (
 
 
 def summarise(rows: list[dict[str, Any]]) -> dict[str, dict[str, float]]:
-    """method -> measure -> mean over seeds (``<measure>_std`` the std; None where not measured)."""
+    """method -> measure -> mean over seeds (``<measure>_std`` the std; None where not measured, and
+    every Jacobian measure of a setting whose truth is not known)."""
     out: dict[str, dict[str, Any]] = {}
     for m in dict.fromkeys(r["method"] for r in rows):
         sel = [r for r in rows if r["method"] == m]
         s: dict[str, Any] = {"seeds": len(sel)}
         for k in MEASURES:
-            vals = [r[k] for r in sel if r.get(k) is not None and np.isfinite(r[k])]
+            unknown = k.endswith("_jacobian") and not jacobian_known(sel[0]["setting"])
+            vals = [r[k] for r in sel if not unknown and r.get(k) is not None and np.isfinite(r[k])]
             s[k] = float(np.mean(vals)) if vals else None
             s[k + "_std"] = float(np.std(vals)) if vals else None
         out[m] = s
