@@ -1,16 +1,39 @@
-"""The fast path of the loop: one numba kernel per chunk of steps for TurniLinear-v0 + a sine controller.
+"""The compiled path of the loop (numba): what it covers, and why.
 
-The reference loop (:meth:`agents.loop.SensorimotorLoop.run`) pays ~55 µs of Python and numpy call
-overhead per step, whatever R is. For the thesis's world this kernel runs a whole chunk of steps per
-replica in compiled code instead: the learning step is ``worldmodels``' own numba kernel
-(``learn_kernel``, called with one pattern), the strategy is :mod:`agents.strategies`' mix written out
-per replica, and the world is eq. 6.1 on noise pulled from the env's own noise stream (so the values
-are the env's). Per step, one ``learn_kernel`` call learns all replicas of a rule group, then each replica's
-strategy and world step follow in the same compiled loop.
+The reference loop (:meth:`agents.loop.SensorimotorLoop._steps`) pays ~55 µs of Python and numpy call
+overhead per step, whatever R is (a dozen numpy calls for the pattern, the shift norm, the strategy mix
+and det, plus the learner's own numba call). Two compiled paths replace that part; both call
+``worldmodels``' own kernels (``learn_kernel`` with one pattern per replica, Learner.kernel_args() giving
+its leading arguments; ``jacobian_kernel`` for the MLP's det), never a second learner:
 
-Every operation is the reference path's, in the same order and in float64, so the two paths give
-bit-identical traces (tests/agents/test_loop.py checks it for every strategy and rule); the reference
-path stays for policies, Turni-v0 and the MLP model.
+* **The chunk kernel** (:func:`run_fast`, :func:`eligible`): TurniLinear-v0, a sine controller, the
+  linear model of y (eq. 6.3; the world has two motors). A whole chunk of steps per replica in compiled
+  code, the world too: eq. 6.1 on noise pulled from the env's own noise stream (so the values are the
+  env's). Per step, one ``learn_kernel`` call learns all replicas of a rule group, then each replica's
+  strategy and world step follow in the same compiled loop; ``threads`` > 1 runs parts of the replicas
+  in threads (the kernel releases the GIL).
+* **The per-step kernel** (:mod:`agents.fast_step`: ``StepAgent``, ``step_eligible``): every other
+  body, whose world steps in Python anyway (TurniIR-v0 and Turni-v0 in pymunk, any Gymnasium env through
+  :class:`agents.world.GymWorld`, MuJoCo's included, a user's World, TurniLinear-v0 with the MLP): any
+  n motors (up to ``MAX_MOTORS``, 128) and m sensors, the linear model or the MLP, ``action`` or
+  ``action+obs`` inputs, the residual model, sine controllers, policies and other controllers that do
+  not learn. One call per rule group and step does steps 2-4 of the loop for all the group's replicas
+  (the pattern, ``learn_kernel``, the shift norm, the strategy mix, the diverged replicas' zero command)
+  and det at the new input (:func:`agents.model.motor_det_kernel`'s block or singular values); the
+  world's step, the episode ends and the traces of sensors, poses and contacts stay in
+  :meth:`~agents.loop.SensorimotorLoop._steps`, the reference loop's own code. Step t = 0 (nothing
+  learnt yet) is the reference step.
+
+Not compiled: the learnt controller (agents.learning; it takes its own step between the model's step
+and its command, with the model after its step): the reference loop runs.
+
+Every operation is the reference path's, in the same order and in float64 (the shift norm in numpy's
+summation order, ``agents.fast_step._sum_squares``), so the paths give bit-identical traces
+(tests/agents/test_loop.py, tests/agents/test_fast_bodies.py: 1, 2, 3, 6 and 9 motors, every model,
+strategy and rule); the reference path stays as the specification. Why numba: the learners are numba
+kernels already (worldmodels), and a compiled caller calls them without Python in between; the
+per-step work is scalar code over tiny arrays (2-20 values per replica), which numpy pays per call and
+numba does not.
 """
 
 from __future__ import annotations
@@ -43,12 +66,15 @@ OUTPUTS = ("det", "shift_norm", "active", "threshold", "error", "y", "forward", 
 
 
 def eligible(loop: Any) -> bool:
-    """Whether the fast path applies: TurniLinear-v0, a sine controller, the linear model."""
+    """Whether the chunk kernel applies: TurniLinear-v0, a sine controller, the linear model of y
+    (eq. 6.3), no sensor recording."""
     return (
         learn_kernel is not None
         and isinstance(loop.world, LinearWorld)
         and isinstance(loop.controller, SineController)
         and loop.model.linear
+        and loop.model.inputs == "action"
+        and not loop.record_sensors
     )
 
 
@@ -149,9 +175,11 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
             y_prev[r, 0], y_prev[r, 1], x[r, 0], x[r, 1] = y0, y1, np.float64(o0), np.float64(o1)
 
 
-_status: bool | None = None  # None: not checked yet in this process
+_status: dict[str, bool] = {}  # per kernel ("chunk", "step"): checked in this process
+# measured (2026-12-18, a fresh NUMBA_CACHE_DIR, load ~2.5 on 2 cores): the first TurniLinear-v0 run 49 s,
+# then the per-step kernel's first body (TurniIR-v0, MLP) 16 s more; from the cache 1 s
 COMPILE_MESSAGE = (
-    "compiling (once) the numba kernels: cached on disk for later runs; ~20 s on a free core, "
+    "compiling (once) the numba kernels: cached on disk for later runs; ~30 s on a free core, "
     "a minute or more on a busy machine..."
 )
 _said: list[bool] = []  # the message is said once per process (the CLI's notice shares it)
@@ -185,33 +213,44 @@ def compile_notice(write: Callable[[str], Any] | None = None, once: bool = True)
         yield
 
 
-def usable() -> bool:
-    """Whether the compiled loop equals the reference loop, checked once per process (all rules and
-    strategies, 30 steps). numba's on-disk cache is keyed by this file only, so a changed
+def usable(kind: str = "chunk") -> bool:
+    """Whether the compiled ``kind`` kernel ("chunk": :func:`run_fast`, "step": agents.fast_step)
+    equals the reference loop, checked once per process and kernel (all rules and strategies, with
+    and without the gate, 30 steps; "step": a 3-motor body with the residual ``action+obs`` MLP and
+    with the linear model). numba's on-disk cache is keyed by this file only, so a changed
     ``worldmodels`` kernel would otherwise run stale here: on a mismatch the kernel is recompiled and
     checked again; if it still differs, or does not compile, the reference loop is used (a warning).
     A changed kernel that computes the same bits passes the check and stays stale until this file
     changes (as it did with issue 14's speed-up of the shift helpers in ``worldmodels/kernels.py``)."""
-    global _status
-    if _status is None:
-        _status = False  # while checking, any loop the check builds runs the reference path
+    if kind not in _status:
+        _status[kind] = False  # while checking, any loop the check builds runs the reference path
         try:
-            ok = _matches()
+            ok = _matches(kind)
             if not ok:
-                _chunk_kernel.recompile()
-                ok = _matches()
+                if kind == "chunk":
+                    _chunk_kernel.recompile()
+                else:
+                    from agents import fast_step
+
+                    fast_step._step_kernel.recompile()
+                ok = _matches(kind)
             reason = "its traces differ from the reference loop's"
         except Exception as err:  # e.g. a changed worldmodels kernel signature
             ok, reason = False, f"{type(err).__name__}: {err}"
         if not ok:
-            warnings.warn(f"agents.fast is disabled, the reference loop runs instead: {reason}", stacklevel=2)
-        _status = ok
-    return _status
+            warnings.warn(
+                f"agents.fast is disabled ({kind} kernel), the reference loop runs instead: {reason}",
+                stacklevel=2,
+            )
+        _status[kind] = ok
+    return _status[kind]
 
 
-def _matches() -> bool:
+def _matches(kind: str = "chunk") -> bool:
     from agents.controllers import turni
+    from agents.fast_step import CheckWorld, StepAgent
     from agents.loop import build_loop
+    from agents.params import ModelParams
     from agents.strategies import STRATEGIES
     from worldmodels import RULES
 
@@ -219,11 +258,22 @@ def _matches() -> bool:
     strategies = [STRATEGIES[i % len(STRATEGIES)] for i in range(n)]
     rules, seeds = list(RULES) * 2, list(range(n))
     sp = [StrategyParams(gate=i >= len(RULES)) for i in range(n)]
-    fast_loop = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp)
-    fast = Trace.empty(30, n)
-    run_fast(fast_loop, 30, fast, 0)
-    ref = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp).run(30, fast=False)
-    return all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in fast.arrays().items())
+    if kind == "chunk":
+        fast_loop = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp)
+        fast = Trace.empty(30, n)
+        run_fast(fast_loop, 30, fast, 0)
+        ref = build_loop("TurniLinear-v0", turni(), strategies, rules, seeds, sp).run(30, fast=False)
+        return all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in fast.arrays().items())
+    mlp = ModelParams(hidden=3, model_inputs="action+obs", residual=True)
+    for params, m in ((mlp, 4), (ModelParams(), 3)):
+        a, b = (
+            build_loop(CheckWorld(n, 3, m), turni(n_motors=3), strategies, rules, seeds, sp, params)
+            for _ in range(2)
+        )
+        got, ref = a._steps(30, a.empty_trace(30), 0, None, StepAgent(a)), b.run(30, fast=False)
+        if not all(np.array_equal(v, ref.arrays()[k], equal_nan=True) for k, v in got.arrays().items()):
+            return False
+    return True
 
 
 def _parts(sel: slice | np.ndarray, n: int, threads: int) -> list[tuple[slice, slice | np.ndarray]]:
