@@ -53,9 +53,14 @@ def check_options(
 
     for m in methods or []:
         try:
-            wm.parse_method(m)
+            kind, _ = wm.parse_method(m)
         except ValueError as err:
             raise UsageError(f"--methods: {err}") from None
+        if kind == "ppo":
+            from agents.rl import missing_extra
+
+            if missing := missing_extra():
+                raise UsageError(f"--methods {m}: {missing}")
     for t in test_sets or []:
         if t not in wm.TEST_SETS:
             close = difflib.get_close_matches(t, wm.TEST_SETS, n=1)

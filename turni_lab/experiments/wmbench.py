@@ -4,8 +4,10 @@ the share of the controller's behaviour given up? One instrument for every env o
 A *setting* is an env with its restricted controller and its world model (:data:`SETTINGS`). A *method*
 chooses the commands: a presentation strategy of agents.strategies at one parameter value (``far@rho=0.2``;
 ``passive`` is the controller alone), ``eps_random@<eps>`` (the controller's command replaced by a
-uniform one on an eps fraction of the steps, drawn per step) or ``random`` (uniform commands on every
-step). Each method runs on the reporting seeds, its model learning online from its own data.
+uniform one on an eps fraction of the steps, drawn per step), ``random`` (uniform commands on every
+step) or ``ppo`` / ``ppo@error`` (SB3's PPO on a curiosity reward alone, :func:`ppo_run`). Each method
+runs on the reporting seeds, its model learning online from its own data. Any body of the loop: n
+motors and m sensors (Reacher-v5: 2 and 10, episodes of 50 steps); nothing assumes two motors.
 
 Test sets (:func:`test_sets`), all from env seeds the runs did not use (``TEST_SEED + seed``), noise-free
 (the true next sensor values), ``n`` transitions each:
@@ -21,7 +23,9 @@ Test sets (:func:`test_sets`), all from env seeds the runs did not use (``TEST_S
 
 Predictors on every table, per seed: ``zero``, ``no_change`` (x_hat_{t+1} = x_t), the offline ridge
 fit and the offline fit of the model's own architecture (:func:`offline_fit`, many full-batch epochs)
-on *the run's own data* (the ceiling of what those data allow), beside the online learner.
+on *the run's own data* (the ceiling of what those data allow), beside the online learner; and a
+diagnostic, ``ridge_history``: the ridge fit on (u_t, u_{t-1}), the ceiling of a model that also saw
+the step before (the loop's model sees u_t only).
 The thesis's det is the determinant of the motor Jacobian at the loop's own input: a functional of (c)
 on the on-policy inputs.
 """
