@@ -238,6 +238,11 @@ class SensorimotorLoop:
             if predicted_tr is not None:
                 predicted_tr[i] = model.predict(model_input(y, x))
             obs, pose = world.step(y)
+            if k == 0 and np.shape(obs) != (R, world.n_obs):  # a user's world: checked once per run
+                raise ValueError(
+                    f"world {world_name(world)}: step returned observations of shape {np.shape(obs)}, "
+                    f"expected ({R}, {world.n_obs}) (R replicas, n_obs sensors)"
+                )
             if sensors_tr is not None:
                 sensors_tr[i] = obs
             if obs_tr is not None:
@@ -346,6 +351,8 @@ def build_loop(
     strategy_params: one StrategyParams for all replicas or one per replica.
     """
     R = len(seeds)
+    if R == 0:
+        raise ValueError("seeds: expected at least one seed (one replica per seed), got none")
     strategies = [strategies] * R if isinstance(strategies, str) else list(strategies)
     learners = [learners] * R if isinstance(learners, str) else list(learners)
     if len(strategies) != R or len(learners) != R:

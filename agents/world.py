@@ -423,6 +423,8 @@ def make_world(
                 f"env factory {env!r} returned {type(envs[0]).__name__}, expected a gymnasium.Env"
             )
         built = GymWorld(envs, _spec_name(envs[0]))
+    elif any(hasattr(env, m) for m in ("n_motors", "n_obs", "reset", "step")):  # a World, incomplete
+        built = check_world(env)  # ValueError naming the members it lacks
     else:
         raise ValueError(
             "env must be an env id, an env factory, a gymnasium VectorEnv or a World, "

@@ -218,3 +218,33 @@ def test_the_python_api_says_compiling_once(monkeypatch: pytest.MonkeyPatch):
     with fast.compile_notice(said.append):  # once per process
         assert thrice(2.5) == 7.5
     assert said == [fast.COMPILE_MESSAGE] and "compiling (once)" in said[0]
+
+
+class WrongWidthBody(LinearBody):
+    """Declares n sensors but its step answers with n + 1 of them (a user's bug)."""
+
+    def step(self, y):
+        return np.zeros((self.R, self.n_obs + 1)), None
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_a_world_whose_step_has_the_wrong_shape_is_refused_at_the_first_step(fast):
+    loop = build_loop(WrongWidthBody(2, 2), "sine", "far", "backmodel", [0, 1])
+    with pytest.raises(
+        ValueError,
+        match=re.escape("world WrongWidthBody: step returned observations of shape (2, 3), expected (2, 2)"),
+    ):
+        loop.run(3, fast=fast)
+
+
+def test_an_incomplete_world_names_what_it_lacks_and_no_seeds_is_refused():
+    class NoStep:
+        R, n_motors, n_obs, has_pose = 1, 1, 1, False
+
+        def reset(self, seeds):
+            return np.zeros((1, 1))
+
+    with pytest.raises(ValueError, match=re.escape("world NoStep: missing step (the agents.world.World")):
+        build_loop(NoStep(), "sine", "far", "backmodel", [0])
+    with pytest.raises(ValueError, match=re.escape("seeds: expected at least one seed")):
+        build_loop(LinearBody(1, 2), "sine", "far", "backmodel", [])
