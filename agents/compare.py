@@ -231,7 +231,8 @@ COLUMNS = (("det_mean", "det"), ("det_std", "±std"), ("det_good", "det>0.5"), (
 
 
 def table(entries: list[dict[str, Any]]) -> str:
-    """A plain-text table of the pairs (second-half averages, mean over seeds; ``det>0.5``: k of N seeds)."""
+    """A plain-text table of the pairs (second-half averages, mean over seeds; ``det>0.5``: k of N seeds).
+    Every cell keeps a space before it: a value too wide for ``.3f`` in 8 characters is written ``.3g``."""
     width = max(len(e["label"]) for e in entries) + 2
     head = "pair".ljust(width) + "".join(f"{name:>9s}" for _, name in COLUMNS) + f"{'seeds':>7s}"
     lines = [head, "-" * len(head)]
@@ -240,10 +241,12 @@ def table(entries: list[dict[str, Any]]) -> str:
         for key, _ in COLUMNS:
             v = e.get(key, float("nan"))
             if key == "det_good":
-                cells.append(f"{str(v) + '/' + str(e.get('seeds', 0)):>9s}")
-                continue
-            cells.append(
-                f"{v:9d}" if key == "diverged" else f"{v:9.3f}" if key != "mean_active_run" else f"{v:9.1f}"
-            )
+                text = f"{v}/{e.get('seeds', 0)}"
+            elif key == "diverged":
+                text = f"{v:d}"
+            else:
+                text = f"{v:.1f}" if key == "mean_active_run" else f"{v:.3f}"
+                text = text if len(text) <= 8 else f"{v:.3g}"
+            cells.append(" " + text.rjust(8))
         lines.append(e["label"].ljust(width) + "".join(cells) + f"{e.get('seeds', 0):7d}")
     return "\n".join(lines)
