@@ -4,6 +4,7 @@ and the decision rule on a constructed table."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from turni_lab.experiments.chapter6 import grid
 
@@ -55,3 +56,14 @@ def test_decision_rule_prefers_met_cells_and_skips_strategies_it_erases():
     assert dec["best"]["middle"] == "MIDDLE query" and "MIDDLE +gate" in dec["erased"]["middle"]
     assert dec["best"]["farlimit"] == "FARLIMIT k30 +gate"  # 2 cells met beats 1
     assert dec["recommended"] == "MIDDLE query"
+
+
+def test_the_module_command_takes_help_and_refuses_a_bad_worker_count(tmp_path, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as done:
+        grid.cli(["--help"])
+    assert done.value.code == 0 and "OUT" in capsys.readouterr().out
+    with pytest.raises(SystemExit) as done:
+        grid.cli([str(tmp_path / "g"), "0"])
+    assert done.value.code == 2 and "WORKERS must be an integer >= 1, got 0" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == [], "nothing was run or written"

@@ -357,7 +357,25 @@ def main(out_dir: Path, backend: str = "process", workers: int | None = 2) -> Pa
     return path
 
 
-if __name__ == "__main__":  # python -m turni_lab.experiments.chapter6.grid OUT [workers]
-    import sys
+def cli(argv: list[str] | None = None) -> int:
+    """``python -m turni_lab.experiments.chapter6.grid OUT [WORKERS]``; ``--help`` says so and runs nothing
+    (it used to start the ~35-min grid into a folder named ``--help``)."""
+    import argparse
 
-    print(main(Path(sys.argv[1]), workers=int(sys.argv[2]) if len(sys.argv) > 2 else 2))
+    parser = argparse.ArgumentParser(
+        prog="python -m turni_lab.experiments.chapter6.grid",
+        description="Run (or resume) the pre-registered grid of issue 20 into OUT and write OUT/grid.md "
+        "(~35 min on 2 busy cores; docs/interpretation/loop.md).",
+    )
+    parser.add_argument("out", metavar="OUT", help="output folder (results.jsonl, grid.md); resumable")
+    parser.add_argument("workers", metavar="WORKERS", nargs="?", type=int, default=2,
+                        help="worker processes (default 2)")  # fmt: skip
+    args = parser.parse_args(argv)
+    if args.workers < 1:
+        parser.error(f"WORKERS must be an integer >= 1, got {args.workers}")
+    print(main(Path(args.out), workers=args.workers))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(cli())
