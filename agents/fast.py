@@ -191,15 +191,14 @@ def compile_notice(write: Callable[[str], Any] | None = None, once: bool = True)
     to compile (numba's ``numba:compile`` events); a run that loads cached kernels says nothing.
     once: at most once per process (the loop: :meth:`agents.loop.SensorimotorLoop.run` runs in it, so the
     Python API says it as the CLI does); False: once per block (the CLI's own notice), which also counts
-    as said for the loop."""
+    as said for the loop. Nested blocks (the CLI's around the loop's) say it once between them."""
     from numba.core import event
 
-    said: list[bool] = []
+    start = len(_said)  # said by any block since this one began: not again
 
     class _Notice(event.Listener):
         def on_start(self, ev: Any) -> None:
-            if not said:
-                said.append(True)
+            if len(_said) == start:
                 _said.append(True)
                 (write or (lambda m: print(m, file=sys.stderr, flush=True)))(COMPILE_MESSAGE)
 
