@@ -39,8 +39,9 @@ class ModelParams:
     hidden: int = field(
         default=0,
         metadata={
-            "help": "0: the linear 2x2 model without bias of eq. 6.3; n > 0: an MLP 2-n-2 "
-            "(tanh hidden layer with bias, linear output) for the nonlinear Turni-v0.",
+            "help": "0: the linear model without bias of eq. 6.3 (the 2x2 W on our robots); k > 0: an "
+            "MLP in-k-m (tanh hidden layer with bias, linear output), e.g. for the nonlinear Turni-v0. "
+            "in: the n motors (n + m with action+obs), m: the sensors.",
             "range": "[0, 1000]",
         },
     )

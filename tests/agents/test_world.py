@@ -248,3 +248,17 @@ def test_an_incomplete_world_names_what_it_lacks_and_no_seeds_is_refused():
         build_loop(NoStep(), "sine", "far", "backmodel", [0])
     with pytest.raises(ValueError, match=re.escape("seeds: expected at least one seed")):
         build_loop(LinearBody(1, 2), "sine", "far", "backmodel", [])
+
+
+def test_the_hidden_help_gives_the_model_shapes_of_a_foreign_body():
+    """ModelParams.hidden's help (turni run --help) said 'an MLP 2-n-2'; on Pendulum-v1 (n = 1 motor,
+    m = 3 sensors) the inputs are n, or n + m with action+obs, and the outputs m."""
+    import dataclasses
+
+    help_text = {f.name: f.metadata["help"] for f in dataclasses.fields(ModelParams)}["hidden"]
+    assert "2-n-2" not in help_text
+    assert "in: the n motors (n + m with action+obs), m: the sensors" in help_text
+    for inputs, n_in in (("action", 1), ("action+obs", 4)):
+        loop = build_loop("Pendulum-v1", "sine", "passive", "backprop", [0],
+                          model_params=ModelParams(hidden=5, model_inputs=inputs))  # fmt: skip
+        assert (loop.model.n_in, loop.model.n_obs) == (n_in, 3)
