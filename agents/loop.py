@@ -346,7 +346,8 @@ def build_loop(
     factory, a ``gymnasium.vector.VectorEnv`` of R sub-envs, or an object following
     :class:`agents.world.World` (:func:`agents.world.make_world`).
     controller: a controller object (``controller(t, x (R, m)) -> (R, n)``), a controller name of
-    :func:`agents.controllers.make_controller` (built for the world's n motors), or a policy.
+    :func:`agents.controllers.make_controller` (built for the world's n motors), or a policy (an object
+    with ``predict(obs)``, an SB3 model: :class:`agents.controllers.PolicyController`, in env units).
     strategies, learners: one name per seed, or one name for all.
     strategy_params: one StrategyParams for all replicas or one per replica.
     """
@@ -394,6 +395,13 @@ def bind_controller(controller: Any, world: Any) -> Any:
 
     if isinstance(controller, str):
         controller = make_controller(controller, n_motors=int(world.n_motors))
+    elif not callable(controller) and hasattr(controller, "predict"):  # an SB3 model or policy
+        controller = make_controller(controller)
+    elif not callable(controller):
+        raise ValueError(
+            f"controller must be a name, a callable controller(t, x) -> (R, n) or an object with "
+            f"predict(obs) (an SB3 policy), got {type(controller).__name__}"
+        )
     bind = getattr(controller, "bind", None)
     if callable(bind):
         bind(world)

@@ -262,3 +262,19 @@ def test_the_hidden_help_gives_the_model_shapes_of_a_foreign_body():
         loop = build_loop("Pendulum-v1", "sine", "passive", "backprop", [0],
                           model_params=ModelParams(hidden=5, model_inputs=inputs))  # fmt: skip
         assert (loop.model.n_in, loop.model.n_obs) == (n_in, 3)
+
+
+def test_an_sb3_model_is_a_controller_as_it_is_and_a_non_controller_is_named():
+    """build_loop(env, PPO(...)) stopped at the first step with "'PPO' object is not callable"."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=64, seed=0, device="cpu")
+    loop = build_loop("Pendulum-v1", model, "passive", "backprop", [0])
+    y = loop.run(5).y[:, 0, 0]
+    obs = build_loop("Pendulum-v1", "sine", "passive", "backprop", [0]).obs.astype(np.float32)
+    torque = model.predict(obs, deterministic=True)[0][0, 0]
+    assert y[0] == pytest.approx(np.clip(torque / 2.0, -1, 1), abs=1e-6), "SB3 answers in env units"
+    with pytest.raises(ValueError, match=re.escape("controller must be a name, a callable controller(t, x)")):
+        build_loop("Pendulum-v1", 3.0, "passive", "backprop", [0])
