@@ -563,6 +563,8 @@ def make_any_controller(name: Any, params: Any = None, learning: LearningParams 
     try:
         return make_controller(name, params)
     except ValueError as err:
+        if not str(err).startswith("unknown controller"):  # a known controller's bad values: as they are
+            raise
         close = difflib.get_close_matches(str(name).strip().lower(), LEARNING_RULES, n=1)
         hint = f"; did you mean {close[0]!r}?" if close else ""
         raise ValueError(f"{err} (or a learnt controller: {', '.join(LEARNING_RULES)}){hint}") from None

@@ -102,6 +102,12 @@ CASES = [
      "got '1,0.5'"),
     (["compare", "--env", "TurniIR-v0", "--controller", "sine", "--period", "10,20,30", "--out", "o"],
      "env TurniIR-v0 has 2 motors: --period must be 2 values (one per motor)"),
+    (["run", "--env", "Pendulum-v1", "--controller", "sine", "--amplitude", "1,0.5"],
+     "env Pendulum-v1 has 1 motor: --amplitude must be 1 values (one per motor) or one value for all"),
+    (["run", "--controller", "sine", "--amplitude", "1,0.5", "--period", "10,20,30"],
+     "amplitude, period and phase must have the same number of motors, got '1,0.5', '10,20,30', '0,0'"),
+    (["run", "--controller", "sinus"], "unknown controller 'sinus', expected one of turni, straight, sine, "
+     "braitenberg; did you mean 'sine'? (or a learnt controller: prediction, homeokinesis)"),
     (["sweep", "parity", "--config", "typo.toml", "--out", "o"], "unknown key 'etaa' (did you mean 'eta'?)"),
     (["figures", "--chapter", "4", "--finished-only", "--out", "empty"], "--finished-only: no finished"),
     (["figures", "--chapter", "5", "--finished-only", "--out", "a/b"], "--finished-only: no finished"),

@@ -202,8 +202,10 @@ def main(args: argparse.Namespace) -> int:
             loop, (env, strategy, learner, seed) = resumed_loop(args, config, controller, cp, lp)
         else:
             from agents.loop import build_loop
+            from turni_lab.cli.compare import check_controller_motors
 
             check_controller_env(getattr(controller, "name", ""), env)
+            check_controller_motors(env, controller, wp, cp)  # names the sine flag that does not fit
             loop = build_loop(env, controller, [strategy], [learner], [seed], sp, mp, wp)
         if args.checkpoint is not None:
             try:
