@@ -46,7 +46,9 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -80,7 +82,16 @@ def import_gym_packages(modules: str | Sequence[str] | None) -> list[str]:
         try:
             importlib.import_module(name)
         except ImportError as err:
-            raise ValueError(f"--gym-packages: cannot import {name!r} ({err})") from None
+            top = name.split(".")[0]
+            local = Path.cwd() / f"{top}.py" if (Path.cwd() / f"{top}.py").is_file() else Path.cwd() / top
+            hint = (
+                f"; {local.name} is in the current folder, which the turni command does not import from: "
+                "PYTHONPATH=. turni ..., or python -m turni_lab ..."
+                if isinstance(err, ModuleNotFoundError) and err.name == top and local.exists()
+                and str(Path.cwd()) not in sys.path
+                else ""
+            )  # fmt: skip
+            raise ValueError(f"--gym-packages: cannot import {name!r} ({err}){hint}") from None
     return names
 
 

@@ -4,6 +4,7 @@ and 6 motors, episode ends, the det generalisation, and the bad inputs refused b
 from __future__ import annotations
 
 import re
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -278,3 +279,20 @@ def test_an_sb3_model_is_a_controller_as_it_is_and_a_non_controller_is_named():
     assert y[0] == pytest.approx(np.clip(torque / 2.0, -1, 1), abs=1e-6), "SB3 answers in env units"
     with pytest.raises(ValueError, match=re.escape("controller must be a name, a callable controller(t, x)")):
         build_loop("Pendulum-v1", 3.0, "passive", "backprop", [0])
+
+
+def test_gym_packages_says_why_a_module_in_the_current_folder_does_not_import(tmp_path, monkeypatch):
+    """The ``turni`` script does not import from the current folder (python -m does): a stranger's
+    ``--gym-packages mybody`` beside their mybody.py got only "No module named 'mybody'"."""
+    from agents.world import import_gym_packages
+
+    (tmp_path / "turni_review_body.py").write_text("")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    with pytest.raises(ValueError, match=re.escape(
+        "--gym-packages: cannot import 'turni_review_body' (No module named 'turni_review_body'); "
+        "turni_review_body.py is in the current folder, which the turni command does not import from: "
+        "PYTHONPATH=. turni ..., or python -m turni_lab ...")):  # fmt: skip
+        import_gym_packages("turni_review_body")
+    with pytest.raises(ValueError, match=re.escape("(No module named 'no_such_body')") + "$"):
+        import_gym_packages("no_such_body")
