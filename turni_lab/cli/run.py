@@ -210,11 +210,8 @@ def main(args: argparse.Namespace) -> int:
         if args.checkpoint is not None:
             try:
                 loop.world.state_dict()
-            except NotImplementedError:
-                raise ValueError(
-                    f"--checkpoint: checkpoints of {env} runs are not supported (the physics robot's "
-                    "pymunk space state is not saved; TurniLinear-v0 runs are)"
-                ) from None
+            except NotImplementedError as why:  # the world says what it cannot save
+                raise ValueError(f"--checkpoint: {why}; TurniLinear-v0 runs are") from None
         name = (loop.config.get("controller") or {}).get("name") or getattr(loop.controller, "name", "policy")
         values = {"env": env, "controller": name,
                   "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
