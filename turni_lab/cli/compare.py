@@ -1,6 +1,7 @@
 """``turni compare``: every strategy/learner pair over many seeds (thesis chapter 6, Fig. 6.3).
 
-Example (the project's main job, ``make demo``)::
+Example (the thesis's five pairs, the default ``--runs``; ``make demo`` adds MIDDLE, FAR, FARLIMIT and
+FARADAPT with the learner backmodel-query)::
 
     turni compare --env TurniLinear-v0 --controller turni \\
         --runs passive/backprop,passive/backmodel,middle/backmodel,farlimit/backmodel,faradapt/backmodel \\
