@@ -238,10 +238,10 @@ class PhysicalWorld:
         return obs, self.pose
 
     def state_dict(self) -> dict[str, Any]:
-        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+        raise NotImplementedError(f"checkpoints of {self.name} runs are not supported (pymunk space state)")
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+        raise NotImplementedError(f"checkpoints of {self.name} runs are not supported (pymunk space state)")
 
 
 def check_spaces(name: str, action_space: Any, observation_space: Any) -> tuple[np.ndarray, np.ndarray, int]:
