@@ -177,9 +177,12 @@ def test_bad_train_config_names_the_key(
     _assert_usage_error(code, err, message, tmp_path / "never")
 
 
-def test_the_help_examples_parse_and_pass_the_checks(tmp_path: Path) -> None:
-    """Every example line of ``turni train --help`` builds its parameters without an error."""
+def test_the_help_examples_parse_and_pass_the_checks(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Every example line of ``turni train --help`` builds its parameters without an error (in an empty
+    folder: the examples' ``--out runs/ppo`` is refused where the README's ``turni train`` has run)."""
     import shlex
+
+    monkeypatch.chdir(tmp_path)
 
     from turni_lab.cli import train
 
