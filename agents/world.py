@@ -135,6 +135,11 @@ def check_world(world: Any) -> Any:
             b = np.asarray(getattr(world, attr), dtype=np.float64)
             if b.shape != (n,) or not np.isfinite(b).all():
                 raise ValueError(f"world {name}: {attr} must be {n} finite values, got {b.tolist()}")
+    if hasattr(world, "done") and not hasattr(world, "reset_obs"):  # read at the first episode end
+        raise ValueError(
+            f"world {name}: has done but no reset_obs (R, {world.n_obs}), the first observation of the "
+            "next episode of each replica whose episode ended (the agents.world.World protocol)"
+        )
     ms = getattr(world, "motor_sensors", None)
     if ms is not None and (len(ms) != n or not all(0 <= int(i) < world.n_obs for i in ms)):
         raise ValueError(f"world {name}: motor_sensors must be {n} sensor indices < {world.n_obs}, got {ms}")

@@ -296,3 +296,15 @@ def test_gym_packages_says_why_a_module_in_the_current_folder_does_not_import(tm
         import_gym_packages("turni_review_body")
     with pytest.raises(ValueError, match=re.escape("(No module named 'no_such_body')") + "$"):
         import_gym_packages("no_such_body")
+
+
+def test_a_world_with_episode_ends_but_no_reset_obs_is_refused_before_any_step():
+    """It ran until the first episode end and stopped there with an AttributeError."""
+
+    class Episodic(LinearBody):
+        def __init__(self) -> None:
+            super().__init__(1, 2, episode=5)
+            del self.reset_obs
+
+    with pytest.raises(ValueError, match=re.escape("world Episodic: has done but no reset_obs (R, 2)")):
+        build_loop(Episodic(), "sine", "far", "backmodel", [0])
