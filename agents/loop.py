@@ -237,12 +237,10 @@ class SensorimotorLoop:
                 ys[i] = y
             if predicted_tr is not None:
                 predicted_tr[i] = model.predict(model_input(y, x))
-            obs, pose = world.step(y)
-            if k == 0 and np.shape(obs) != (R, world.n_obs):  # a user's world: checked once per run
-                raise ValueError(
-                    f"world {world_name(world)}: step returned observations of shape {np.shape(obs)}, "
-                    f"expected ({R}, {world.n_obs}) (R replicas, n_obs sensors)"
-                )
+            answer = world.step(y)
+            if k == 0:  # a user's world: its answer checked once per run
+                check_step_answer(world, answer, R)
+            obs, pose = answer
             if sensors_tr is not None:
                 sensors_tr[i] = obs
             if obs_tr is not None:
@@ -386,6 +384,21 @@ def build_loop(
         },
     }  # fmt: skip
     return loop
+
+
+def check_step_answer(world: Any, answer: Any, R: int) -> None:
+    """ValueError unless ``world.step`` answered ``(x (R, n_obs), pose (R, 3) or None)``."""
+    name = world_name(world)
+    if not (isinstance(answer, tuple) and len(answer) == 2):
+        raise ValueError(
+            f"world {name}: step must return (observations (R, n_obs), poses (R, 3) or None), got "
+            f"{type(answer).__name__}{f' of length {len(answer)}' if isinstance(answer, tuple) else ''}"
+        )
+    if np.shape(answer[0]) != (R, world.n_obs):
+        raise ValueError(
+            f"world {name}: step returned observations of shape {np.shape(answer[0])}, "
+            f"expected ({R}, {world.n_obs}) (R replicas, n_obs sensors)"
+        )
 
 
 def bind_controller(controller: Any, world: Any) -> Any:

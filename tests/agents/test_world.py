@@ -308,3 +308,18 @@ def test_a_world_with_episode_ends_but_no_reset_obs_is_refused_before_any_step()
 
     with pytest.raises(ValueError, match=re.escape("world Episodic: has done but no reset_obs (R, 2)")):
         build_loop(Episodic(), "sine", "far", "backmodel", [0])
+
+
+def test_a_world_whose_step_returns_only_the_observations_is_named():
+    """``return x`` instead of ``return x, None``: R = 2 unpacked the two rows as (obs, pose), R = 3 gave
+    Python's 'too many values to unpack'."""
+
+    class ObsOnly(LinearBody):
+        def step(self, y):
+            return super().step(y)[0]
+
+    for R in (2, 3):
+        with pytest.raises(ValueError, match=re.escape(
+            "world ObsOnly: step must return (observations (R, n_obs), poses (R, 3) or None), got ndarray"
+        )):  # fmt: skip
+            build_loop(ObsOnly(R, 2), "sine", "far", "backmodel", list(range(R))).run(2)
