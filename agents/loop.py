@@ -237,7 +237,10 @@ class SensorimotorLoop:
                 ys[i] = y
             if predicted_tr is not None:
                 predicted_tr[i] = model.predict(model_input(y, x))
-            obs, pose = world.step(y)
+            answer = world.step(y)
+            if k == 0:  # a user's world: its answer checked once per run
+                check_step_answer(world, answer, R)
+            obs, pose = answer
             if sensors_tr is not None:
                 sensors_tr[i] = obs
             if obs_tr is not None:
@@ -341,11 +344,14 @@ def build_loop(
     factory, a ``gymnasium.vector.VectorEnv`` of R sub-envs, or an object following
     :class:`agents.world.World` (:func:`agents.world.make_world`).
     controller: a controller object (``controller(t, x (R, m)) -> (R, n)``), a controller name of
-    :func:`agents.controllers.make_controller` (built for the world's n motors), or a policy.
+    :func:`agents.controllers.make_controller` (built for the world's n motors), or a policy (an object
+    with ``predict(obs)``, an SB3 model: :class:`agents.controllers.PolicyController`, in env units).
     strategies, learners: one name per seed, or one name for all.
     strategy_params: one StrategyParams for all replicas or one per replica.
     """
     R = len(seeds)
+    if R == 0:
+        raise ValueError("seeds: expected at least one seed (one replica per seed), got none")
     strategies = [strategies] * R if isinstance(strategies, str) else list(strategies)
     learners = [learners] * R if isinstance(learners, str) else list(learners)
     if len(strategies) != R or len(learners) != R:
@@ -380,6 +386,21 @@ def build_loop(
     return loop
 
 
+def check_step_answer(world: Any, answer: Any, R: int) -> None:
+    """ValueError unless ``world.step`` answered ``(x (R, n_obs), pose (R, 3) or None)``."""
+    name = world_name(world)
+    if not (isinstance(answer, tuple) and len(answer) == 2):
+        raise ValueError(
+            f"world {name}: step must return (observations (R, n_obs), poses (R, 3) or None), got "
+            f"{type(answer).__name__}{f' of length {len(answer)}' if isinstance(answer, tuple) else ''}"
+        )
+    if np.shape(answer[0]) != (R, world.n_obs):
+        raise ValueError(
+            f"world {name}: step returned observations of shape {np.shape(answer[0])}, "
+            f"expected ({R}, {world.n_obs}) (R replicas, n_obs sensors)"
+        )
+
+
 def bind_controller(controller: Any, world: Any) -> Any:
     """The controller for ``world``: a name is built for its n motors, an object with ``bind(world)``
     (a policy: the action bounds it answers in) is bound; a sine controller's motor count is checked."""
@@ -387,6 +408,13 @@ def bind_controller(controller: Any, world: Any) -> Any:
 
     if isinstance(controller, str):
         controller = make_controller(controller, n_motors=int(world.n_motors))
+    elif not callable(controller) and hasattr(controller, "predict"):  # an SB3 model or policy
+        controller = make_controller(controller)
+    elif not callable(controller):
+        raise ValueError(
+            f"controller must be a name, a callable controller(t, x) -> (R, n) or an object with "
+            f"predict(obs) (an SB3 policy), got {type(controller).__name__}"
+        )
     bind = getattr(controller, "bind", None)
     if callable(bind):
         bind(world)

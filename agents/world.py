@@ -46,7 +46,9 @@ from __future__ import annotations
 
 import difflib
 import importlib
+import sys
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -80,7 +82,16 @@ def import_gym_packages(modules: str | Sequence[str] | None) -> list[str]:
         try:
             importlib.import_module(name)
         except ImportError as err:
-            raise ValueError(f"--gym-packages: cannot import {name!r} ({err})") from None
+            top = name.split(".")[0]
+            local = Path.cwd() / f"{top}.py" if (Path.cwd() / f"{top}.py").is_file() else Path.cwd() / top
+            hint = (
+                f"; {local.name} is in the current folder, which the turni command does not import from: "
+                "PYTHONPATH=. turni ..., or python -m turni_lab ..."
+                if isinstance(err, ModuleNotFoundError) and err.name == top and local.exists()
+                and str(Path.cwd()) not in sys.path
+                else ""
+            )  # fmt: skip
+            raise ValueError(f"--gym-packages: cannot import {name!r} ({err}){hint}") from None
     return names
 
 
@@ -124,6 +135,11 @@ def check_world(world: Any) -> Any:
             b = np.asarray(getattr(world, attr), dtype=np.float64)
             if b.shape != (n,) or not np.isfinite(b).all():
                 raise ValueError(f"world {name}: {attr} must be {n} finite values, got {b.tolist()}")
+    if hasattr(world, "done") and not hasattr(world, "reset_obs"):  # read at the first episode end
+        raise ValueError(
+            f"world {name}: has done but no reset_obs (R, {world.n_obs}), the first observation of the "
+            "next episode of each replica whose episode ended (the agents.world.World protocol)"
+        )
     ms = getattr(world, "motor_sensors", None)
     if ms is not None and (len(ms) != n or not all(0 <= int(i) < world.n_obs for i in ms)):
         raise ValueError(f"world {name}: motor_sensors must be {n} sensor indices < {world.n_obs}, got {ms}")
@@ -227,10 +243,10 @@ class PhysicalWorld:
         return obs, self.pose
 
     def state_dict(self) -> dict[str, Any]:
-        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+        raise NotImplementedError(f"checkpoints of {self.name} runs are not supported (pymunk space state)")
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
-        raise NotImplementedError("checkpoints of Turni-v0 runs are not supported (pymunk space state)")
+        raise NotImplementedError(f"checkpoints of {self.name} runs are not supported (pymunk space state)")
 
 
 def check_spaces(name: str, action_space: Any, observation_space: Any) -> tuple[np.ndarray, np.ndarray, int]:
@@ -423,6 +439,8 @@ def make_world(
                 f"env factory {env!r} returned {type(envs[0]).__name__}, expected a gymnasium.Env"
             )
         built = GymWorld(envs, _spec_name(envs[0]))
+    elif any(hasattr(env, m) for m in ("n_motors", "n_obs", "reset", "step")):  # a World, incomplete
+        built = check_world(env)  # ValueError naming the members it lacks
     else:
         raise ValueError(
             "env must be an env id, an env factory, a gymnasium VectorEnv or a World, "

@@ -4,6 +4,7 @@ and 6 motors, episode ends, the det generalisation, and the bad inputs refused b
 from __future__ import annotations
 
 import re
+import sys
 
 import gymnasium as gym
 import numpy as np
@@ -218,3 +219,107 @@ def test_the_python_api_says_compiling_once(monkeypatch: pytest.MonkeyPatch):
     with fast.compile_notice(said.append):  # once per process
         assert thrice(2.5) == 7.5
     assert said == [fast.COMPILE_MESSAGE] and "compiling (once)" in said[0]
+
+
+class WrongWidthBody(LinearBody):
+    """Declares n sensors but its step answers with n + 1 of them (a user's bug)."""
+
+    def step(self, y):
+        return np.zeros((self.R, self.n_obs + 1)), None
+
+
+@pytest.mark.parametrize("fast", [False, True])
+def test_a_world_whose_step_has_the_wrong_shape_is_refused_at_the_first_step(fast):
+    loop = build_loop(WrongWidthBody(2, 2), "sine", "far", "backmodel", [0, 1])
+    with pytest.raises(
+        ValueError,
+        match=re.escape("world WrongWidthBody: step returned observations of shape (2, 3), expected (2, 2)"),
+    ):
+        loop.run(3, fast=fast)
+
+
+def test_an_incomplete_world_names_what_it_lacks_and_no_seeds_is_refused():
+    class NoStep:
+        R, n_motors, n_obs, has_pose = 1, 1, 1, False
+
+        def reset(self, seeds):
+            return np.zeros((1, 1))
+
+    with pytest.raises(ValueError, match=re.escape("world NoStep: missing step (the agents.world.World")):
+        build_loop(NoStep(), "sine", "far", "backmodel", [0])
+    with pytest.raises(ValueError, match=re.escape("seeds: expected at least one seed")):
+        build_loop(LinearBody(1, 2), "sine", "far", "backmodel", [])
+
+
+def test_the_hidden_help_gives_the_model_shapes_of_a_foreign_body():
+    """ModelParams.hidden's help (turni run --help) said 'an MLP 2-n-2'; on Pendulum-v1 (n = 1 motor,
+    m = 3 sensors) the inputs are n, or n + m with action+obs, and the outputs m."""
+    import dataclasses
+
+    help_text = {f.name: f.metadata["help"] for f in dataclasses.fields(ModelParams)}["hidden"]
+    assert "2-n-2" not in help_text
+    assert "in: the n motors (n + m with action+obs), m: the sensors" in help_text
+    for inputs, n_in in (("action", 1), ("action+obs", 4)):
+        loop = build_loop("Pendulum-v1", "sine", "passive", "backprop", [0],
+                          model_params=ModelParams(hidden=5, model_inputs=inputs))  # fmt: skip
+        assert (loop.model.n_in, loop.model.n_obs) == (n_in, 3)
+
+
+def test_an_sb3_model_is_a_controller_as_it_is_and_a_non_controller_is_named():
+    """build_loop(env, PPO(...)) stopped at the first step with "'PPO' object is not callable"."""
+    import torch
+    from stable_baselines3 import PPO
+
+    torch.set_num_threads(1)
+    model = PPO("MlpPolicy", "Pendulum-v1", n_steps=64, batch_size=64, seed=0, device="cpu")
+    loop = build_loop("Pendulum-v1", model, "passive", "backprop", [0])
+    y = loop.run(5).y[:, 0, 0]
+    obs = build_loop("Pendulum-v1", "sine", "passive", "backprop", [0]).obs.astype(np.float32)
+    torque = model.predict(obs, deterministic=True)[0][0, 0]
+    assert y[0] == pytest.approx(np.clip(torque / 2.0, -1, 1), abs=1e-6), "SB3 answers in env units"
+    with pytest.raises(ValueError, match=re.escape("controller must be a name, a callable controller(t, x)")):
+        build_loop("Pendulum-v1", 3.0, "passive", "backprop", [0])
+
+
+def test_gym_packages_says_why_a_module_in_the_current_folder_does_not_import(tmp_path, monkeypatch):
+    """The ``turni`` script does not import from the current folder (python -m does): a stranger's
+    ``--gym-packages mybody`` beside their mybody.py got only "No module named 'mybody'"."""
+    from agents.world import import_gym_packages
+
+    (tmp_path / "turni_review_body.py").write_text("")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setattr(sys, "path", [p for p in sys.path if p not in ("", str(tmp_path))])
+    with pytest.raises(ValueError, match=re.escape(
+        "--gym-packages: cannot import 'turni_review_body' (No module named 'turni_review_body'); "
+        "turni_review_body.py is in the current folder, which the turni command does not import from: "
+        "PYTHONPATH=. turni ..., or python -m turni_lab ...")):  # fmt: skip
+        import_gym_packages("turni_review_body")
+    with pytest.raises(ValueError, match=re.escape("(No module named 'no_such_body')") + "$"):
+        import_gym_packages("no_such_body")
+
+
+def test_a_world_with_episode_ends_but_no_reset_obs_is_refused_before_any_step():
+    """It ran until the first episode end and stopped there with an AttributeError."""
+
+    class Episodic(LinearBody):
+        def __init__(self) -> None:
+            super().__init__(1, 2, episode=5)
+            del self.reset_obs
+
+    with pytest.raises(ValueError, match=re.escape("world Episodic: has done but no reset_obs (R, 2)")):
+        build_loop(Episodic(), "sine", "far", "backmodel", [0])
+
+
+def test_a_world_whose_step_returns_only_the_observations_is_named():
+    """``return x`` instead of ``return x, None``: R = 2 unpacked the two rows as (obs, pose), R = 3 gave
+    Python's 'too many values to unpack'."""
+
+    class ObsOnly(LinearBody):
+        def step(self, y):
+            return super().step(y)[0]
+
+    for R in (2, 3):
+        with pytest.raises(ValueError, match=re.escape(
+            "world ObsOnly: step must return (observations (R, n_obs), poses (R, 3) or None), got ndarray"
+        )):  # fmt: skip
+            build_loop(ObsOnly(R, 2), "sine", "far", "backmodel", list(range(R))).run(2)

@@ -208,17 +208,16 @@ def main(args: argparse.Namespace) -> int:
             loop, (env, strategy, learner, seed) = resumed_loop(args, config, controller, cp, lp)
         else:
             from agents.loop import build_loop
+            from turni_lab.cli.compare import check_controller_motors
 
             check_controller_env(getattr(controller, "name", ""), env)
+            check_controller_motors(env, controller, wp, cp)  # names the sine flag that does not fit
             loop = build_loop(env, controller, [strategy], [learner], [seed], sp, mp, wp)
         if args.checkpoint is not None:
             try:
                 loop.world.state_dict()
-            except NotImplementedError:
-                raise ValueError(
-                    f"--checkpoint: checkpoints of {env} runs are not supported (the physics robot's "
-                    "pymunk space state is not saved; TurniLinear-v0 runs are)"
-                ) from None
+            except NotImplementedError as why:  # the world says what it cannot save
+                raise ValueError(f"--checkpoint: {why}; TurniLinear-v0 runs are") from None
         name = (loop.config.get("controller") or {}).get("name") or getattr(loop.controller, "name", "policy")
         values = {"env": env, "controller": name,
                   "strategy": strategy, "learner": learner, "seed": seed, "steps": steps}  # fmt: skip
