@@ -234,11 +234,14 @@ def table(entries: list[dict[str, Any]]) -> str:
     """A plain-text table of the pairs (second-half averages, mean over seeds; ``det>0.5``: k of N seeds).
     Every cell keeps a space before it: a value too wide for ``.3f`` in 8 characters is written ``.3g``."""
     width = max(len(e["label"]) for e in entries) + 2
-    head = "pair".ljust(width) + "".join(f"{name:>9s}" for _, name in COLUMNS) + f"{'seeds':>7s}"
+    wheels = any(np.isfinite(e.get("abs_forward_mean", np.nan)) for e in entries)
+    columns = [c for c in COLUMNS if wheels or c[0] not in ("abs_forward_mean", "abs_turn_mean")]  # a body
+    # without wheel speeds (a Gymnasium env) has no forward or turning speed: no all-nan columns
+    head = "pair".ljust(width) + "".join(f"{name:>9s}" for _, name in columns) + f"{'seeds':>7s}"
     lines = [head, "-" * len(head)]
     for e in entries:
         cells = []
-        for key, _ in COLUMNS:
+        for key, _ in columns:
             v = e.get(key, float("nan"))
             if key == "det_good":
                 text = f"{v}/{e.get('seeds', 0)}"

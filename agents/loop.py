@@ -140,6 +140,9 @@ class SensorimotorLoop:
         with compile_notice():  # "compiling (once) ..." when a kernel compiles in this process
             return self._run(steps, trace, offset, progress, fast, int(threads))
 
+    # a diverging model's det and error overflow float32 in the trace's stores: they are kept as inf (the
+    # replica's values say it), without a RuntimeWarning per step and replica (the compiled paths are silent)
+    @np.errstate(over="ignore")
     def _run(
         self,
         steps: int,

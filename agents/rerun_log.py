@@ -321,9 +321,10 @@ def trace_columns(trace: Trace, replica: int, rows: slice) -> dict[str, np.ndarr
         if getattr(trace, field) is not None
     }
     cols["action/y"] = trace.y[rows, replica]
-    if trace.sensors is not None:
+    wheels = "robot/forward" in cols and "robot/turn" in cols  # only our robots have wheel speeds
+    if trace.sensors is not None and wheels:  # the robots' first two sensors are the wheels
         cols["robot/wheels"] = trace.sensors[rows, replica, :2]
-    elif trace.y.shape[-1] == 2 and "robot/forward" in cols and "robot/turn" in cols:
+    elif trace.y.shape[-1] == 2 and wheels:
         # the two wheel speeds from forward = (x1 + x2)/2, turn = (x2 - x1)/2
         f = cols["robot/forward"].astype(np.float64)
         t = cols["robot/turn"].astype(np.float64)

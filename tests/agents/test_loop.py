@@ -199,3 +199,18 @@ def test_a_broken_fast_path_falls_back_to_the_reference_loop(monkeypatch):
         got,
         build_loop(fast_step.CheckWorld(1, 3, 3), "turni", "middle", "backmodel", [0]).run(50, fast=False),
     )
+
+
+def test_a_diverging_model_on_the_reference_loop_keeps_inf_without_a_warning_per_step():
+    """A world model that blows up (Reacher-v5, eta 5) overflows the trace's float32 stores: the values are
+    kept as inf (the replica's trace says it), and no RuntimeWarning floods the output (seen in the robot
+    chapter's tuning, one per step and replica)."""
+    import warnings
+
+    loop = build_loop(
+        "Reacher-v5", "sine", "middle", "backmodel", seeds=[0], model_params=ModelParams(eta=5.0)
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)
+        trace = loop.run(300, fast=False)
+    assert np.isinf(trace.error[1:]).any()

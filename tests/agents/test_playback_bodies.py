@@ -35,3 +35,18 @@ def test_turni_robots_keep_their_wheel_series() -> None:
     np.testing.assert_allclose(cols["robot/forward"], 0.5 * (ro.obs[:, 0] + ro.obs[:, 1]))
     np.testing.assert_allclose(cols["robot/wheels"], ro.obs[:, :2])
     assert ro.trace().forward is not None
+
+
+def test_a_loop_recording_of_a_foreign_body_has_no_wheel_series() -> None:
+    """A loop trace with sensors recorded (what `turni run --rerun-save` logs) on Pendulum-v1: its
+    sensors go to sensors/*, and its first two are not called wheel speeds (they are cos and sin)."""
+    from agents import build_loop
+    from agents.rerun_log import trace_columns
+
+    loop = build_loop("Pendulum-v1", "sine", "far", "backmodel", seeds=[0])
+    loop.record_sensors = True
+    trace = loop.run(20)
+    assert trace.sensors is not None and trace.sensors.shape == (20, 1, 3)
+    cols = trace_columns(trace, 0, slice(0, 20))
+    assert not any(k.startswith("robot/") for k in cols)
+    assert cols["action/y"].shape == (20, 1)

@@ -308,6 +308,7 @@ def jacobian_error(f: Any, U: np.ndarray, free: np.ndarray, J: np.ndarray) -> fl
     return float(np.mean(np.linalg.norm(Jh - J, axis=(1, 2)) / np.linalg.norm(J)))
 
 
+@np.errstate(over="ignore", invalid="ignore")  # a diverged candidate's error is inf or nan: it ranks last
 def evaluate(f: Any, sets: dict[str, TestSet], model_inputs: str, J: np.ndarray | None) -> dict[str, float]:
     """MSE (mean over the sensor values) on each test set and the Jacobian error of the predictor f."""
     out = {}
