@@ -83,6 +83,41 @@ def _clip1(a: float) -> float:
     return min(max(a, -1.0), 1.0)
 
 
+@numba.njit(cache=True, nogil=True)
+def _threshold(r, codes, rho, rho_adapt, gate):  # fmt: skip
+    """Replica r's threshold and its trace value (agents.strategies: FARADAPT's is the adapted one; the
+    gate's is the larger of the two; MIDDLE has none, but its gate's)."""
+    adaptive = codes[r] == FARADAPT
+    th = rho_adapt[r] if adaptive else rho[r]
+    if codes[r] >= FAR:
+        return th, (max(th, rho_adapt[r]) if gate[r] else th)
+    return th, (rho_adapt[r] if gate[r] and codes[r] == MIDDLE else np.nan)
+
+
+@numba.njit(cache=True, nogil=True)
+def _mix_state(r, norm, finite, th, codes, limit, pause, beta, w_active, gate,
+               counter, off, rho_adapt):  # fmt: skip
+    """agents.strategies.Strategy.mix's decision for replica r: whether the virtual command is active;
+    the strategy state counter, off and rho_adapt updated in place (both kernels call it)."""
+    adaptive = codes[r] == FARADAPT
+    switching = codes[r] >= FAR
+    gate_ok = (not gate[r]) or norm > rho_adapt[r]
+    above = finite and norm > th and gate_ok
+    active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0 and gate_ok)
+    c = counter[r] + 1 if active else 0
+    if c >= limit[r]:
+        off[r] = pause[r]
+        c = 0
+    elif above:
+        off[r] = max(off[r] - 1, 0)
+    else:
+        off[r] = 0
+    counter[r] = c
+    if (adaptive or gate[r]) and finite:
+        rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
+    return active
+
+
 @numba.njit(cache=True, nogil=True)  # nogil: parts of a batch run in threads (run_fast)
 def _chunk_kernel(rule, W, M, tab, bv, prm,
                   codes, rho, limit, pause, beta, w_active, gate, counter, off, rho_adapt,
@@ -118,13 +153,7 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 )
             learn_kernel(rule, W, M, tab, bv, prm, X1, T1, everyone, V1, I1, E1, H1)
         for r in range(Rg):
-            adaptive = codes[r] == FARADAPT
-            switching = codes[r] >= FAR
-            th = rho_adapt[r] if adaptive else rho[r]
-            if switching:
-                thr[s, r] = max(th, rho_adapt[r]) if gate[r] else th
-            else:
-                thr[s, r] = rho_adapt[r] if gate[r] and codes[r] == MIDDLE else np.nan
+            th, thr[s, r] = _threshold(r, codes, rho, rho_adapt, gate)
             if first:
                 y0, y1 = _clip1(k0), _clip1(k1)
                 shift[s, r], act[s, r], err[s, r] = 0.0, False, np.nan
@@ -134,20 +163,8 @@ def _chunk_kernel(rule, W, M, tab, bv, prm,
                 # agents.strategies.Strategy.mix, one replica
                 u0, u1 = y_prev[r, 0] + v0, y_prev[r, 1] + v1
                 finite = np.isfinite(norm) and np.isfinite(u0) and np.isfinite(u1)
-                gate_ok = (not gate[r]) or norm > rho_adapt[r]
-                above = finite and norm > th and gate_ok
-                active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0 and gate_ok)
-                c = counter[r] + 1 if active else 0
-                if c >= limit[r]:
-                    off[r] = pause[r]
-                    c = 0
-                elif above:
-                    off[r] = max(off[r] - 1, 0)
-                else:
-                    off[r] = 0
-                counter[r] = c
-                if (adaptive or gate[r]) and finite:
-                    rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
+                active = _mix_state(r, norm, finite, th, codes, limit, pause, beta, w_active, gate,
+                                    counter, off, rho_adapt)  # fmt: skip
                 if finite:
                     u0, u1 = _clip1(u0), _clip1(u1)
                 else:

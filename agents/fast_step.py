@@ -17,9 +17,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from agents.fast import _clip1, learn_kernel
+from agents.fast import _clip1, _mix_state, _threshold, learn_kernel
 from agents.model import WorldModel, motor_det_kernel
-from agents.strategies import FAR, FARADAPT, MIDDLE
 from agents.types import Trace
 from worldmodels.kernels import jacobian_kernel  # Network.jacobian's kernel (the MLP's det)
 
@@ -86,33 +85,15 @@ def _step_kernel(rule, W, M, tab, bv, prm, idx, linear, residual, with_obs, rows
     for j in range(Rg):
         r = idx[j]
         rk = r if yk.shape[0] > 1 else 0
-        adaptive = codes[r] == FARADAPT
-        switching = codes[r] >= FAR
-        th = rho_adapt[r] if adaptive else rho[r]
-        if switching:
-            thr[i, r] = max(th, rho_adapt[r]) if gate[r] else th
-        else:
-            thr[i, r] = rho_adapt[r] if gate[r] and codes[r] == MIDDLE else np.nan
+        th, thr[i, r] = _threshold(r, codes, rho, rho_adapt, gate)
         v = V1[0, j]
         norm = math.sqrt(_sum_squares(v, n))
         # agents.strategies.Strategy.mix, one replica, n motors
         finite = np.isfinite(norm)
         for q in range(n):
             finite = finite and np.isfinite(y_prev[r, q] + v[q])
-        gate_ok = (not gate[r]) or norm > rho_adapt[r]
-        above = finite and norm > th and gate_ok
-        active = (above and off[r] == 0) if switching else (finite and w_active[r] < 1.0 and gate_ok)
-        c = counter[r] + 1 if active else 0
-        if c >= limit[r]:
-            off[r] = pause[r]
-            c = 0
-        elif above:
-            off[r] = max(off[r] - 1, 0)
-        else:
-            off[r] = 0
-        counter[r] = c
-        if (adaptive or gate[r]) and finite:
-            rho_adapt[r] = (1.0 - beta[r]) * rho_adapt[r] + beta[r] * norm
+        active = _mix_state(r, norm, finite, th, codes, limit, pause, beta, w_active, gate, counter, off,
+                            rho_adapt)  # fmt: skip
         w = w_active[r] if active else 1.0
         for q in range(n):
             k = yk[rk, q]
