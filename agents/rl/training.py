@@ -1,4 +1,4 @@
-"""Training a stable-baselines3 agent on a Turni env: the env stack, the outputs, honest step counts.
+"""Training a stable-baselines3 agent on any Gymnasium Box env: the env stack, outputs, honest step counts.
 
 ``train(params, out_dir)`` builds ``n_envs`` copies of ``gym.make(env, **env_kwargs)`` wrapped (inside
 out) in :class:`BackwardModellingCuriosity` (if ``intrinsic != 'none'``), :class:`StrategyActionWrapper`

@@ -37,7 +37,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "compare": ("turni_lab.cli.compare", "compare strategy/learner pairs over many seeds (chapter 6)"),
     "sweep": ("turni_lab.cli.sweep", "sweep a parameter grid of the chapter-4/5 tasks (process pool or Ray)"),
     "figures": ("turni_lab.cli.figures", "reproduce the thesis's figures and write a report"),
-    "train": ("turni_lab.cli.train", "train a stable-baselines3 agent on a Turni env"),
+    "train": ("turni_lab.cli.train", "train a stable-baselines3 agent on any Gymnasium Box env"),
     "enjoy": ("turni_lab.cli.enjoy", "run a trained stable-baselines3 policy, optionally live in Rerun"),
     "bench": ("turni_lab.cli.bench", "benchmarks: print figures and write them as JSON"),
 }

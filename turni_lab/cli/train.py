@@ -1,4 +1,4 @@
-"""``turni train``: train a stable-baselines3 agent (PPO, SAC, TD3) on a Turni env.
+"""``turni train``: train a stable-baselines3 agent (PPO, A2C, SAC, TD3) on any Gymnasium Box env.
 
     turni train --env Turni-v0 --algo ppo --steps 100000 --seed 0 --out runs/ppo
     turni train --env TurniLinear-v0 --intrinsic shift --intrinsic-coef 0.1 --no-task-reward --out runs/cur
@@ -36,7 +36,7 @@ from agents.rl.world_model import WorldModelParams
 from agents.strategies import StrategyParams
 from turni_lab.cli.params import add_dataclass_arguments, dataclass_from_args, load_config
 
-HELP = "train a stable-baselines3 agent on a Turni env"
+HELP = "train a stable-baselines3 agent on any Gymnasium Box env"
 CLASSES = (TrainParams, WorldModelParams, StrategyParams)
 # the world model's gamma (the partial shift ratio) is --model-gamma: --gamma is SB3's discount
 RENAME: dict[type, dict[str, str]] = {WorldModelParams: {"gamma": "model_gamma"}}
