@@ -328,7 +328,9 @@ def test_ctrl_c_keeps_what_the_writer_process_was_given(tmp_path):
     )
     path = tmp_path / "interrupted.rrd"
     proc = subprocess.Popen([sys.executable, "-c", script, str(path)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)  # fmt: skip
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            # a pytest started in the background ignores SIGINT, and children inherit that
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
     child = int(proc.stdout.readline())
     time.sleep(0.3)
     os.killpg(proc.pid, signal.SIGINT)
