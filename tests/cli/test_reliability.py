@@ -27,6 +27,12 @@ from cli_helpers import one_line_error, turni
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def tiny_compare(out: str) -> tuple[str, ...]:
+    """The smallest `turni compare` into ``out``: one pair, one seed, 50 steps, nothing printed but errors."""
+    return ("compare", "--runs", "passive/backprop", "--seeds", "1", "--steps", "50", "--out", out,
+            "--no-figures", "--no-progress")  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def learnt(tmp_path_factory) -> Path:
     """A folder with a checkpoint of a homeokinesis run (300 steps)."""
@@ -101,19 +107,7 @@ def test_compare_config_repeats_the_learnt_controller_parameters(tmp_path):
 def test_out_of_another_command_is_refused_unless_force(tmp_path):
     assert turni("run", "--steps", "50", "--out", "X", "--no-progress", cwd=tmp_path).returncode == 0
     summary = (tmp_path / "X" / "summary.json").read_bytes()
-    args = [
-        "compare",
-        "--runs",
-        "passive/backprop",
-        "--seeds",
-        "1",
-        "--steps",
-        "50",
-        "--out",
-        "X",
-        "--no-figures",
-        "--no-progress",
-    ]
+    args = tiny_compare("X")
     line = one_line_error(turni(*args, cwd=tmp_path))
     assert "holds the results of `turni run`" in line and "--force" in line
     assert (tmp_path / "X" / "summary.json").read_bytes() == summary
@@ -126,20 +120,7 @@ def test_a_second_writer_of_a_folder_is_refused(tmp_path):
 
     claim = FolderClaim(tmp_path / "o", "compare")
     try:
-        res = turni(
-            "compare",
-            "--runs",
-            "passive/backprop",
-            "--seeds",
-            "1",
-            "--steps",
-            "50",
-            "--out",
-            "o",
-            "--no-figures",
-            "--no-progress",
-            cwd=tmp_path,
-        )
+        res = turni(*tiny_compare("o"), cwd=tmp_path)
         assert "is being written by turni compare (pid" in one_line_error(res)
         assert not (tmp_path / "o" / "results.jsonl").exists()
     finally:
@@ -151,20 +132,7 @@ def test_stale_temporaries_of_a_killed_write_are_removed(tmp_path):
     stale = [tmp_path / "o" / ".summary.json.x1.tmp", tmp_path / "o" / "traces" / ".a.npz.x2.tmp"]
     for path in stale:
         path.write_bytes(b"\0" * 1000)
-    res = turni(
-        "compare",
-        "--runs",
-        "passive/backprop",
-        "--seeds",
-        "1",
-        "--steps",
-        "50",
-        "--out",
-        "o",
-        "--no-figures",
-        "--no-progress",
-        cwd=tmp_path,
-    )
+    res = turni(*tiny_compare("o"), cwd=tmp_path)
     assert res.returncode == 0, res.stderr
     assert not any(p.exists() for p in stale)
 
